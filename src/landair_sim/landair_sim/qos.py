@@ -1,0 +1,32 @@
+"""QoS profiles of the landair stack, named by role (one place for every node and the recorder).
+
+- ``STATE``: plant state streams (odom, imu, joint states, full state). Reliable keep-last: in
+  lockstep every state is consumed exactly once, and the recorder must count zero drops, so a
+  best-effort stream would lose data under load. Depth covers a few control periods of backlog.
+- ``COMMAND``: actuator and servo commands, reliable keep-last; nodes that consume them watch
+  their age against a configured timeout (the plant's command timeout) and go to a safe idle.
+- ``LATCHED``: the FSM mode and other data a late subscriber needs now: transient local, depth 1.
+- ``CLOCK``: /clock, reliable keep-last, as rclpy's time source subscribes to it.
+- ``EVENTS``: diagnostics and sporadic events, reliable, a small history.
+"""
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+
+STATE = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=50,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+
+COMMAND = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=50,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+
+LATCHED = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+CLOCK = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+
+EVENTS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=20,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
