@@ -1,0 +1,61 @@
+"""Helpers for tests and scripts that start ROS processes: loopback-only DDS in a private domain.
+
+Every process of the project that starts rclpy must run with ROS_AUTOMATIC_DISCOVERY_RANGE set to
+LOCALHOST and an explicit ROS_DOMAIN_ID. ``DomainLease`` hands out a domain id that no other
+landair process on this machine holds (an exclusive ``flock`` on a file per id, released by the
+kernel when the holder dies), so two test runs or two experiment workers never see each other.
+This module does not import rclpy.
+"""
+import fcntl
+import os
+import tempfile
+
+# Domain ids 0..101 and 215..232 are safe with Fast DDS's default port mapping; keep clear of 0
+# (the default every stray ROS process uses) and leave 1..9 for users.
+DOMAIN_RANGE = range(10, 101)
+_LOCK_DIR = os.path.join(tempfile.gettempdir(), 'landair-domains')
+
+
+class DomainLease:
+    """An exclusively held ROS_DOMAIN_ID. Use as a context manager, or call release()."""
+
+    def __init__(self, preferred=None):
+        self._fd = None
+        os.makedirs(_LOCK_DIR, exist_ok=True)
+        start = DOMAIN_RANGE.index(preferred) if preferred in DOMAIN_RANGE else (
+            os.getpid() % len(DOMAIN_RANGE))
+        ids = list(DOMAIN_RANGE)
+        for domain in ids[start:] + ids[:start]:
+            fd = os.open(os.path.join(_LOCK_DIR, f'{domain}.lock'), os.O_CREAT | os.O_RDWR, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                os.close(fd)
+                continue
+            self.domain_id = domain
+            self._fd = fd
+            return
+        raise RuntimeError(f'no free ROS domain id in {DOMAIN_RANGE.start}..{DOMAIN_RANGE.stop - 1}')
+
+    def env(self, base=None):
+        """Return a copy of ``base`` (default os.environ) set to this domain on loopback only."""
+        env = dict(os.environ if base is None else base)
+        env['ROS_DOMAIN_ID'] = str(self.domain_id)
+        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        env.pop('ROS_STATIC_PEERS', None)
+        return env
+
+    def apply(self):
+        """Set this process's environment to the domain (before rclpy.init)."""
+        os.environ.update(self.env())
+
+    def release(self):
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.release()
