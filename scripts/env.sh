@@ -14,6 +14,14 @@ export CMAKE_PREFIX_PATH="$_landair_root/.venv${CMAKE_PREFIX_PATH:+:$CMAKE_PREFI
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${LANDAIR_DISCOVERY_RANGE:-LOCALHOST}"
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-42}"
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
+# The ROS wheels re-exec every Python process once to set LD_LIBRARY_PATH; set it here instead.
+_landair_libs="$_landair_root/.venv/lib"
+for _d in "$_landair_root"/.venv/lib/python3*/site-packages/ros_*.libs; do
+    [ -d "$_d" ] && _landair_libs="$_landair_libs:$_d"
+done
+export LD_LIBRARY_PATH="$_landair_libs${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
+export _ROS_WHEELS_BOOTSTRAP_COMPLETE=1
+unset _landair_libs _d
 if [ "${1:-}" != "--no-workspace" ] && [ -f "$_landair_root/install/local_setup.bash" ]; then
     # local_setup.bash reads unset variables; relax nounset while sourcing it.
     case $- in *u*) _landair_u=1; set +u ;; *) _landair_u=0 ;; esac

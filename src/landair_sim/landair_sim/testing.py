@@ -35,7 +35,8 @@ class DomainLease:
             self.domain_id = domain
             self._fd = fd
             return
-        raise RuntimeError(f'no free ROS domain id in {DOMAIN_RANGE.start}..{DOMAIN_RANGE.stop - 1}')
+        raise RuntimeError('no free ROS domain id in '
+                           f'{DOMAIN_RANGE.start}..{DOMAIN_RANGE.stop - 1}')
 
     def env(self, base=None):
         """Return a copy of ``base`` (default os.environ) set to this domain on loopback only."""
