@@ -1,0 +1,133 @@
+"""Differential flatness of the multirotor: thrust, attitude and body rates from the flat outputs
+(position and yaw) and their derivatives. Pure: no rclpy.
+
+With the thrust vector c = a + g e_z (m/s^2), the collective thrust is f = m |c| and the body z
+axis is z_b = c / |c|. Its derivative follows from the jerk j:
+
+    dz_b/dt = (I - z_b z_b^T) j / |c|,  omega_perp = z_b x dz_b/dt,  |omega_perp| = |c x j|/|c|^2
+
+(yaw held constant, so the body-rate component along z_b is zero). Quaternions are [x, y, z, w]
+(ROS order); rotation matrices map body FLU to world ENU.
+"""
+import math
+
+import numpy as np
+
+E_Z = np.array([0.0, 0.0, 1.0])
+
+
+def thrust_vector(acceleration, gravity):
+    """c = a + g e_z, m/s^2, shape of ``acceleration`` (..., 3)."""
+    c = np.array(acceleration, dtype=float)
+    c[..., 2] += gravity
+    return c
+
+
+def collective_thrust(acceleration, mass, gravity):
+    """f = m |a + g e_z|, N, shape (...)."""
+    return mass * np.linalg.norm(thrust_vector(acceleration, gravity), axis=-1)
+
+
+def body_rate_norm(acceleration, jerk, gravity):
+    """|omega_perp| = |c x j| / |c|^2, rad/s, for arrays (..., 3)."""
+    c = thrust_vector(acceleration, gravity)
+    cross = np.cross(c, np.asarray(jerk, dtype=float))
+    return np.linalg.norm(cross, axis=-1) / np.sum(c * c, axis=-1)
+
+
+def body_rate_vector(acceleration, jerk, gravity):
+    """omega_perp = z_b x dz_b/dt in the world frame, rad/s, (3,)."""
+    c = thrust_vector(acceleration, gravity)
+    n = np.linalg.norm(c)
+    z_b = c / n
+    z_dot = (np.asarray(jerk, dtype=float) - np.dot(z_b, jerk) * z_b) / n
+    return np.cross(z_b, z_dot)
+
+
+def rotation_from_thrust(z_b, yaw):
+    """Rotation matrix (3, 3) with body z along z_b (unit (3,)) and heading ``yaw`` (rad).
+
+    The body x axis is the projection of (cos yaw, sin yaw, 0) onto the plane normal to z_b; near
+    a singular case (z_b horizontal along the heading) the heading's normal is used instead.
+    """
+    z_b = np.asarray(z_b, dtype=float)
+    x_c = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+    y_b = np.cross(z_b, x_c)
+    norm = np.linalg.norm(y_b)
+    if norm < 1e-6:
+        y_b = np.array([-math.sin(yaw), math.cos(yaw), 0.0])
+    else:
+        y_b /= norm
+    x_b = np.cross(y_b, z_b)
+    return np.column_stack((x_b, y_b, z_b))
+
+
+def quat_to_matrix(q):
+    """Rotation matrix (3, 3) of a unit quaternion [x, y, z, w]."""
+    x, y, z, w = (float(v) for v in q)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def matrix_to_quat(r):
+    """Unit quaternion [x, y, z, w] of a rotation matrix (3, 3), w >= 0."""
+    m = np.asarray(r, dtype=float)
+    tr = m[0, 0] + m[1, 1] + m[2, 2]
+    if tr > 0.0:
+        s = math.sqrt(tr + 1.0) * 2.0
+        q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, s / 4]
+    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+        s = math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2]) * 2.0
+        q = [s / 4, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s]
+    elif m[1, 1] > m[2, 2]:
+        s = math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2]) * 2.0
+        q = [(m[0, 1] + m[1, 0]) / s, s / 4, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s]
+    else:
+        s = math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1]) * 2.0
+        q = [(m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, s / 4, (m[1, 0] - m[0, 1]) / s]
+    q = np.array(q)
+    q /= np.linalg.norm(q)
+    return q if q[3] >= 0.0 else -q
+
+
+def euler_from_matrix(r):
+    """(roll, pitch, yaw) in rad, ZYX convention (R = Rz(yaw) Ry(pitch) Rx(roll))."""
+    m = np.asarray(r, dtype=float)
+    pitch = math.asin(max(-1.0, min(1.0, -m[2, 0])))
+    roll = math.atan2(m[2, 1], m[2, 2])
+    yaw = math.atan2(m[1, 0], m[0, 0])
+    return roll, pitch, yaw
+
+
+def roll_pitch_from_z(z_b, yaw):
+    """(roll, pitch) in rad of the attitude with body z along z_b (3,) at heading yaw (ZYX)."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    zx = c * z_b[0] + s * z_b[1]
+    zy = -s * z_b[0] + c * z_b[1]
+    pitch = math.atan2(zx, z_b[2])
+    roll = math.asin(max(-1.0, min(1.0, -zy / np.linalg.norm(z_b))))
+    return roll, pitch
+
+
+def slope_normal(slope_angle, slope_heading):
+    """Unit upward normal (3,) of a plane rising at ``slope_angle`` (rad) along ``slope_heading``.
+
+    The surface z = tan(angle) (x cos(heading) + y sin(heading)) has the normal
+    (-sin(angle) cos(heading), -sin(angle) sin(heading), cos(angle)).
+    """
+    s = math.sin(slope_angle)
+    return np.array([-s * math.cos(slope_heading), -s * math.sin(slope_heading),
+                     math.cos(slope_angle)])
+
+
+def touchdown_acceleration(normal, gravity):
+    """Smallest acceleration a (3,) with a + g e_z parallel to the unit normal n.
+
+    a = g (n . e_z) n - g e_z: the thrust carries exactly the normal component of gravity and the
+    remaining tangential component g sin(angle) points down the slope. Its normal component is
+    zero, so the approach along the normal is at constant speed at touchdown.
+    """
+    n = np.asarray(normal, dtype=float)
+    return gravity * n[2] * n - gravity * E_Z

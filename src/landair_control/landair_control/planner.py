@@ -1,0 +1,516 @@
+"""Jerk-limited trajectory (JLT) planner of the centre of mass. Pure: no rclpy.
+
+Each axis is a triple integrator. The community ``ruckig`` library computes a time-optimal,
+time-synchronised, jerk-limited trajectory from the current state to a single target state
+(``Ruckig.calculate`` with ``InputParameter``/``Trajectory``, no intermediate waypoints, offline:
+nothing is sent anywhere). Several candidates are computed (approach speeds, velocity and jerk
+limit scalings, duration stretches); each one is checked along its whole length and scored:
+
+- thrust: f_min <= f(t) <= f_max with f = m |a + g e_z|. On a segment a(t) = a0 + j t, so
+  |c(t)|^2 is a convex quadratic: the maximum is at a segment end, the minimum at an end or at the
+  vertex t* = -(c0 . j) / |j|^2. The check is exact.
+- body rate: |omega| = |c x j| / |c|^2 (see flatness). On a segment c x j = c0 x j is constant,
+  so the maximum is at the minimum of |c|, the same t*. Exact as well.
+- clearance (landings): the CoM stays at least ``ride_height - clearance_tolerance`` above the
+  landing plane, checked at segment ends and at the vertex of each segment's normal component.
+- duration <= max_duration.
+- jerk cost J = (1/T) sum_i d_i |j_i|^2, exact for piecewise-constant jerk.
+
+The cheapest feasible candidate wins. An infeasible goal gives a Plan with feasible=False and a
+reason naming the failed checks; bad *arguments* (non-finite state, bad config) raise.
+
+Slope landing target: the CoM at ``ride_height`` above the touchdown point along the slope normal
+n, velocity ``-approach_speed * n`` (into the slope), acceleration a_f = g (n . e_z) n - g e_z so
+that the thrust direction a_f + g e_z, and with it the body z axis and pitch, is parallel to n.
+"""
+from dataclasses import dataclass, field
+import math
+
+import numpy as np
+from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
+
+from landair_control import flatness
+from landair_control.segments import JerkSegments
+
+_MERGE_TOL = 1e-9  # s, breakpoints closer than this are the same instant
+
+
+class PlannerConfigError(ValueError):
+    """A planner parameter is outside its allowed range (the message names it)."""
+
+
+class PlanningInputError(ValueError):
+    """A planning request carries a non-finite or malformed state or goal."""
+
+
+def _vec3(value, name, positive=False):
+    arr = np.asarray(value, dtype=float).reshape(-1)
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise PlannerConfigError(f'{name} must be 3 finite numbers, got {value!r}')
+    if positive and np.any(arr <= 0.0):
+        raise PlannerConfigError(f'{name} must be > 0 on every axis, got {value!r}')
+    return tuple(float(v) for v in arr)
+
+
+def _scales(value, name, low, high):
+    vals = tuple(float(v) for v in value)
+    if not vals or not all(math.isfinite(v) and low <= v <= high for v in vals):
+        raise PlannerConfigError(f'{name} must be a non-empty list of numbers in '
+                                 f'[{low}, {high}], got {value!r}')
+    return vals
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Limits and candidate set of the JLT planner (SI units; per-axis tuples are x, y, z).
+
+    mass: kg; gravity: m/s^2; min_thrust / max_thrust: N, collective thrust bounds;
+    max_velocity / min_velocity: m/s (min is negative: -1.5 on z = at most 1.5 m/s down);
+    max_acceleration / min_acceleration: m/s^2; max_jerk: m/s^3 (> 0);
+    max_body_rate: rad/s; ride_height: m, CoM height above the ground (along the normal) when the
+    robot stands on its wheels; approach_speeds: m/s, candidate touchdown speeds along the normal;
+    velocity_scales / jerk_scales: candidate scalings of the velocity and jerk limits;
+    duration_scales: candidate stretches of the time-optimal duration (>= 1);
+    max_duration: s; clearance_tolerance: m, allowed dip below ride height before touchdown;
+    check_all_candidates: run the checks on every candidate, not only up to the cheapest
+    feasible one (same winner; more complete reports; slower).
+    """
+
+    mass: float = 20.62
+    gravity: float = 9.81
+    min_thrust: float = 60.0
+    max_thrust: float = 450.0
+    max_velocity: tuple = (3.0, 3.0, 1.5)
+    min_velocity: tuple = (-3.0, -3.0, -1.5)
+    max_acceleration: tuple = (5.0, 5.0, 3.0)
+    min_acceleration: tuple = (-5.0, -5.0, -4.0)
+    max_jerk: tuple = (6.0, 6.0, 6.0)
+    max_body_rate: float = 1.5
+    ride_height: float = 0.35
+    approach_speeds: tuple = (0.3, 0.5)
+    velocity_scales: tuple = (1.0, 0.6)
+    jerk_scales: tuple = (1.0, 0.5, 0.25)
+    duration_scales: tuple = (1.0, 1.5)
+    max_duration: float = 30.0
+    clearance_tolerance: float = 0.02
+    check_all_candidates: bool = False
+
+    def __post_init__(self):
+        for name in ('mass', 'gravity', 'max_thrust', 'max_body_rate', 'ride_height',
+                     'max_duration'):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0.0):
+                raise PlannerConfigError(f'{name} must be finite and > 0, got {v!r}')
+        if not (math.isfinite(self.min_thrust) and 0.0 <= self.min_thrust < self.max_thrust):
+            raise PlannerConfigError(f'min_thrust must be in [0, max_thrust={self.max_thrust}), '
+                                     f'got {self.min_thrust!r}')
+        if not (math.isfinite(self.clearance_tolerance) and self.clearance_tolerance >= 0.0):
+            raise PlannerConfigError('clearance_tolerance must be finite and >= 0, got '
+                                     f'{self.clearance_tolerance!r}')
+        for name in ('max_velocity', 'max_acceleration', 'max_jerk'):
+            object.__setattr__(self, name, _vec3(getattr(self, name), name, positive=True))
+        for name in ('min_velocity', 'min_acceleration'):
+            arr = _vec3(getattr(self, name), name)
+            if any(v >= 0.0 for v in arr):
+                raise PlannerConfigError(f'{name} must be < 0 on every axis, got {arr!r}')
+            object.__setattr__(self, name, arr)
+        object.__setattr__(self, 'approach_speeds',
+                           _scales(self.approach_speeds, 'approach_speeds', 0.0, 3.0))
+        object.__setattr__(self, 'velocity_scales',
+                           _scales(self.velocity_scales, 'velocity_scales', 0.05, 1.0))
+        object.__setattr__(self, 'jerk_scales', _scales(self.jerk_scales, 'jerk_scales',
+                                                        0.05, 1.0))
+        object.__setattr__(self, 'duration_scales',
+                           _scales(self.duration_scales, 'duration_scales', 1.0, 10.0))
+
+    @property
+    def hover_thrust(self):
+        return self.mass * self.gravity
+
+
+@dataclass(frozen=True)
+class KinematicState:
+    """Start state of a plan: position m, velocity m/s, acceleration m/s^2, each (3,), odom."""
+
+    position: np.ndarray
+    velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    acceleration: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def __post_init__(self):
+        for name in ('position', 'velocity', 'acceleration'):
+            arr = np.array(getattr(self, name), dtype=float).reshape(-1)
+            if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+                raise PlanningInputError(f'start.{name} must be 3 finite numbers, got '
+                                         f'{getattr(self, name)!r}')
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
+
+@dataclass(frozen=True)
+class CandidateReport:
+    """Outcome of one candidate: its knobs, its checks and its cost (see Plan for units)."""
+
+    label: str
+    feasible: bool
+    reason: str
+    duration: float = math.nan
+    jerk_cost: float = math.nan
+    min_thrust: float = math.nan
+    max_thrust: float = math.nan
+    max_body_rate: float = math.nan
+    min_clearance: float = math.nan
+    checked: bool = False
+
+
+@dataclass(frozen=True, eq=False)
+class Plan:
+    """Result of planning (never raised for an infeasible goal: see ``feasible`` / ``reason``).
+
+    segments: JerkSegments of the winner (None when no candidate is feasible).
+    duration s; jerk_cost m^2/s^6; min_thrust / max_thrust N; max_body_rate rad/s.
+    target_position / target_velocity / target_acceleration: (3,) the target state.
+    touchdown_point: (3,) terrain point of a landing (NaN otherwise); touchdown_pitch rad, body
+    pitch implied at the end for the goal yaw; candidates: how many were evaluated;
+    reports: one CandidateReport each.
+    """
+
+    feasible: bool
+    reason: str
+    segments: object
+    duration: float
+    jerk_cost: float
+    thrust_ok: bool
+    body_rate_ok: bool
+    min_thrust: float
+    max_thrust: float
+    max_body_rate: float
+    target_position: np.ndarray
+    target_velocity: np.ndarray
+    target_acceleration: np.ndarray
+    touchdown_point: np.ndarray
+    touchdown_pitch: float
+    yaw: float
+    candidates: int
+    reports: tuple
+
+
+def ruckig_phases(trajectory):
+    """Per-axis constant-jerk phases of a calculated ruckig Trajectory(3).
+
+    Returns three lists of (duration s, jerk m/s^3): (pre-)brake phases, the 7-phase main profile
+    and (post-)accel phases, zero-length phases dropped; an axis that finishes before the common
+    duration rests with zero jerk for the remainder.
+    """
+    total = trajectory.duration
+    axes = []
+    for profile in trajectory.profiles[0]:
+        phases = []
+        for part in (profile.brake, profile, profile.accel):
+            if part is not profile and part.duration <= 0.0:
+                continue
+            for d, j in zip(part.t, part.j):
+                if d > 0.0:
+                    phases.append((d, j))
+        pad = total - math.fsum(d for d, _ in phases)
+        if pad > _MERGE_TOL:
+            phases.append((pad, 0.0))
+        axes.append(phases)
+    return axes
+
+
+def phases_jerk_cost(axes, total):
+    """J = (1/T) integral |j|^2 dt = (1/T) sum over axes and phases of d j^2 (axes separate)."""
+    return sum(d * j * j for phases in axes for d, j in phases) / total
+
+
+def merge_phases(axes, total, start):
+    """Merge per-axis phases into common 3-axis constant-jerk segments.
+
+    The union of all axes' breakpoints gives segments on which every axis has constant jerk;
+    neighbours whose jerk is equal on every axis are merged. Returns JerkSegments integrated from
+    the start state (KinematicState).
+    """
+    starts, jerks = [], []
+    index = [0, 0, 0]
+    ends = [phases[0][0] if phases else math.inf for phases in axes]
+    t = 0.0
+    while t < total - _MERGE_TOL:
+        jerk = tuple(axes[k][index[k]][1] if index[k] < len(axes[k]) else 0.0
+                     for k in range(3))
+        if not jerks or jerk != jerks[-1]:
+            starts.append(t)
+            jerks.append(jerk)
+        t = min(min(ends), total)
+        for k in range(3):
+            # Advance every axis whose phase ends at t (within the merge tolerance).
+            while index[k] < len(axes[k]) and ends[k] <= t + _MERGE_TOL:
+                index[k] += 1
+                ends[k] = (ends[k] + axes[k][index[k]][0] if index[k] < len(axes[k])
+                           else math.inf)
+    durations = [b - a for a, b in zip(starts, starts[1:] + [total])]
+    pos, vel, acc = [], [], []
+    p = list(start.position)
+    v = list(start.velocity)
+    a = list(start.acceleration)
+    for d, j in zip(durations, jerks):
+        pos.append(tuple(p))
+        vel.append(tuple(v))
+        acc.append(tuple(a))
+        for k in range(3):
+            p[k] += d * (v[k] + d * (a[k] / 2.0 + d * j[k] / 6.0))
+            v[k] += d * (a[k] + d * j[k] / 2.0)
+            a[k] += d * j[k]
+    return JerkSegments(starts, durations, pos, vel, acc, jerks)
+
+
+def segments_from_ruckig(trajectory, start):
+    """JerkSegments of a calculated ruckig Trajectory(3) that started at ``start``."""
+    return merge_phases(ruckig_phases(trajectory), trajectory.duration, start)
+
+
+def check_segments(segments, mass, gravity, plane_point=None, plane_normal=None):
+    """Exact extrema along a trajectory (see the module docstring).
+
+    Returns (min_thrust N, max_thrust N, max_body_rate rad/s, min_clearance m). The clearance is
+    the smallest signed distance of the CoM to the plane through plane_point with unit normal
+    plane_normal (NaN without a plane). Plain floats: the arrays are a few dozen numbers, where
+    numpy's per-call overhead would dominate.
+    """
+    n_min_all = math.inf
+    n_max_all = 0.0
+    max_rate = 0.0
+    clearance = math.inf if plane_normal is not None else math.nan
+    if plane_normal is not None:
+        nx, ny, nz = (float(x) for x in plane_normal)
+        qx, qy, qz = (float(x) for x in plane_point)
+    for d, (ax, ay, az), (jx, jy, jz), (px, py, pz), (vx, vy, vz) in zip(
+            segments.duration.tolist(), segments.acceleration.tolist(),
+            segments.jerk.tolist(), segments.position.tolist(), segments.velocity.tolist()):
+        cx, cy, cz = ax, ay, az + gravity
+        jj = jx * jx + jy * jy + jz * jz
+        n0 = cx * cx + cy * cy + cz * cz
+        ex, ey, ez = cx + jx * d, cy + jy * d, cz + jz * d
+        n1 = ex * ex + ey * ey + ez * ez
+        n_lo = min(n0, n1)
+        if jj > 0.0:
+            ts = -(cx * jx + cy * jy + cz * jz) / jj
+            if 0.0 < ts < d:
+                sx, sy, sz = cx + jx * ts, cy + jy * ts, cz + jz * ts
+                n_lo = min(n_lo, sx * sx + sy * sy + sz * sz)
+            # |c x j| is constant on the segment: the largest rate is at the smallest |c|.
+            kx, ky, kz = cy * jz - cz * jy, cz * jx - cx * jz, cx * jy - cy * jx
+            cross = math.sqrt(kx * kx + ky * ky + kz * kz)
+            rate = cross / n_lo if n_lo > 0.0 else math.inf
+            max_rate = max(max_rate, rate)
+        n_min_all = min(n_min_all, n_lo)
+        n_max_all = max(n_max_all, n0, n1)
+        if plane_normal is not None:
+            s0 = (px - qx) * nx + (py - qy) * ny + (pz - qz) * nz
+            sv = vx * nx + vy * ny + vz * nz
+            sa = ax * nx + ay * ny + az * nz
+            sj = jx * nx + jy * ny + jz * nz
+            clearance = min(clearance, s0)
+            # Interior extrema of s(t): roots of sv + sa t + sj t^2 / 2 = 0 inside (0, d).
+            roots = []
+            if abs(sj) > 1e-12:
+                disc = sa * sa - 2.0 * sj * sv
+                if disc >= 0.0:
+                    sq = math.sqrt(disc)
+                    roots = [(-sa + sq) / sj, (-sa - sq) / sj]
+            elif abs(sa) > 1e-12:
+                roots = [-sv / sa]
+            for tr in roots:
+                if 0.0 < tr < d:
+                    clearance = min(clearance, s0 + tr * (sv + tr * (sa / 2.0 + tr * sj / 6.0)))
+    if plane_normal is not None:
+        end_p = segments.final_state()[0]
+        clearance = min(clearance, float((end_p[0] - qx) * nx + (end_p[1] - qy) * ny
+                                         + (end_p[2] - qz) * nz))
+    return (mass * math.sqrt(n_min_all), mass * math.sqrt(n_max_all), max_rate, clearance)
+
+
+class JltPlanner:
+    """Plans jerk-limited trajectories with ruckig and picks the cheapest feasible candidate."""
+
+    def __init__(self, config):
+        if not isinstance(config, PlannerConfig):
+            raise PlannerConfigError(f'config must be a PlannerConfig, got {type(config)!r}')
+        self.config = config
+        self._otg = Ruckig(3)
+        self._input = InputParameter(3)
+        self._trajectory = Trajectory(3)
+
+    # -- public API -------------------------------------------------------------------------
+    def plan_to_point(self, start, target_position, yaw=0.0):
+        """Rest-to-rest (at the target) trajectory from ``start`` to target_position (3,), m."""
+        target = self._target_vec(target_position, 'target_position')
+        zero = np.zeros(3)
+        candidates = [(f'v{vs:g}/j{js:g}/T{ds:g}', target, zero, zero, vs, js, ds)
+                      for vs in self.config.velocity_scales
+                      for js in self.config.jerk_scales
+                      for ds in self.config.duration_scales]
+        return self._choose(start, candidates, np.full(3, math.nan), None, None,
+                            self._yaw(yaw))
+
+    def plan_landing(self, start, touchdown_point, slope_angle=0.0, slope_heading=0.0,
+                     yaw=0.0):
+        """Landing trajectory to the touchdown point (3,) on a slope (angle, heading in rad)."""
+        point = self._target_vec(touchdown_point, 'touchdown_point')
+        if not (math.isfinite(slope_angle) and 0.0 <= slope_angle <= math.radians(45.0)):
+            raise PlanningInputError(f'slope_angle must be in [0, {math.radians(45.0):.4f}] '
+                                     f'rad, got {slope_angle!r}')
+        if not math.isfinite(slope_heading):
+            raise PlanningInputError(f'slope_heading must be finite, got {slope_heading!r}')
+        cfg = self.config
+        n = flatness.slope_normal(slope_angle, slope_heading)
+        target_p = point + cfg.ride_height * n
+        target_a = flatness.touchdown_acceleration(n, cfg.gravity)
+        candidates = []
+        for speed in cfg.approach_speeds:
+            for vs in cfg.velocity_scales:
+                for js in cfg.jerk_scales:
+                    for ds in cfg.duration_scales:
+                        candidates.append((f'approach{speed:g}/v{vs:g}/j{js:g}/T{ds:g}',
+                                           target_p, -speed * n, target_a, vs, js, ds))
+        return self._choose(start, candidates, point, point, n, self._yaw(yaw))
+
+    # -- internals --------------------------------------------------------------------------
+    @staticmethod
+    def _target_vec(value, name):
+        arr = np.array(value, dtype=float).reshape(-1)
+        if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+            raise PlanningInputError(f'{name} must be 3 finite numbers, got {value!r}')
+        return arr
+
+    @staticmethod
+    def _yaw(yaw):
+        if not math.isfinite(yaw):
+            raise PlanningInputError(f'yaw must be finite, got {yaw!r}')
+        return float(yaw)
+
+    def _calculate(self, start, p, v, a, vs, js, min_duration):
+        cfg = self.config
+        inp = self._input
+        inp.current_position = start.position.tolist()
+        inp.current_velocity = start.velocity.tolist()
+        inp.current_acceleration = start.acceleration.tolist()
+        inp.target_position = p.tolist()
+        inp.target_velocity = v.tolist()
+        inp.target_acceleration = a.tolist()
+        inp.max_velocity = [vs * x for x in cfg.max_velocity]
+        inp.min_velocity = [vs * x for x in cfg.min_velocity]
+        inp.max_acceleration = list(cfg.max_acceleration)
+        inp.min_acceleration = list(cfg.min_acceleration)
+        inp.max_jerk = [js * x for x in cfg.max_jerk]
+        inp.minimum_duration = min_duration
+        try:
+            result = self._otg.calculate(inp, self._trajectory)
+        except (RuckigError, RuntimeError) as exc:  # e.g. a target that must overshoot a limit
+            return None, 'ruckig: ' + ' '.join(str(exc).replace('[ruckig]', '').split())
+        if result not in (Result.Working, Result.Finished):
+            return None, f'ruckig: {result.name}'
+        return self._trajectory, ''
+
+    def _target_within_limits(self, v, a, vs):
+        cfg = self.config
+        for axis in range(3):
+            if not (vs * cfg.min_velocity[axis] <= v[axis] <= vs * cfg.max_velocity[axis]):
+                return f'target velocity {v[axis]:.3f} m/s on axis {"xyz"[axis]} outside limits'
+            if not (cfg.min_acceleration[axis] <= a[axis] <= cfg.max_acceleration[axis]):
+                return (f'target acceleration {a[axis]:.3f} m/s^2 on axis {"xyz"[axis]} outside '
+                        'limits')
+        return ''
+
+    def _generate(self, start, candidates):
+        """ruckig for every candidate; returns [(label, why, phases, duration, cost, target)]."""
+        out = []
+        base = {}
+        for label, p, v, a, vs, js, ds in candidates:
+            why = self._target_within_limits(v, a, vs)
+            if why:
+                out.append((label, why, None, math.nan, math.nan, (p, v, a)))
+                continue
+            key = (p.tobytes(), v.tobytes(), vs, js)
+            if key not in base:  # the time-optimal duration, shared by the stretched variants
+                traj, why = self._calculate(start, p, v, a, vs, js, None)
+                base[key] = (why, None if traj is None else traj.duration,
+                             None if traj is None else ruckig_phases(traj))
+            why, t_opt, phases = base[key]
+            if phases is not None and ds > 1.0:
+                traj, why = self._calculate(start, p, v, a, vs, js, ds * t_opt)
+                phases = None if traj is None else ruckig_phases(traj)
+                t_opt = None if traj is None else traj.duration
+            if phases is not None and t_opt < _MERGE_TOL:
+                phases, why = None, 'already at the target state (zero-length trajectory)'
+            if phases is None:
+                out.append((label, why, None, math.nan, math.nan, (p, v, a)))
+                continue
+            out.append((label, '', phases, t_opt, phases_jerk_cost(phases, t_opt), (p, v, a)))
+        return out
+
+    def _check(self, start, label, phases, duration, cost, plane_point, normal):
+        cfg = self.config
+        segments = merge_phases(phases, duration, start)
+        f_lo, f_hi, rate, clearance = check_segments(segments, cfg.mass, cfg.gravity,
+                                                     plane_point, normal)
+        failures = []
+        if f_lo < cfg.min_thrust - 1e-9:
+            failures.append(f'thrust {f_lo:.1f} N < f_min {cfg.min_thrust:.1f} N')
+        if f_hi > cfg.max_thrust + 1e-9:
+            failures.append(f'thrust {f_hi:.1f} N > f_max {cfg.max_thrust:.1f} N')
+        if rate > cfg.max_body_rate + 1e-9:
+            failures.append(f'body rate {rate:.2f} rad/s > omega_max {cfg.max_body_rate:.2f}')
+        if duration > cfg.max_duration:
+            failures.append(f'duration {duration:.1f} s > max_duration '
+                            f'{cfg.max_duration:.1f} s')
+        if normal is not None and clearance < cfg.ride_height - cfg.clearance_tolerance:
+            failures.append(f'clearance {clearance:.3f} m below ride height '
+                            f'{cfg.ride_height:.3f} m')
+        report = CandidateReport(label, not failures, '; '.join(failures) or 'ok',
+                                 duration, cost, f_lo, f_hi, rate, clearance, True)
+        return report, segments
+
+    def _choose(self, start, candidates, touchdown, plane_point, normal, yaw):
+        if not isinstance(start, KinematicState):
+            raise PlanningInputError(f'start must be a KinematicState, got {type(start)!r}')
+        cfg = self.config
+        generated = self._generate(start, candidates)
+        # Check in order of increasing cost: the first feasible one is the cheapest feasible.
+        order = sorted(range(len(generated)), key=lambda i: (
+            generated[i][2] is None, generated[i][4] if generated[i][2] is not None else 0.0))
+        reports = [None] * len(generated)
+        best = None
+        for i in order:
+            label, why, phases, duration, cost, target = generated[i]
+            if phases is None:
+                reports[i] = CandidateReport(label, False, why, checked=True)
+                continue
+            if best is not None and not cfg.check_all_candidates:
+                reports[i] = CandidateReport(label, False, 'not checked: a cheaper candidate '
+                                             'is feasible', duration, cost, checked=False)
+                continue
+            report, segments = self._check(start, label, phases, duration, cost,
+                                           plane_point, normal)
+            reports[i] = report
+            if report.feasible and best is None:
+                best = (report, segments, target)
+        reports = tuple(reports)
+        if best is None:
+            # Name the candidate that came closest (fewest failed checks, then cheapest).
+            ranked = sorted((r for r in reports), key=lambda r: (
+                not math.isfinite(r.jerk_cost), r.reason.count(';'),
+                r.jerk_cost if math.isfinite(r.jerk_cost) else 0.0))
+            first = ranked[0]
+            p, v, a = generated[0][5]
+            return Plan(False, f'no feasible candidate of {len(reports)}; closest '
+                        f'{first.label}: {first.reason}', None, math.nan, math.nan,
+                        False, False, first.min_thrust, first.max_thrust, first.max_body_rate,
+                        p, v, a, touchdown, math.nan, yaw, len(reports), reports)
+        report, segments, (p, v, a) = best
+        z_end = flatness.thrust_vector(a, cfg.gravity)
+        _, pitch = flatness.roll_pitch_from_z(z_end / np.linalg.norm(z_end), yaw)
+        return Plan(True, f'won {report.label} of {len(reports)} candidates '
+                    f'(J={report.jerk_cost:.3g} m^2/s^6, T={report.duration:.2f} s)',
+                    segments, report.duration, report.jerk_cost, True, True,
+                    report.min_thrust, report.max_thrust, report.max_body_rate,
+                    p.copy(), v.copy(), a.copy(), touchdown, pitch, yaw, len(reports), reports)
