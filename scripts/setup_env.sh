@@ -41,7 +41,7 @@ if [ "$(cat "$STAMPS/build" 2>/dev/null || true)" != "$src_hash" ] || [ ! -f ins
     log "colcon build"
     # shellcheck disable=SC1091
     source "$ROOT/scripts/env.sh" --no-workspace
-    colcon --log-base log build --symlink-install --metas colcon.meta \
+    colcon --log-base log build --base-paths src --symlink-install --metas colcon.meta \
         --event-handlers console_cohesion- summary+ status- \
         --cmake-args -DPython3_EXECUTABLE="$VENV/bin/python" -DBUILD_TESTING=OFF
     echo "$src_hash" > "$STAMPS/build"
