@@ -23,7 +23,10 @@ mkdir -p "$STAMPS"
 lock_hash="$(cat requirements.lock scripts/setup_env.sh scripts/fix_cmake_paths.py | sha256sum | cut -d' ' -f1)"
 if [ "$(cat "$STAMPS/lock" 2>/dev/null || true)" != "$lock_hash" ]; then
     log "installing requirements.lock into .venv"
-    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r requirements.lock
+    # (This machine's pip config names local index folders that may not exist; drop that noise.)
+    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r requirements.lock \
+        2>&1 | { grep -v "is ignored: it is neither a file nor a directory" || true; }
+    [ "${PIPESTATUS[0]}" -eq 0 ] || { log "pip install failed"; exit 1; }
     # 2. The wheels' exported CMake files name /opt/python/cp311-cp311 (the wheel builder).
     "$VENV/bin/python" scripts/fix_cmake_paths.py "$VENV"
     echo "$lock_hash" > "$STAMPS/lock"
