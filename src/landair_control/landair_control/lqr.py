@@ -1,0 +1,389 @@
+"""LQR auxiliary controller of attitude and height in the ground-effect zone. Pure: no rclpy.
+
+Linearised model (about hover at CoM height h above flat ground, level attitude, small angles).
+State x (13,), all deviations from the reference:
+
+    [z, vz, roll, pitch, yaw, p, q, r, iz, T1, T2, T3, T4]
+
+z m, vz m/s (world z), roll/pitch/yaw rad, p/q/r rad/s (body), iz m s (integral of the height
+error), T_i N the rotors' out-of-ground-effect thrust c_T Omega_i^2 (actuator states: the motor lag
+tau_m makes dT_i/dt = (U_i - T_i) / tau_m to first order). Input U (4,) N: commanded rotor thrusts
+(out of ground effect). Rotor i at body (x_i, y_i) has hub height z_i = h + rz_i + y_i roll -
+x_i pitch and produces kappa(z_i) T_i, kappa the ground-effect ratio of landair_sim.aero. The
+linearisation keeps the ground-effect thrust gain dT/dz = T0_i kappa'(z_i) < 0, which grows as the
+robot nears the ground; it stiffens the height loop and couples pitch/roll with the rotor heights.
+The equilibrium thrust is T0_i = m g / (4 kappa_i). With contact (after the first wheel touches)
+each wheel corner adds a spring-damper (suspension in series with the tire) acting on the corner's
+height z + y_k roll - x_k pitch: these are the suspension states' forces in the quasi-static
+approximation (the unsprung masses are light and fast compared with the body modes).
+
+Gains: control.lqr (infinite horizon, continuous time) on a grid of heights at construction
+(configure) time, never per tick; the gain in force is linearly interpolated in height (clamped to
+the grid). A separate gain for the contact model. The integrator has anti-windup: it integrates
+only while the commanded collective is not saturated in the direction the error pushes it, and is
+clamped to |iz| <= integrator_limit.
+
+Inputs each tick: U = U_ff - K x, then
+
+1. soft state constraints: with the model's prediction over ``horizon`` seconds with U held
+   (x+ = Phi x + Gamma U), limits |roll|, |pitch| <= tilt_error_limit, |p|, |q| <= rate_limit and
+   the absolute vertical speed vz_ref + vz >= -descent_speed_limit are written G x+ <= d + s with
+   slack s >= 0. The correction solves min_U (U - U_lqr)^T R (U - U_lqr) + rho |s|^2, i.e. for
+   the set A of violated rows: (R + rho M_A^T M_A) dU = -rho M_A^T g_A, M = G Gamma, g the
+   violation at U_lqr (one active-set pass, then one re-check pass);
+2. rate limits |U - U_prev| <= max_thrust_rate * dt;
+3. saturation 0 <= U <= U_max.
+
+Steps 2-3 are a projection on a box, so they never undo each other.
+"""
+from dataclasses import dataclass
+import math
+
+import control
+import numpy as np
+import scipy.linalg
+
+from landair_sim import aero, geometry
+
+N_STATE = 13
+N_INPUT = 4
+IZ, IVZ, IROLL, IPITCH, IYAW, IP, IQ, IR, IINT = range(9)
+ITHRUST = slice(9, 13)
+
+
+class LqrConfigError(ValueError):
+    """An LQR parameter is outside its allowed range (the message names it)."""
+
+
+def _positive(obj, names):
+    for name in names:
+        v = getattr(obj, name)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
+                math.isfinite(v) and v > 0.0):
+            raise LqrConfigError(f'{name} must be a finite number > 0, got {v!r}')
+
+
+@dataclass(frozen=True)
+class LqrModelParams:
+    """Physical parameters of the linear model (SI). Arrays are tuples of floats.
+
+    rotor_positions: (4, 3) m, hubs relative to the CoM (body); wheel_positions: (4, 3) m, tire
+    contact corners relative to the CoM (x, y used); inertia: (3, 3) kg m^2; spin_direction (4,)
+    +1 = counter-clockwise seen from above; yaw_moment_per_thrust = c_Q / c_T (m);
+    contact_stiffness N/m and contact_damping N s/m per corner (suspension in series with the
+    tire); motor_time_constant s; linear_drag_z N s/m; rotational_damping N m s/rad.
+    """
+
+    mass: float
+    gravity: float
+    inertia: tuple
+    rotor_positions: tuple
+    wheel_positions: tuple
+    spin_direction: tuple
+    yaw_moment_per_thrust: float
+    rotor_radius: float
+    induced_velocity: float
+    ground_effect_z_min: float
+    motor_time_constant: float
+    linear_drag_z: float
+    rotational_damping: float
+    contact_stiffness: float
+    contact_damping: float
+    max_rotor_thrust: float
+
+    @classmethod
+    def from_plant(cls, params, arm_angles=(0.0, 0.0, 0.0, 0.0)):
+        """Model parameters of a landair_sim PlantParams for the given arm angles (rad)."""
+        angles = np.asarray(arm_angles, dtype=float)
+        rotors = geometry.rotor_positions_body(params, angles)
+        wheels = geometry.wheel_positions_body(params, angles)
+        k_s, k_t = params.suspension.stiffness, params.tires.vertical_stiffness
+        return cls(
+            mass=params.mass, gravity=params.gravity,
+            inertia=tuple(map(tuple, geometry.inertia_tensor(params, angles))),
+            rotor_positions=tuple(map(tuple, rotors)),
+            wheel_positions=tuple(map(tuple, wheels)),
+            spin_direction=tuple(params.spin_direction),
+            yaw_moment_per_thrust=params.c_Q / params.c_T,
+            rotor_radius=params.rotor_radius,
+            induced_velocity=params.hover_induced_velocity,
+            ground_effect_z_min=params.rotors.ground_effect_z_min,
+            motor_time_constant=params.rotors.motor_time_constant,
+            linear_drag_z=params.aero.linear_drag_z,
+            rotational_damping=params.aero.rotational_damping,
+            contact_stiffness=k_s * k_t / (k_s + k_t),
+            contact_damping=params.suspension.damping,
+            max_rotor_thrust=params.c_T * params.max_rotor_speed ** 2)
+
+
+@dataclass(frozen=True)
+class LqrConfig:
+    """Weights, schedule and limits of the LQR (SI units).
+
+    Weights follow Bryson's rule: q = 1 / (largest acceptable deviation)^2.
+    heights: m, CoM heights above ground of the gain schedule (increasing, >= 2 points);
+    contact_height: m, height at which the contact model is linearised;
+    max_thrust_rate: N/s per rotor (rate limit); tilt_error_limit rad; rate_limit rad/s;
+    descent_speed_limit m/s; slack_weight rho (1/N^2 scale of R); horizon s (prediction of the
+    soft constraints); integrator_limit m s.
+    """
+
+    heights: tuple = (0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.3, 1.7, 2.2, 3.0)
+    contact_height: float = 0.35
+    dev_z: float = 0.05
+    dev_vz: float = 0.15
+    dev_tilt: float = 0.03
+    dev_yaw: float = 0.15
+    dev_rate: float = 0.25
+    dev_yaw_rate: float = 0.5
+    dev_integral: float = 0.05
+    dev_thrust: float = 40.0
+    dev_input: float = 12.0
+    max_thrust_rate: float = 1500.0
+    tilt_error_limit: float = 0.15
+    rate_limit: float = 1.5
+    descent_speed_limit: float = 0.9
+    slack_weight: float = 1.0e4
+    horizon: float = 0.12
+    integrator_limit: float = 0.3
+
+    def __post_init__(self):
+        _positive(self, ('contact_height', 'dev_z', 'dev_vz', 'dev_tilt', 'dev_yaw',
+                         'dev_rate', 'dev_yaw_rate', 'dev_integral', 'dev_thrust', 'dev_input',
+                         'max_thrust_rate', 'tilt_error_limit', 'rate_limit',
+                         'descent_speed_limit', 'slack_weight', 'horizon',
+                         'integrator_limit'))
+        h = tuple(float(x) for x in self.heights)
+        if len(h) < 2 or not all(math.isfinite(x) and x > 0.0 for x in h) or any(
+                b <= a for a, b in zip(h, h[1:])):
+            raise LqrConfigError(f'heights must be >= 2 increasing positive numbers (m), got '
+                                 f'{self.heights!r}')
+        object.__setattr__(self, 'heights', h)
+
+    def weights(self):
+        """(Q (13, 13), R (4, 4)) from the deviations (Bryson's rule)."""
+        dev = [self.dev_z, self.dev_vz, self.dev_tilt, self.dev_tilt, self.dev_yaw,
+               self.dev_rate, self.dev_rate, self.dev_yaw_rate, self.dev_integral]
+        dev += [self.dev_thrust] * 4
+        q = np.diag([1.0 / d ** 2 for d in dev])
+        r = np.eye(N_INPUT) / self.dev_input ** 2
+        return q, r
+
+
+def ground_effect_and_slope(model, z):
+    """(kappa, dkappa/dz) at rotor height z (m), hover (speed 0), from landair_sim.aero."""
+    args = (0.0, model.rotor_radius, model.induced_velocity, model.ground_effect_z_min)
+    k = aero.ground_effect_ratio(z, *args)
+    if z <= model.ground_effect_z_min:
+        return k, 0.0  # clamped: flat
+    dz = 1e-5 * max(1.0, z)
+    lo = max(z - dz, model.ground_effect_z_min)
+    slope = (aero.ground_effect_ratio(z + dz, *args) - aero.ground_effect_ratio(lo, *args)) / (
+        z + dz - lo)
+    return k, slope
+
+
+def linear_model(model, height, contact=False):
+    """(A (13, 13), B (13, 4), kappa (4,)) of the model at CoM height ``height`` (m)."""
+    m, g = model.mass, model.gravity
+    rp = np.asarray(model.rotor_positions, dtype=float)
+    inv_j = np.linalg.inv(np.asarray(model.inertia, dtype=float))
+    kap = np.zeros(4)
+    dkap = np.zeros(4)
+    for i in range(4):
+        kap[i], dkap[i] = ground_effect_and_slope(model, height + rp[i, 2])
+    t0 = m * g / (4.0 * kap)
+    # Rotor-height sensitivities: dz_i = dz + y_i droll - x_i dpitch.
+    sens = np.zeros((4, N_STATE))
+    sens[:, IZ] = 1.0
+    sens[:, IROLL] = rp[:, 1]
+    sens[:, IPITCH] = -rp[:, 0]
+    # Rotor force deviations dF = Fx x: kappa_i dT_i + T0_i kappa'_i dz_i.
+    f_x = (t0 * dkap)[:, None] * sens
+    f_x[np.arange(4), 9 + np.arange(4)] += kap
+    torque_x = np.vstack([rp[:, 1] @ f_x, -rp[:, 0] @ f_x, np.zeros(N_STATE)])
+    # Yaw: reaction to the rotor drag, opposite to the spin; drag does not see ground effect.
+    spin = np.asarray(model.spin_direction, dtype=float)
+    torque_x[2, ITHRUST] = -spin * model.yaw_moment_per_thrust
+    force_z = f_x.sum(axis=0)
+    force_z[IVZ] -= model.linear_drag_z
+    torque_x[0, IP] -= model.rotational_damping
+    torque_x[1, IQ] -= model.rotational_damping
+    torque_x[2, IR] -= model.rotational_damping
+    if contact:
+        wp = np.asarray(model.wheel_positions, dtype=float)
+        for k in range(4):
+            corner = np.zeros(N_STATE)
+            corner[IZ], corner[IROLL], corner[IPITCH] = 1.0, wp[k, 1], -wp[k, 0]
+            corner_rate = np.zeros(N_STATE)
+            corner_rate[IVZ], corner_rate[IP], corner_rate[IQ] = 1.0, wp[k, 1], -wp[k, 0]
+            fk = -model.contact_stiffness * corner - model.contact_damping * corner_rate
+            force_z += fk
+            torque_x[0] += wp[k, 1] * fk
+            torque_x[1] += -wp[k, 0] * fk
+    a = np.zeros((N_STATE, N_STATE))
+    a[IZ, IVZ] = 1.0
+    a[IVZ] = force_z / m
+    a[IROLL, IP] = a[IPITCH, IQ] = a[IYAW, IR] = 1.0
+    a[IP:IR + 1] = inv_j @ torque_x
+    a[IINT, IZ] = 1.0
+    tau = model.motor_time_constant
+    a[ITHRUST, ITHRUST] = -np.eye(4) / tau
+    b = np.zeros((N_STATE, N_INPUT))
+    b[ITHRUST, :] = np.eye(4) / tau
+    return a, b, kap
+
+
+def lqr_gain(a, b, q, r):
+    """Infinite-horizon continuous LQR gain K (u = -K x) from python-control."""
+    k, _, _ = control.lqr(a, b, q, r)
+    return np.asarray(k, dtype=float)
+
+
+def prediction(a, b, horizon):
+    """(Phi, Gamma): x(t + horizon) = Phi x(t) + Gamma u for u held constant (exact, expm)."""
+    n, m = b.shape
+    big = np.zeros((n + m, n + m))
+    big[:n, :n] = a
+    big[:n, n:] = b
+    e = scipy.linalg.expm(big * horizon)
+    return e[:n, :n], e[:n, n:]
+
+
+@dataclass(frozen=True)
+class LqrOutput:
+    """One LQR step: thrust (4,) N commanded (out of ground effect), the unconstrained LQR
+    thrust (4,) N, whether saturation or rate limits clipped, which soft constraints were active
+    and the largest slack (in the constrained quantity's unit)."""
+
+    thrust: np.ndarray
+    thrust_lqr: np.ndarray
+    clipped: bool
+    active_constraints: tuple
+    max_slack: float
+
+
+CONSTRAINT_NAMES = ('roll>', 'roll<', 'pitch>', 'pitch<', 'p>', 'p<', 'q>', 'q<', 'descent')
+
+
+class LqrController:
+    """Gain-scheduled LQR of height and attitude with soft state limits and input limits."""
+
+    def __init__(self, config, model):
+        if not isinstance(config, LqrConfig):
+            raise LqrConfigError(f'config must be an LqrConfig, got {type(config)!r}')
+        self.config = config
+        self.model = model
+        q, r = config.weights()
+        self._r_diag = float(r[0, 0])
+        heights = np.asarray(config.heights)
+        gains, phis, gammas = [], [], []
+        for h in heights:
+            a, b, _ = linear_model(model, h)
+            gains.append(lqr_gain(a, b, q, r))
+            phi, gamma = prediction(a, b, config.horizon)
+            phis.append(phi)
+            gammas.append(gamma)
+        self.heights = heights
+        self.gains = np.array(gains)
+        self._phis = np.array(phis)
+        self._gammas = np.array(gammas)
+        a, b, _ = linear_model(model, config.contact_height, contact=True)
+        self.contact_gain = lqr_gain(a, b, q, r)
+        self._contact_phi, self._contact_gamma = prediction(a, b, config.horizon)
+        rows = np.zeros((len(CONSTRAINT_NAMES), N_STATE))
+        for i, idx in enumerate((IROLL, IPITCH, IP, IQ)):
+            rows[2 * i, idx] = 1.0
+            rows[2 * i + 1, idx] = -1.0
+        rows[8, IVZ] = -1.0
+        self._g = rows
+        self._limits = np.array([config.tilt_error_limit] * 4 + [config.rate_limit] * 4
+                                + [config.descent_speed_limit])
+        self.u_max = model.max_rotor_thrust
+        self.reset()
+
+    def reset(self, thrust=None):
+        """Clear the integrator; the rate limiter starts from ``thrust`` (4,) N (or none)."""
+        self.integral = 0.0
+        self._u_prev = None if thrust is None else np.array(thrust, dtype=float)
+
+    def gain(self, height, contact=False):
+        """K (4, 13) in force at CoM height ``height`` (m): interpolated, clamped to the grid."""
+        if contact:
+            return self.contact_gain
+        return self._interp(self.gains, height)
+
+    def _interp(self, table, height):
+        hs = self.heights
+        if height <= hs[0]:
+            return table[0]
+        if height >= hs[-1]:
+            return table[-1]
+        i = int(np.searchsorted(hs, height)) - 1
+        w = (height - hs[i]) / (hs[i + 1] - hs[i])
+        return (1.0 - w) * table[i] + w * table[i + 1]
+
+    def step(self, dt, height, error, thrust_state, thrust_ff, vz_ref=0.0, contact=False):
+        """One control step.
+
+        dt: s (> 0); height: m, CoM height above ground (schedules the gain); error: (8,) state
+        minus reference [z, vz, roll, pitch, yaw, p, q, r] (m, m/s, rad, rad/s); thrust_state:
+        (4,) N, present rotor thrusts c_T Omega^2; thrust_ff: (4,) N feedforward (the reference
+        of the actuator states); vz_ref: m/s, reference vertical speed (for the descent limit);
+        contact: use the contact model's gain. Returns LqrOutput.
+        """
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f'dt must be finite and > 0, got {dt!r}')
+        cfg = self.config
+        x = np.empty(N_STATE)
+        x[:8] = error
+        x[IINT] = self.integral
+        x[ITHRUST] = np.asarray(thrust_state, dtype=float) - thrust_ff
+        if contact:
+            k, phi, gamma = self.contact_gain, self._contact_phi, self._contact_gamma
+        else:
+            k = self._interp(self.gains, height)
+            phi = self._interp(self._phis, height)
+            gamma = self._interp(self._gammas, height)
+        du = -(k @ x)
+        u_lqr = thrust_ff + du
+        # Soft state constraints on the prediction (see the module docstring).
+        limits = self._limits.copy()
+        limits[8] += vz_ref
+        m_all = self._g @ gamma
+        base = self._g @ (phi @ x) - m_all @ thrust_ff  # G x+ with U = 0 in deviation coords
+        active = ()
+        max_slack = 0.0
+        correction = np.zeros(4)
+        for _ in range(2):
+            viol = base + m_all @ (u_lqr + correction) - limits
+            rows = viol > 0.0
+            if not np.any(rows):
+                break
+            active = tuple(n for n, on in zip(CONSTRAINT_NAMES, rows) if on)
+            m_a = m_all[rows]
+            g_a = base[rows] + m_a @ u_lqr - limits[rows]
+            lhs = self._r_diag * np.eye(4) + cfg.slack_weight * m_a.T @ m_a
+            correction = np.linalg.solve(lhs, -cfg.slack_weight * m_a.T @ g_a)
+        if active:
+            s = base + m_all @ (u_lqr + correction) - limits
+            max_slack = float(max(0.0, np.max(s)))
+        u = u_lqr + correction
+        lo = np.zeros(4)
+        hi = np.full(4, self.u_max)
+        if self._u_prev is not None:
+            step = cfg.max_thrust_rate * dt
+            lo = np.maximum(lo, self._u_prev - step)
+            hi = np.minimum(hi, self._u_prev + step)
+        u_out = np.minimum(np.maximum(u, lo), hi)
+        clipped = bool(np.any(u_out != u))
+        # Anti-windup: integrate unless the collective is clipped in the direction that more
+        # integral would push it (a height error below the reference asks for more thrust).
+        push_up = error[0] < 0.0
+        at_hi = np.any(u_out >= hi - 1e-9)
+        at_lo = np.any(u_out <= lo + 1e-9)
+        if not ((push_up and at_hi) or ((not push_up) and at_lo)):
+            self.integral = float(np.clip(self.integral + error[0] * dt,
+                                          -cfg.integrator_limit, cfg.integrator_limit))
+        self._u_prev = u_out
+        return LqrOutput(u_out, u_lqr, clipped, active, max_slack)
