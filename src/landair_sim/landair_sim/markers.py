@@ -331,9 +331,10 @@ def terrain_marker(terrain, extent, resolution=None, center=(0.0, 0.0), style=No
 class SimTimeDecimator:
     """Decides which states to publish: at most one per period of simulation time.
 
-    Time is cut into slots [k T, (k+1) T) in integer nanoseconds; the first state seen in a new
-    slot is due. A state older than the last one due (a restarted plant or a replay looping back)
-    starts over, so its slot is due again.
+    Time is cut into slots [k T, (k+1) T) in integer nanoseconds; the first state taken in a new
+    slot is due. A state older than the last one taken (a restarted plant or a replay looping
+    back) starts over, so its slot is due again. `due` only asks; `take` records a published
+    state, so a state that turns out unpublishable leaves its slot open for the next one.
     """
 
     def __init__(self, period):
@@ -342,13 +343,13 @@ class SimTimeDecimator:
                                    f'got {period!r}')
         self.period_ns = max(1, int(round(period * 1e9)))
         self._last_ns = None
-        self._last_slot = None
 
     def due(self, t_ns):
         """True if the state at simulation time t_ns (int, ns) should be published."""
         t_ns = int(t_ns)
-        slot = t_ns // self.period_ns
-        if self._last_ns is not None and t_ns >= self._last_ns and slot == self._last_slot:
-            return False
-        self._last_ns, self._last_slot = t_ns, slot
-        return True
+        last = self._last_ns
+        return last is None or t_ns < last or t_ns // self.period_ns != last // self.period_ns
+
+    def take(self, t_ns):
+        """Record that the state at t_ns (int, ns) was published."""
+        self._last_ns = int(t_ns)

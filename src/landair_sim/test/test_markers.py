@@ -251,17 +251,28 @@ def test_terrain_mesh_size_is_bounded():
         markers.terrain_mesh(terrain, -1.0)
 
 
+def take_if_due(dec, t_ns):
+    if dec.due(t_ns):
+        dec.take(t_ns)
+        return True
+    return False
+
+
 def test_decimator_passes_one_state_per_period_of_sim_time():
     dec = markers.SimTimeDecimator(1.0 / 25.0)
     step_ns = 4_000_000  # 250 Hz states
-    due = [k * step_ns for k in range(250) if dec.due(k * step_ns)]
+    due = [k * step_ns for k in range(250) if take_if_due(dec, k * step_ns)]
     assert due == [k * 40_000_000 for k in range(25)]
     assert not dec.due(due[-1] + step_ns)
     # A state sent again (lockstep resend) is not published twice.
     again = markers.SimTimeDecimator(0.04)
-    assert again.due(0) and not again.due(0)
+    assert take_if_due(again, 0) and not take_if_due(again, 0)
     # Time running backwards (plant restarted, replay looped) starts over.
-    assert again.due(80_000_000) and again.due(0) and not again.due(4_000_000)
+    assert take_if_due(again, 80_000_000) and take_if_due(again, 0)
+    assert not take_if_due(again, 4_000_000)
+    # Asking does not use up the slot: a state that was not taken leaves it open.
+    fresh = markers.SimTimeDecimator(0.04)
+    assert fresh.due(0) and fresh.due(4_000_000)
     with pytest.raises(markers.MarkerInputError, match='period'):
         markers.SimTimeDecimator(0.0)
 
