@@ -1,0 +1,340 @@
+"""The `plant` executable: the coupled-dynamics plant as a ROS 2 node that owns /clock.
+
+Wiring only: parameters -> one frozen config -> the core Plant -> publishers, subscriptions and
+timers. Physics lives in landair_sim.plant; message building in landair_sim.conversions; command
+validation in landair_sim.command_check; the lockstep bookkeeping in landair_sim.lockstep.
+
+Stepping modes (parameter ``stepping``):
+- ``lockstep``: the plant publishes state k (and /clock = t_k), then integrates [t_k, t_k+1) only
+  when the actuator command and the servo command tagged step k have arrived (the inputs listed
+  in ``lockstep_inputs``). While waiting it re-publishes state k every ``resend_period`` wall
+  seconds. A run is then the same whatever the machine load.
+- ``free_run``: a steady-clock timer steps the plant at ``rate_factor`` x real time with the
+  latest valid commands.
+In both modes a rejected command is counted per field, logged (throttled) and the last valid
+command is held; after ``command_timeout`` simulated seconds without a valid command the
+actuators go to safe idle (rotors stopped, drive torque zero, full brake; servos hold and keep the
+pins as they are).
+"""
+import dataclasses
+import math
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import WrenchStamped
+from landair_msgs.msg import ActuatorCommand, PlantState, ServoCommand, ServoFeedback
+from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import Imu, JointState
+
+from landair_sim import conversions, qos, topics
+from landair_sim.command_check import (CommandRejected, Limits, check_actuator,
+                                       check_disturbance, check_servo)
+from landair_sim.lockstep import LockstepError, StepGate
+from landair_sim.params import ParameterError, load_plant_params
+from landair_sim.params_ros import ConfigError, Param, declare
+from landair_sim.plant import ActuatorInput, Disturbance, Plant, ServoInput, random_disturbance
+from landair_sim.terrain import Terrain, TerrainParams
+
+ROUGHNESS = ('none', 'A', 'B', 'C', 'D', 'E', 'F', 'G', 'H')
+
+PARAMS = (
+    Param('plant_config', '', 'plant parameter YAML (plant: ros__parameters:); "" = built-in'),
+    Param('physics_rate_hz', 1000.0, 'physics integration rate, Hz', 50.0, 20000.0),
+    Param('control_rate_hz', 250.0, 'control (step protocol) rate, Hz', 10.0, 2000.0),
+    Param('stepping', 'lockstep', 'stepping mode', choices=('lockstep', 'free_run')),
+    Param('lockstep_inputs', 'actuator,servo', 'answers awaited per step in lockstep',
+          choices=('actuator,servo', 'actuator', 'servo')),
+    Param('rate_factor', 1.0, 'free-run speed as a multiple of real time', 0.01, 1000.0),
+    Param('resend_period', 0.5, 'lockstep: wall seconds before state k is sent again', 0.01,
+          60.0),
+    Param('command_timeout', 0.5, 'simulated seconds without a valid command before idle', 0.0,
+          3600.0),
+    Param('duration', 0.0, 'simulated seconds to run, then hold (0 = no limit)', 0.0, 1e6),
+    Param('publish_every', 1, 'publish odom, imu and joint states every N steps', 1, 1000),
+    Param('diagnostics_period', 1.0, 'simulated seconds between diagnostics', 0.01, 3600.0),
+    Param('seed', 0, 'seed of terrain roughness and random disturbances', 0, 2 ** 31 - 1),
+    Param('slope_deg', 0.0, 'terrain slope angle, deg', 0.0, 35.0),
+    Param('slope_heading', 0.0, 'yaw of the steepest ascent of the slope, rad', -math.pi,
+          math.pi),
+    Param('slope_start', 5.0, 'distance from the origin along the heading to the slope foot, m',
+          -1000.0, 1000.0),
+    Param('roughness_class', 'none', 'ISO 8608 road class', choices=ROUGHNESS),
+    Param('friction_flat', 0.9, 'tire-ground friction coefficient on the flat', 0.01, 2.0),
+    Param('friction_slope', 0.9, 'tire-ground friction coefficient on the slope', 0.01, 2.0),
+    Param('initial_x', 0.0, 'initial CoM x in odom, m', -1000.0, 1000.0),
+    Param('initial_y', 0.0, 'initial CoM y in odom, m', -1000.0, 1000.0),
+    Param('initial_yaw', 0.0, 'initial yaw, rad', -math.pi, math.pi),
+    Param('initial_arms', 'folded', 'initial arm configuration', choices=('folded', 'unfolded')),
+    Param('disturbance_force', 0.0, 'scenario disturbance magnitude at the CoM, N', 0.0, 500.0),
+    Param('disturbance_start', 0.0, 'simulated time the scenario disturbance starts, s', 0.0,
+          1e6),
+    Param('disturbance_duration', 0.0, 'its duration, s (0 = until the end)', 0.0, 1e6),
+    Param('max_disturbance_force', 500.0, 'largest accepted /landair/disturbance force, N', 0.0,
+          1e4),
+    Param('max_disturbance_torque', 200.0, 'largest accepted disturbance torque, N m', 0.0, 1e4),
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class PlantNodeConfig:
+    plant_config: str
+    physics_rate_hz: float
+    control_rate_hz: float
+    stepping: str
+    lockstep_inputs: str
+    rate_factor: float
+    resend_period: float
+    command_timeout: float
+    duration: float
+    publish_every: int
+    diagnostics_period: float
+    seed: int
+    slope_deg: float
+    slope_heading: float
+    slope_start: float
+    roughness_class: str
+    friction_flat: float
+    friction_slope: float
+    initial_x: float
+    initial_y: float
+    initial_yaw: float
+    initial_arms: str
+    disturbance_force: float
+    disturbance_start: float
+    disturbance_duration: float
+    max_disturbance_force: float
+    max_disturbance_torque: float
+
+
+class RejectionCounter:
+    """Counts rejected commands per field (published on /diagnostics)."""
+
+    def __init__(self):
+        self.by_field = {}
+        self.total = 0
+
+    def add(self, topic, field):
+        key = f'{topic}.{field}'
+        self.by_field[key] = self.by_field.get(key, 0) + 1
+        self.total += 1
+
+
+class PlantNode(Node):
+
+    def __init__(self, **kwargs):
+        super().__init__('plant', **kwargs)
+        self.cfg = PlantNodeConfig(**declare(self, PARAMS))
+        cfg = self.cfg
+        try:
+            self.params = load_plant_params(cfg.plant_config or None)
+        except (ParameterError, OSError) as exc:
+            raise ConfigError(f"plant_config '{cfg.plant_config}': {exc}") from exc
+        terrain = Terrain(TerrainParams(
+            slope_deg=cfg.slope_deg, slope_heading=cfg.slope_heading, slope_start=cfg.slope_start,
+            roughness_class=None if cfg.roughness_class == 'none' else cfg.roughness_class,
+            friction_flat=cfg.friction_flat, friction_slope=cfg.friction_slope, seed=cfg.seed))
+        self.plant = Plant(self.params, terrain, physics_rate_hz=cfg.physics_rate_hz,
+                           control_rate_hz=cfg.control_rate_hz)
+        self.plant.reset(position=(cfg.initial_x, cfg.initial_y, None), yaw=cfg.initial_yaw,
+                         arms=cfg.initial_arms, on_ground=True)
+        self.limits = Limits(
+            max_rotor_speed=self.params.max_rotor_speed,
+            max_drive_torque=self.params.chassis.drive_torque_max,
+            max_wheel_speed=self.params.chassis.drive_no_load_speed,
+            max_steering_angle=self.params.chassis.max_steering_angle,
+            max_fold_angle=float(np.max(self.params.folded_angles)) + 1e-9)
+        rng = np.random.default_rng(cfg.seed)
+        self.scenario_force = (random_disturbance(rng, cfg.disturbance_force)
+                               if cfg.disturbance_force > 0.0 else np.zeros(3))
+
+        # Commands in force and their bookkeeping.
+        self.actuator = ActuatorInput.idle()
+        out = self.plant.output()
+        self.servo = ServoInput(fold_target=np.array(out.arm_fold_angle, dtype=float),
+                                lock_engage=np.ones(4, dtype=bool))
+        self.last_valid_actuator = 0.0
+        self.last_valid_servo = 0.0
+        self.topic_force = np.zeros(3)
+        self.topic_torque = np.zeros(3)
+        self.rejected = RejectionCounter()
+        self.fault = ''
+        self.gate = StepGate(cfg.lockstep_inputs.split(','))
+        self.next_diagnostics = 0.0
+        self.done = False
+
+        self.pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, qos.CLOCK)
+        self.pub_state = self.create_publisher(PlantState, topics.PLANT_STATE, qos.STATE)
+        self.pub_odom = self.create_publisher(Odometry, topics.ODOM, qos.STATE)
+        self.pub_imu = self.create_publisher(Imu, topics.IMU, qos.STATE)
+        self.pub_joints = self.create_publisher(JointState, topics.JOINT_STATES, qos.STATE)
+        self.pub_servo = self.create_publisher(ServoFeedback, topics.SERVO_FEEDBACK, qos.STATE)
+        self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.EVENTS)
+        self.create_subscription(ActuatorCommand, topics.ACTUATOR_COMMAND, self.on_actuator,
+                                 qos.COMMAND)
+        self.create_subscription(ServoCommand, topics.SERVO_COMMAND, self.on_servo, qos.COMMAND)
+        self.create_subscription(WrenchStamped, topics.DISTURBANCE, self.on_disturbance,
+                                 qos.COMMAND)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        if cfg.stepping == 'lockstep':
+            self.create_timer(cfg.resend_period, self.resend, clock=steady)
+        else:
+            self.create_timer(self.plant.dt_control / cfg.rate_factor, self.free_run_tick,
+                              clock=steady)
+        self.publish_output(self.plant.output())
+        self.get_logger().info(
+            f'plant up: {cfg.stepping}, physics {cfg.physics_rate_hz:g} Hz, control '
+            f'{cfg.control_rate_hz:g} Hz ({self.plant.substeps} substeps), slope '
+            f'{cfg.slope_deg:g} deg, arms {cfg.initial_arms}')
+
+    # -- inputs -------------------------------------------------------------------------------
+    def reject(self, topic, exc):
+        self.rejected.add(topic, exc.field)
+        self.get_logger().error(f'rejected {topic} (held the last valid command): {exc}',
+                                throttle_duration_sec=1.0)
+
+    def on_actuator(self, msg):
+        try:
+            speeds, mode, torque, wheel, steer, brake = check_actuator(
+                self.limits, msg.rotor_speed, msg.drive_mode, msg.drive_torque, msg.wheel_speed,
+                msg.steering_angle, msg.brake)
+        except CommandRejected as exc:
+            self.reject('actuator_command', exc)
+        else:
+            self.actuator = ActuatorInput(rotor_speed=np.array(speeds), drive_mode=mode,
+                                          drive_torque=torque, wheel_speed=wheel,
+                                          steering_angle=steer, brake=brake)
+            self.last_valid_actuator = self.plant.time
+        self.answer('actuator', msg.step)
+
+    def on_servo(self, msg):
+        try:
+            targets, locks = check_servo(self.limits, msg.fold_target, msg.lock_engage)
+        except CommandRejected as exc:
+            self.reject('servo_command', exc)
+        else:
+            self.servo = ServoInput(fold_target=np.array(targets),
+                                    lock_engage=np.array(locks, dtype=bool))
+            self.last_valid_servo = self.plant.time
+        self.answer('servo', msg.step)
+
+    def on_disturbance(self, msg):
+        w = msg.wrench
+        try:
+            force, torque = check_disturbance(
+                (w.force.x, w.force.y, w.force.z), (w.torque.x, w.torque.y, w.torque.z),
+                msg.header.frame_id, self.cfg.max_disturbance_force,
+                self.cfg.max_disturbance_torque)
+        except CommandRejected as exc:
+            self.reject('disturbance', exc)
+            return
+        self.topic_force = np.array(force)
+        self.topic_torque = np.array(torque)
+
+    def answer(self, name, step):
+        if self.cfg.stepping != 'lockstep' or name not in self.gate.required or self.done:
+            return
+        try:
+            complete = self.gate.offer(name, step, True)
+        except LockstepError as exc:
+            self.get_logger().error(str(exc), throttle_duration_sec=1.0)
+            return
+        if complete:
+            self.gate.take()
+            self.advance()
+
+    # -- stepping -----------------------------------------------------------------------------
+    def inputs_in_force(self):
+        t = self.plant.time
+        timeout = self.cfg.command_timeout
+        actuator = self.actuator
+        if timeout > 0.0 and t - self.last_valid_actuator > timeout:
+            actuator = ActuatorInput.idle()
+        force = self.topic_force.copy()
+        start = self.cfg.disturbance_start
+        end = start + self.cfg.disturbance_duration if self.cfg.disturbance_duration else math.inf
+        if start <= t < end:
+            force += self.scenario_force
+        return actuator, self.servo, Disturbance(force=force, torque=self.topic_torque.copy())
+
+    def advance(self):
+        if self.done or self.fault:
+            return
+        actuator, servo, disturbance = self.inputs_in_force()
+        try:
+            out = self.plant.step(actuator, servo, disturbance)
+        except (ValueError, FloatingPointError) as exc:
+            self.fault = f'plant integration failed at t={self.plant.time:.3f} s: {exc}'
+            self.get_logger().fatal(self.fault)
+            self.publish_diagnostics()
+            return
+        if self.cfg.duration and self.plant.time >= self.cfg.duration - 1e-12:
+            self.done = True
+            self.get_logger().info(f'reached duration {self.cfg.duration:g} s; holding')
+        self.publish_output(out)
+
+    def free_run_tick(self):
+        self.advance()
+
+    def resend(self):
+        if not self.done and not self.fault and self.gate.missing():
+            self.publish_output(self.plant.output(), only_state=True)
+
+    # -- outputs ------------------------------------------------------------------------------
+    def publish_output(self, out, only_state=False):
+        stamp = conversions.time_msg(out.t)
+        self.pub_clock.publish(ClockMsg(clock=stamp))
+        if not only_state:
+            self.pub_servo.publish(conversions.servo_feedback_msg(out, stamp))
+            if out.step % self.cfg.publish_every == 0:
+                self.pub_odom.publish(conversions.odometry_msg(out, stamp))
+                self.pub_imu.publish(conversions.imu_msg(out, stamp))
+                self.pub_joints.publish(conversions.joint_state_msg(out, stamp))
+        self.pub_state.publish(conversions.plant_state_msg(out, stamp))
+        if out.t >= self.next_diagnostics:
+            self.next_diagnostics = out.t + self.cfg.diagnostics_period
+            self.publish_diagnostics()
+
+    def publish_diagnostics(self):
+        status = DiagnosticStatus(name='landair plant', hardware_id='landair_sim')
+        if self.fault:
+            status.level, status.message = DiagnosticStatus.ERROR, self.fault
+        elif self.rejected.total:
+            status.level = DiagnosticStatus.WARN
+            status.message = f'{self.rejected.total} commands rejected'
+        else:
+            status.level, status.message = DiagnosticStatus.OK, 'ok'
+        values = {'time': f'{self.plant.time:.3f}', 'step': str(self.plant.step_index),
+                  'stepping': self.cfg.stepping, 'rejected_total': str(self.rejected.total),
+                  'late_answers': str(self.gate.late)}
+        values.update({f'rejected.{k}': str(v) for k, v in sorted(self.rejected.by_field.items())})
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = conversions.time_msg(self.plant.time)
+        self.pub_diag.publish(msg)
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = PlantNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ConfigError, ParameterError) as exc:
+        rclpy.logging.get_logger('plant').fatal(f'bad configuration: {exc}')
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,155 @@
+"""System tests of the real `plant` executable (started through its ros2-run path).
+
+- Lockstep: the test answers every state k with an actuator and a servo command tagged k; the
+  plant advances exactly one control period per answered step, and every topic it publishes
+  carries monotonic simulation time.
+- Free-run: the plant steps on its own; /clock and the state stream advance monotonically.
+- Bad commands (NaN, negative rotor speed, out of range) are rejected, counted per field on
+  /diagnostics, and the node keeps running and stepping.
+"""
+import math
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from landair_msgs.msg import ActuatorCommand, PlantState, ServoCommand, ServoFeedback
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
+
+from landair_sim import qos, topics
+from landair_sim.conversions import FOLD_JOINTS, LOCK_JOINTS, time_of
+from landair_sim.process import ManagedProcess, executable_path
+from support.rosprobe import Probe
+
+STREAMS = {
+    topics.CLOCK: (Clock, qos.CLOCK, lambda m: time_of(m.clock)),
+    topics.PLANT_STATE: (PlantState, qos.STATE, lambda m: time_of(m.header.stamp)),
+    topics.ODOM: (Odometry, qos.STATE, lambda m: time_of(m.header.stamp)),
+    topics.IMU: (Imu, qos.STATE, lambda m: time_of(m.header.stamp)),
+    topics.JOINT_STATES: (JointState, qos.STATE, lambda m: time_of(m.header.stamp)),
+    topics.SERVO_FEEDBACK: (ServoFeedback, qos.STATE, lambda m: time_of(m.header.stamp)),
+}
+
+
+@pytest.fixture
+def plant(tmp_path, ros_domain, request):
+    params = getattr(request, 'param', [])
+    argv = [executable_path('landair_sim', 'plant'), '--ros-args', '-p', 'initial_arms:=folded']
+    for p in params:
+        argv += ['-p', p]
+    proc = ManagedProcess('plant', argv, env=ros_domain.env(),
+                          log_path=str(tmp_path / 'plant.log'))
+    probe = Probe('plant_test')
+    try:
+        for topic, (msg_type, profile, _) in STREAMS.items():
+            probe.collect(msg_type, topic, profile)
+        probe.collect(DiagnosticArray, topics.DIAGNOSTICS, qos.EVENTS)
+        proc.start()
+        yield proc, probe
+    finally:
+        status = proc.stop()
+        probe.close()
+        assert status == 0, f'plant exited with {status}:\n{proc.read_log()}'
+
+
+def answer_steps(proc, probe, n_steps, actuator_for=None):
+    """Act as controller and FSM: answer each new state k with commands tagged k."""
+    act_pub = probe.node.create_publisher(ActuatorCommand, topics.ACTUATOR_COMMAND, qos.COMMAND)
+    servo_pub = probe.node.create_publisher(ServoCommand, topics.SERVO_COMMAND, qos.COMMAND)
+    states = probe.received[topics.PLANT_STATE]
+    answered = set()
+
+    def answer_new():
+        for s in states:
+            if s.step not in answered or s is states[-1]:
+                answered.add(s.step)
+                cmd = actuator_for(s.step) if actuator_for else ActuatorCommand(brake=1.0)
+                cmd.step = s.step
+                cmd.header.stamp = s.header.stamp
+                servo = ServoCommand(step=s.step, header=s.header)
+                servo.fold_target = np.array(s.arm_fold_angle)
+                servo.lock_engage = [True] * 4
+                act_pub.publish(cmd)
+                servo_pub.publish(servo)
+        return states and states[-1].step >= n_steps or not proc.running()
+
+    probe.spin_until(answer_new, 60.0, f'{n_steps} lockstep steps')
+    assert proc.running(), proc.read_log()
+
+
+def assert_monotonic(probe):
+    for topic, (_, _, stamp_of) in STREAMS.items():
+        stamps = [stamp_of(m) for m in probe.received[topic]]
+        assert len(stamps) >= 2, f'too few messages on {topic}'
+        assert all(b >= a for a, b in zip(stamps, stamps[1:])), f'{topic} went back in time'
+        assert stamps[-1] > stamps[0], f'{topic} did not advance'
+
+
+def test_lockstep_steps_once_per_answer_with_monotonic_sim_time(plant):
+    proc, probe = plant
+    answer_steps(proc, probe, 50)
+    states = probe.received[topics.PLANT_STATE]
+    steps = sorted({s.step for s in states})
+    assert steps == list(range(steps[-1] + 1)), 'a step was skipped'
+    for s in states:   # t_k = k / 250 Hz exactly (integer step count, no float accumulation)
+        assert time_of(s.header.stamp) == pytest.approx(s.step / 250.0, abs=1e-9)
+    assert_monotonic(probe)
+    joints = probe.received[topics.JOINT_STATES][-1]
+    for name in FOLD_JOINTS + LOCK_JOINTS:
+        assert name in joints.name
+    locks = [joints.position[joints.name.index(n)] for n in LOCK_JOINTS]
+    assert locks == pytest.approx([1.0] * 4)
+
+
+def test_lockstep_waits_without_answers(plant):
+    proc, probe = plant
+    probe.spin_until(lambda: probe.received[topics.PLANT_STATE], 30.0, 'the first state')
+    probe.spin_for(1.5)   # nobody answers: the plant must not advance (it re-sends state 0)
+    assert {s.step for s in probe.received[topics.PLANT_STATE]} == {0}
+    assert len(probe.received[topics.PLANT_STATE]) >= 2, 'state 0 was not re-sent'
+
+
+@pytest.mark.parametrize('plant', [['stepping:=free_run', 'rate_factor:=4.0']], indirect=True)
+def test_free_run_advances_with_monotonic_sim_time(plant):
+    proc, probe = plant
+    probe.spin_until(lambda: len(probe.received[topics.PLANT_STATE]) > 100, 60.0,
+                     '100 free-run states')
+    assert_monotonic(probe)
+    steps = [s.step for s in probe.received[topics.PLANT_STATE]]
+    assert steps == sorted(steps) and len(set(steps)) == len(steps)
+
+
+def bad_command(step):
+    cmd = ActuatorCommand(brake=1.0)
+    if step % 10 == 3:
+        cmd.rotor_speed = [0.0, math.nan, 0.0, 0.0]
+    elif step % 10 == 6:
+        cmd.rotor_speed = [0.0, 0.0, -5.0, 0.0]
+    elif step % 10 == 9:
+        cmd.brake = 7.0
+    return cmd
+
+
+def test_bad_commands_are_rejected_counted_and_the_plant_keeps_running(plant):
+    proc, probe = plant
+    # 300 steps = 1.2 s: past the plant's 1 s diagnostics period.
+    answer_steps(proc, probe, 300, actuator_for=bad_command)
+    probe.spin_until(lambda: any(_rejections(d) for d in probe.received[topics.DIAGNOSTICS]),
+                     20.0, 'diagnostics with rejections')
+    counts = _rejections(probe.received[topics.DIAGNOSTICS][-1])
+    assert counts.get('actuator_command.rotor_speed[1]', 0) >= 20
+    assert counts.get('actuator_command.rotor_speed[2]', 0) >= 20
+    assert counts.get('actuator_command.brake', 0) >= 20
+    last = probe.received[topics.PLANT_STATE][-1]
+    assert all(math.isfinite(w) for w in last.rotor_speed)
+    assert 'rejected actuator_command' in proc.read_log()
+
+
+def _rejections(diag):
+    out = {}
+    for status in diag.status:
+        for kv in status.values:
+            if kv.key.startswith('rejected.'):
+                out[kv.key[len('rejected.'):]] = int(kv.value)
+    return out
