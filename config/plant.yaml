@@ -32,8 +32,8 @@ plant:
       ground_effect_z_min: 0.15      # estimate: clamp of the ground-effect height, R/2.2 > R/4, below any hub height on wheels
       motor_torque_max: 5.0          # paper Table I: flight motor max torque 5 N m
     chassis:
-      wheel_x_front: 0.27            # estimate: strut attachment x (chassis frame), wheelbase 0.56 m
-      wheel_x_rear: -0.29            # estimate: rear axle slightly further from the CoM (front carries a bit more)
+      wheel_x_front: 0.28            # estimate: strut attachment x (chassis frame), wheelbase 0.56 m
+      wheel_x_rear: -0.28            # estimate: symmetric, so the unfolded CoM is centred between the rotors (hover trim)
       wheel_y: 0.20                  # estimate: half track 0.20 m (track 0.40 m inside the 0.47 m body)
       wheel_attach_z: -0.05          # estimate: strut top 0.05 m below the body cuboid centre
       wheel_radius: 0.10             # estimate: 200 mm wheels (15.1 m/s -> 151 rad/s)

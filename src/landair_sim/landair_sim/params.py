@@ -163,8 +163,8 @@ class RotorParams:
 @dataclasses.dataclass(frozen=True)
 class ChassisParams:
     """Wheels (attachment points of the struts in the chassis frame), steering, drive, brakes."""
-    wheel_x_front: float = _p(0.27, 0.05, 3.0, 'm')
-    wheel_x_rear: float = _p(-0.29, -3.0, -0.05, 'm')
+    wheel_x_front: float = _p(0.28, 0.05, 3.0, 'm')
+    wheel_x_rear: float = _p(-0.28, -3.0, -0.05, 'm')
     wheel_y: float = _p(0.20, 0.05, 2.0, 'm')
     wheel_attach_z: float = _p(-0.05, -2.0, 1.0, 'm')
     wheel_radius: float = _p(0.10, 0.02, 1.0, 'm')

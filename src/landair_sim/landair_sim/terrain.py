@@ -48,8 +48,8 @@ _RANGES = {
     'slope_deg': (0.0, 35.0, 'deg'),
     'slope_heading': (-math.pi, math.pi, 'rad'),
     'slope_start': (-1000.0, 1000.0, 'm'),
-    'friction_flat': (0.01, 2.0, '1'),
-    'friction_slope': (0.01, 2.0, '1'),
+    'friction_flat': (0.0, 2.0, '1'),
+    'friction_slope': (0.0, 2.0, '1'),
     'seed': (0, 2 ** 32 - 1, '1'),
     'roughness_resolution': (0.005, 1.0, 'm'),
     'roughness_grid_points': (16, 4096, '1'),
@@ -215,6 +215,12 @@ class Terrain:
             r, rx, ry = self._roughness(x, y)
             return h + r, gx + rx, gy + ry
         return h, gx, gy
+
+    def surface(self, x, y):
+        """(h, dh/dx, dh/dy, mu) at (x, y) in one call (the plant's contact model)."""
+        h, gx, gy = self.height_gradient(x, y)
+        d = x * self._ch + y * self._sh - self._d0
+        return h, gx, gy, (self._mu_slope if d > 0.0 else self._mu_flat)
 
     def height(self, x, y):
         """m, terrain height at (x, y)."""

@@ -1,0 +1,1120 @@
+"""The coupled land-air plant (SPEC section 2): one deterministic model integrated at a fixed
+physics step, sub-stepped inside one control period. Pure: no rclpy.
+
+State (SI, world ENU, body FLU): centre-of-mass position p (3,) and velocity v (3,) in the world,
+attitude quaternion q = [x, y, z, w] (body to world, renormalised every step), body angular
+velocity w (3,); per rotor its speed Omega (4,); per corner the suspension stroke s and rate,
+the wheel spin omega and the tire carcass deflections (longitudinal u, lateral v, see
+landair_sim.tires); the actual steering angle; the wheel-speed loop integrator; per arm the fold
+angle and rate, the tilt angle and rate (dual-axis servo) and the lock-pin travel.
+
+Model (every parameter in landair_sim.params, units there):
+
+- Rigid body: Newton-Euler of the whole robot about its centre of mass, with the inertia tensor and
+  the centre of mass of the current arm configuration (landair_sim.geometry, refreshed once per
+  control period while the arms move; they move < 0.006 rad per 4 ms period). The arms' relative
+  angular momentum about their pivots is neglected in the body's Euler equation.
+- Unsprung masses (quarter car per corner): each wheel moves along its strut (body z) with mass
+  m_u; the strut pushes body and wheel apart with k s + c s' (plus stiff end stops at s = 0 and
+  s = stroke_max). Along the strut axis the body therefore carries the sprung mass m - 4 m_u,
+  across it the whole mass (the wheels are rigid sideways). The tire is a spring-damper between
+  wheel and terrain, normal force k_t delta + c_t delta' >= 0, zero when the wheel is off the
+  ground. The tire force's component along the strut acts on the wheel, the rest on the body at
+  the contact point.
+- Rotors: T = c_T Omega^2 * ground-effect ratio (landair_sim.aero, per rotor from its own height
+  above the terrain below it and the horizontal speed), Q = c_Q Omega^2, first-order lag to the
+  command limited by the motor torque (|Q + J_r Omega'| <= motor_torque_max), reaction torque
+  -dir (Q + J_r Omega') n on the body, gyroscopic torque -w x sum(J_r dir Omega n).
+- Aero: linear damping -D v in body axes and -D_rot w, quadratic drag -1/2 rho c_w A |v| v.
+- Chassis: Ackermann front steering (rate-limited bicycle angle), rear-wheel drive torque split
+  equally (open differential), fading to zero at drive_no_load_speed; wheel-speed mode: a PI loop
+  on the mean rear wheel speed; brakes on all four wheels as a stiction model (a braked wheel that
+  can be held within one step is held exactly, so a parked car does not creep); rolling resistance
+  -c_rr F_N r tanh(omega r / v_eps) on each wheel. Magic-formula tires (landair_sim.tires).
+- Arms: fold about a vertical axis and tilt about the horizontal axis across the arm, each driven
+  by the servo's velocity loop within +-torque_max and +-rate_max, with end stops. The tilt target
+  follows the fold angle (staggered folding). Thrust acts on the tilt axis with lever L (an
+  unlocked arm with a spinning rotor is pushed up when T L exceeds the servo torque plus the arm's
+  weight moment); drag torque and apparent gravity act too. A lock pin whose travel exceeds
+  pin_block_travel makes the arm rigid. The pin moves at 1 / pin_stroke_time; it passes the block
+  travel only if the arm is within lock_tolerance of a lock position (unfolded, or folded with its
+  folded tilt; the pin's chamfer then centres the arm exactly), otherwise it stalls there.
+
+Integrator: semi-implicit (symplectic) Euler at dt_physics: forces from the state at step n,
+velocities to n+1, then positions and deflections from the new velocities (the tire deflections
+use the contact-point velocities recomputed with the new body and wheel velocities). It costs one
+force evaluation per step (RK4 would cost four, and the speed target allows one), is symplectic
+(bounded energy error for the undamped springs, see the energy test) and is stable for w dt < 2;
+the stiffest mode, a wheel on tire spring + suspension + end stop, has w = sqrt((k_t + k_s +
+k_stop) / m_u) = 298 rad/s, so w dt = 0.30 at 1 kHz (margin 6.7). The constructor refuses a
+physics rate with w dt > 1. The rotor lag uses the exact discrete first-order response.
+
+Determinism: plain float arithmetic in a fixed order, no clocks, no hashing-dependent iteration.
+"""
+import dataclasses
+import math
+
+import numpy as np
+
+from landair_sim import geometry
+from landair_sim.params import PlantParams
+from landair_sim.terrain import Terrain
+
+# drive_mode values, as in landair_msgs/ActuatorCommand.msg
+DRIVE_TORQUE = 0
+DRIVE_WHEEL_SPEED = 1
+
+
+def _vec(value, n, name, dtype=float):
+    """Validated (n,) numpy array (used outside the hot path)."""
+    try:
+        arr = np.asarray(value, dtype=dtype)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f'{name} must be a sequence of {n} numbers, got {value!r}') from exc
+    if arr.shape != (n,):
+        raise ValueError(f'{name} must have shape ({n},), got shape {arr.shape}')
+    if dtype is float and not np.all(np.isfinite(arr)):
+        raise ValueError(f'{name} must be finite, got {value!r}')
+    return arr
+
+
+def _floats(value, n, name):
+    """list of n finite floats from a list, tuple or (n,) array; ValueError naming the field."""
+    if isinstance(value, np.ndarray):
+        if value.shape != (n,):
+            raise ValueError(f'{name} must have shape ({n},), got shape {value.shape}')
+        items = value.tolist()
+    elif isinstance(value, (list, tuple)):
+        if len(value) != n:
+            raise ValueError(f'{name} must have shape ({n},), got length {len(value)}')
+        items = value
+    else:
+        raise ValueError(f'{name} must be a sequence of {n} numbers, got {value!r}')
+    out = []
+    for item in items:
+        if isinstance(item, float):
+            f = item
+        elif isinstance(item, (int, np.number)) and not isinstance(item, (bool, np.bool_)):
+            f = float(item)
+        else:
+            raise ValueError(f'{name} must hold {n} numbers, got {value!r}')
+        if f - f != 0.0:
+            raise ValueError(f'{name} must be finite, got {value!r}')
+        out.append(f)
+    return out
+
+
+def _scalar(value, name):
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.number)):
+        raise ValueError(f'{name} must be a number, got {value!r}')
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValueError(f'{name} must be finite, got {value!r}')
+    return v
+
+
+def _in_range(value, lo, hi, name, unit):
+    if not lo <= value <= hi:
+        raise ValueError(f'{name} = {value!r} outside allowed range [{lo}, {hi}] {unit}')
+
+
+@dataclasses.dataclass(frozen=True)
+class ActuatorInput:
+    """Actuator command for one control period (landair_msgs/ActuatorCommand without header).
+
+    rotor_speed (4,) rad/s in [0, max_rotor_speed]; drive_mode DRIVE_TORQUE or
+    DRIVE_WHEEL_SPEED; drive_torque N m (total rear axle) in [-drive_torque_max, +max];
+    wheel_speed rad/s (rear target) in [-drive_no_load_speed, +...]; steering_angle rad (bicycle,
+    + = left) in [-max_steering_angle, +...]; brake in [0, 1].
+    """
+    rotor_speed: tuple = (0.0, 0.0, 0.0, 0.0)
+    drive_mode: int = DRIVE_TORQUE
+    drive_torque: float = 0.0
+    wheel_speed: float = 0.0
+    steering_angle: float = 0.0
+    brake: float = 0.0
+
+    @classmethod
+    def idle(cls):
+        """Rotors stopped, no drive torque, no steering, brakes released."""
+        return cls()
+
+
+@dataclasses.dataclass(frozen=True)
+class ServoInput:
+    """Arm servo command (landair_msgs/ServoCommand without header): fold_target (4,) rad in
+    [0, folded_angle], lock_engage (4,) bool."""
+    fold_target: tuple = (0.0, 0.0, 0.0, 0.0)
+    lock_engage: tuple = (True, True, True, True)
+
+    @classmethod
+    def hold(cls, angles):
+        """Hold the given fold angles (4,) with all pins engaged."""
+        return cls(tuple(float(a) for a in angles), (True, True, True, True))
+
+
+@dataclasses.dataclass(frozen=True)
+class Disturbance:
+    """External force (3,) N at the centre of mass in the world frame, torque (3,) N m in body."""
+    force: tuple = (0.0, 0.0, 0.0)
+    torque: tuple = (0.0, 0.0, 0.0)
+
+    @classmethod
+    def none(cls):
+        return cls()
+
+
+def random_disturbance(rng, magnitude):
+    """(3,) N, a force of the given magnitude (N >= 0) in a direction uniform on the sphere."""
+    if not isinstance(rng, np.random.Generator):
+        raise ValueError('rng must be a numpy.random.Generator')
+    mag = _scalar(magnitude, 'magnitude')
+    _in_range(mag, 0.0, math.inf, 'magnitude', 'N')
+    while True:
+        d = rng.standard_normal(3)
+        norm = float(np.linalg.norm(d))
+        if norm > 1e-9:
+            return mag * d / norm
+
+
+@dataclasses.dataclass(frozen=True)
+class PlantOutput:
+    """Plant state at one instant; names mirror landair_msgs/PlantState.msg where they exist.
+
+    t s; step int; position (3,) m (centre of mass, world); quaternion (4,) xyzw body->world;
+    velocity_body (3,) m/s; angular_velocity_body (3,) rad/s; velocity_world (3,) m/s;
+    specific_force (3,) m/s^2 body (accelerometer); per arm (4,): arm_fold_angle rad,
+    arm_fold_rate rad/s, arm_servo_torque N m (fold axis), lock_pin 1; per rotor (4,):
+    rotor_speed rad/s, rotor_thrust N, rotor_height m, ground_effect_ratio 1; rotor_position
+    (4,3) m world; per wheel (4,): wheel_speed rad/s, suspension_stroke m, suspension_rate m/s,
+    tire_normal_force N, wheel_contact bool; steering_angle rad; front_wheel_steer (2,) rad;
+    height_above_ground m; terrain_height m; terrain_normal (3,); span m; projected_area m^2;
+    total_mass kg; disturbance_force (3,) N world; disturbance_torque (3,) N m body; roll, pitch,
+    yaw rad (ZYX Euler, output only); pin_engaged, pin_retracted, fold_saturated (4,) bool; extra:
+    arm_tilt_angle, arm_tilt_rate, arm_tilt_servo_torque (4,), wheel_position (4,3) m world
+    (wheel centres).
+    """
+    t: float
+    step: int
+    position: np.ndarray
+    quaternion: np.ndarray
+    velocity_body: np.ndarray
+    angular_velocity_body: np.ndarray
+    velocity_world: np.ndarray
+    specific_force: np.ndarray
+    arm_fold_angle: np.ndarray
+    arm_fold_rate: np.ndarray
+    arm_servo_torque: np.ndarray
+    lock_pin: np.ndarray
+    rotor_speed: np.ndarray
+    rotor_thrust: np.ndarray
+    rotor_height: np.ndarray
+    ground_effect_ratio: np.ndarray
+    rotor_position: np.ndarray
+    wheel_speed: np.ndarray
+    steering_angle: float
+    front_wheel_steer: np.ndarray
+    suspension_stroke: np.ndarray
+    suspension_rate: np.ndarray
+    tire_normal_force: np.ndarray
+    wheel_contact: np.ndarray
+    height_above_ground: float
+    terrain_height: float
+    terrain_normal: np.ndarray
+    span: float
+    projected_area: float
+    total_mass: float
+    disturbance_force: np.ndarray
+    disturbance_torque: np.ndarray
+    roll: float
+    pitch: float
+    yaw: float
+    pin_engaged: np.ndarray
+    pin_retracted: np.ndarray
+    fold_saturated: np.ndarray
+    arm_tilt_angle: np.ndarray
+    arm_tilt_rate: np.ndarray
+    arm_tilt_servo_torque: np.ndarray
+    wheel_position: np.ndarray
+
+
+def _quat_from_matrix(m):
+    """[x, y, z, w] of a rotation matrix (3,3) (Shepperd's method)."""
+    tr = m[0][0] + m[1][1] + m[2][2]
+    if tr > 0.0:
+        s = math.sqrt(tr + 1.0) * 2.0
+        q = [(m[2][1] - m[1][2]) / s, (m[0][2] - m[2][0]) / s, (m[1][0] - m[0][1]) / s, 0.25 * s]
+    elif m[0][0] > m[1][1] and m[0][0] > m[2][2]:
+        s = math.sqrt(1.0 + m[0][0] - m[1][1] - m[2][2]) * 2.0
+        q = [0.25 * s, (m[0][1] + m[1][0]) / s, (m[0][2] + m[2][0]) / s, (m[2][1] - m[1][2]) / s]
+    elif m[1][1] > m[2][2]:
+        s = math.sqrt(1.0 + m[1][1] - m[0][0] - m[2][2]) * 2.0
+        q = [(m[0][1] + m[1][0]) / s, 0.25 * s, (m[1][2] + m[2][1]) / s, (m[0][2] - m[2][0]) / s]
+    else:
+        s = math.sqrt(1.0 + m[2][2] - m[0][0] - m[1][1]) * 2.0
+        q = [(m[0][2] + m[2][0]) / s, (m[1][2] + m[2][1]) / s, 0.25 * s, (m[1][0] - m[0][1]) / s]
+    n = math.sqrt(sum(c * c for c in q))
+    return [c / n for c in q]
+
+
+def _rot(q):
+    """Rotation matrix (list of rows) of q = [x, y, z, w]."""
+    x, y, z, w = q
+    return [[1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w)],
+            [2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w)],
+            [2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y)]]
+
+
+class Plant:
+    """The coupled plant. See the module docstring for the model and the integrator."""
+
+    def __init__(self, params, terrain, physics_rate_hz=1000.0, control_rate_hz=250.0):
+        if not isinstance(params, PlantParams):
+            raise ValueError('params must be a landair_sim.params.PlantParams')
+        if not isinstance(terrain, Terrain):
+            raise ValueError('terrain must be a landair_sim.terrain.Terrain')
+        fp = _scalar(physics_rate_hz, 'physics_rate_hz')
+        fc = _scalar(control_rate_hz, 'control_rate_hz')
+        if not (fp > 0.0 and fc > 0.0):
+            raise ValueError(f'physics_rate_hz = {fp} and control_rate_hz = {fc} must be > 0')
+        ratio = fp / fc
+        n = int(round(ratio))
+        if n < 1 or abs(ratio - n) > 1e-9 * ratio:
+            raise ValueError(f'physics_rate_hz = {fp} Hz must be an integer multiple of '
+                             f'control_rate_hz = {fc} Hz (ratio {ratio})')
+        self.params = params
+        self.terrain = terrain
+        self.physics_rate_hz = fp
+        self.control_rate_hz = fc
+        self.substeps = n
+        self.dt_control = 1.0 / fc
+        self.dt_physics = self.dt_control / n
+        sp = params.suspension
+        stiff = math.sqrt((params.tires.vertical_stiffness + sp.stiffness + sp.stop_stiffness)
+                          / sp.unsprung_mass)
+        if stiff * self.dt_physics > 1.0:
+            raise ValueError(
+                f'physics_rate_hz = {fp} Hz is too low for the stiffest mode (wheel on tire, '
+                f'suspension and stop springs, {stiff:.0f} rad/s): need omega*dt <= 1, i.e. '
+                f'physics_rate_hz >= {stiff:.0f}')
+        self._setup_constants()
+        self.reset()
+
+    # ------------------------------------------------------------------ set-up
+    def _setup_constants(self):
+        p = self.params
+        self._m = p.mass
+        self._ms = p.sprung_mass
+        self._mu = p.suspension.unsprung_mass
+        self._g = p.gravity
+        self._folded = list(p.folded_angles)
+        self._folded_tilt = list(p.folded_tilts)
+        self._L = geometry.arm_length(p)
+        self._J_arm = geometry.arm_inertia_about_pivot(p)
+        self._psi0 = [float(a) for a in geometry.unfolded_azimuths(p)]
+        self._v_i = p.hover_induced_velocity
+        self._rotor_alpha = 1.0 - math.exp(-self.dt_physics / p.rotors.motor_time_constant)
+        self._spin = list(p.rotors.spin_direction)
+
+    def _refresh_geometry(self):
+        """Recompute the arm-dependent geometry (numpy, once per control period at most)."""
+        p = self.params
+        key = tuple(self._phi) + tuple(self._beta)
+        if key == self._geom_key:
+            return
+        self._geom_key = key
+        phi = np.array(self._phi)
+        beta = np.array(self._beta)
+        self._rp = geometry.rotor_positions_body(p, phi, beta).tolist()
+        self._ra = geometry.rotor_axes_body(p, phi, beta).tolist()
+        self._wa = geometry.wheel_positions_body(p, phi, beta).tolist()
+        inertia = geometry.inertia_tensor(p, phi, beta)
+        self._I = inertia.tolist()
+        self._Iinv = np.linalg.inv(inertia).tolist()
+        self._span = geometry.span(p, phi, beta)
+        self._area = geometry.projected_area(p, phi, beta)
+
+    def _lock_positions(self, i):
+        return ((0.0, 0.0), (self._folded[i], self._folded_tilt[i]))
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, position=(0.0, 0.0, None), yaw=0.0, arms='unfolded', on_ground=True,
+              rotor_speed=None):
+        """Start a new run at step 0.
+
+        position: (x, y, z) m of the centre of mass; z must be None when on_ground (the robot is
+        placed on its wheels at near static equilibrium, body z along the terrain normal) and a
+        number otherwise (wheels hanging at full extension). yaw: rad, heading of body x (on a
+        slope: projected on the terrain plane). arms: 'unfolded', 'folded' or (4,) fold angles
+        rad (tilts follow the servo schedule); pins are engaged on arms at a lock position,
+        retracted otherwise. rotor_speed: None (stopped) or (4,) rad/s initial rotor speeds.
+        Returns the PlantOutput at t = 0.
+        """
+        p = self.params
+        if isinstance(position, (str, bytes)) or len(position) != 3:
+            raise ValueError(f'position must be (x, y, z or None), got {position!r}')
+        x = _scalar(position[0], 'position[0]')
+        y = _scalar(position[1], 'position[1]')
+        yaw = _scalar(yaw, 'yaw')
+        if isinstance(arms, str):
+            if arms == 'unfolded':
+                phi = [0.0] * 4
+            elif arms == 'folded':
+                phi = list(self._folded)
+            else:
+                raise ValueError(f"arms must be 'unfolded', 'folded' or (4,) angles, got {arms!r}")
+        else:
+            phi = _vec(arms, 4, 'arms').tolist()
+            for i, a in enumerate(phi):
+                _in_range(a, 0.0, self._folded[i], f'arms[{i}]', 'rad')
+        self._phi = phi
+        self._beta = [self._folded_tilt[i] * min(max(phi[i] / self._folded[i], 0.0), 1.0)
+                      for i in range(4)]
+        self._phid = [0.0] * 4
+        self._betad = [0.0] * 4
+        self._fold_target = list(phi)
+        self._pin = []
+        for i in range(4):
+            at_lock = any(abs(phi[i] - a) < 1e-12 and abs(self._beta[i] - b) < 1e-12
+                          for a, b in self._lock_positions(i))
+            self._pin.append(1.0 if at_lock else 0.0)
+        self._geom_key = None
+        self._refresh_geometry()
+
+        if rotor_speed is None:
+            self._om = [0.0] * 4
+        else:
+            self._om = _vec(rotor_speed, 4, 'rotor_speed').tolist()
+            for i, w in enumerate(self._om):
+                _in_range(w, 0.0, p.rotors.max_speed, f'rotor_speed[{i}]', 'rad/s')
+        self._omd = [0.0] * 4
+        self._thrust = [0.0] * 4
+        self._wv = [0.0] * 3
+        self._v = [0.0] * 3
+        self._wheel = [0.0] * 4
+        self._u = [0.0] * 4
+        self._yb = [0.0] * 4
+        self._sd = [0.0] * 4
+        self._delta = 0.0
+        self._steer = (0.0, 0.0)
+        self._wheel_int = 0.0
+        self._fn = [0.0] * 4
+        self._contact = [False] * 4
+        self._servo_tau = [0.0] * 4
+        self._tilt_tau = [0.0] * 4
+        self._dist_f = [0.0] * 3
+        self._dist_t = [0.0] * 3
+        self.step_index = 0
+
+        if on_ground:
+            if position[2] is not None:
+                raise ValueError('position z must be None when on_ground=True (the plant '
+                                 'places the wheels on the terrain)')
+            self._place_on_ground(x, y, yaw)
+        else:
+            if position[2] is None:
+                raise ValueError('position z is required when on_ground=False')
+            z = _scalar(position[2], 'position[2]')
+            self._p = [x, y, z]
+            self._q = [0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0)]
+            self._s = [0.0] * 4
+        self._f_spec = [0.0, 0.0, self._g] if on_ground else [0.0, 0.0, 0.0]
+        self._out = self._make_output()
+        return self._out
+
+    def _place_on_ground(self, x, y, yaw):
+        p = self.params
+        h, gx, gy, _ = self.terrain.surface(x, y)
+        inv = 1.0 / math.sqrt(1.0 + gx * gx + gy * gy)
+        n = [-gx * inv, -gy * inv, inv]
+        hd = [math.cos(yaw), math.sin(yaw), 0.0]
+        hn = sum(a * b for a, b in zip(hd, n))
+        xb = [hd[k] - hn * n[k] for k in range(3)]
+        nx = math.sqrt(sum(c * c for c in xb))
+        xb = [c / nx for c in xb]
+        yb = [n[1] * xb[2] - n[2] * xb[1], n[2] * xb[0] - n[0] * xb[2],
+              n[0] * xb[1] - n[1] * xb[0]]
+        m = [[xb[k], yb[k], n[k]] for k in range(3)]
+        self._q = _quat_from_matrix(m)
+        # Static split of the sprung weight along the normal: front/rear by the lever arms.
+        wa = self._wa
+        xf = 0.5 * (wa[0][0] + wa[1][0])
+        xr = 0.5 * (wa[2][0] + wa[3][0])
+        w_s = self._ms * self._g * n[2]
+        share = [-xr / (xf - xr) / 2.0] * 2 + [xf / (xf - xr) / 2.0] * 2
+        sp, tp = p.suspension, p.tires
+        self._s = []
+        heights = []
+        for i in range(4):
+            fs = w_s * share[i]
+            s = min(max(fs / sp.stiffness, 0.0), sp.stroke_max)
+            self._s.append(s)
+            fn = fs + self._mu * self._g * n[2]
+            delta = fn / tp.vertical_stiffness
+            # normal distance of the centre of mass above the terrain for this corner
+            heights.append(p.chassis.wheel_radius - delta + (sp.strut_length - s) - wa[i][2])
+        hc = sum(heights) / 4.0
+        self._p = [x, y, h + hc / n[2]]
+        self._f_spec = [0.0, 0.0, self._g]
+
+    # ------------------------------------------------------------------ stepping
+    def _check_inputs(self, actuator, servo, disturbance):
+        p = self.params
+        if not isinstance(actuator, ActuatorInput):
+            raise ValueError('actuator must be an ActuatorInput')
+        if not isinstance(servo, ServoInput):
+            raise ValueError('servo must be a ServoInput')
+        if not isinstance(disturbance, Disturbance):
+            raise ValueError('disturbance must be a Disturbance')
+        om = _floats(actuator.rotor_speed, 4, 'actuator.rotor_speed')
+        for i, w in enumerate(om):
+            _in_range(w, 0.0, p.rotors.max_speed, f'actuator.rotor_speed[{i}]', 'rad/s')
+        mode = actuator.drive_mode
+        if isinstance(mode, bool) or mode not in (DRIVE_TORQUE, DRIVE_WHEEL_SPEED):
+            raise ValueError(f'actuator.drive_mode = {mode!r} must be {DRIVE_TORQUE} '
+                             f'(DRIVE_TORQUE) or {DRIVE_WHEEL_SPEED} (DRIVE_WHEEL_SPEED)')
+        ch = p.chassis
+        torque = _scalar(actuator.drive_torque, 'actuator.drive_torque')
+        _in_range(torque, -ch.drive_torque_max, ch.drive_torque_max, 'actuator.drive_torque',
+                  'N m')
+        wspeed = _scalar(actuator.wheel_speed, 'actuator.wheel_speed')
+        _in_range(wspeed, -ch.drive_no_load_speed, ch.drive_no_load_speed,
+                  'actuator.wheel_speed', 'rad/s')
+        steer = _scalar(actuator.steering_angle, 'actuator.steering_angle')
+        _in_range(steer, -ch.max_steering_angle, ch.max_steering_angle,
+                  'actuator.steering_angle', 'rad')
+        brake = _scalar(actuator.brake, 'actuator.brake')
+        _in_range(brake, 0.0, 1.0, 'actuator.brake', '1')
+        target = _floats(servo.fold_target, 4, 'servo.fold_target')
+        for i, a in enumerate(target):
+            _in_range(a, 0.0, self._folded[i], f'servo.fold_target[{i}]', 'rad')
+        lock = servo.lock_engage
+        if isinstance(lock, np.ndarray):
+            lock = lock.tolist()
+        if not isinstance(lock, (list, tuple)) or len(lock) != 4 or \
+                not all(isinstance(b, (bool, np.bool_)) for b in lock):
+            raise ValueError(f'servo.lock_engage must be 4 booleans, got {servo.lock_engage!r}')
+        force = _floats(disturbance.force, 3, 'disturbance.force')
+        torque_d = _floats(disturbance.torque, 3, 'disturbance.torque')
+        return om, int(mode), torque, wspeed, steer, brake, target, [bool(b) for b in lock], \
+            force, torque_d
+
+    def step(self, actuator, servo, disturbance):
+        """Advance exactly one control period (substeps physics steps); return the new output.
+
+        Raises ValueError naming the field for wrong-shape, non-finite or out-of-range input.
+        """
+        cmd = self._check_inputs(actuator, servo, disturbance)
+        self._dist_f = cmd[8]
+        self._fold_target = cmd[6]
+        self._dist_t = cmd[9]
+        self._refresh_geometry()
+        self._integrate(self.substeps, cmd)
+        self.step_index += 1
+        self._out = self._make_output()
+        return self._out
+
+    def output(self):
+        """The PlantOutput of the current state (as returned by the last step or reset)."""
+        return self._out
+
+    @property
+    def time(self):
+        """s, step_index * dt_control (no float accumulation)."""
+        return self.step_index * self.dt_control
+
+    # ------------------------------------------------------------------ physics
+    def _integrate(self, n_sub, cmd):
+        (om_cmd, mode, torque_cmd, wspeed_cmd, steer_cmd, brake, fold_target, lock_engage,
+         dist_f, dist_t) = cmd
+        P = self.params
+        rp_, tp, sp, ch, ae = P.rotors, P.tires, P.suspension, P.chassis, P.aero
+        dt = self.dt_physics
+        m, ms, mu_w, g = self._m, self._ms, self._mu, self._g
+        surface = self.terrain.surface
+        # geometry of this control period
+        rp, ra, wa = self._rp, self._ra, self._wa
+        (i00, i01, i02), (i10, i11, i12), (i20, i21, i22) = self._I
+        (j00, j01, j02), (j10, j11, j12), (j20, j21, j22) = self._Iinv
+        spin = self._spin
+        c_t, c_q, jr = rp_.c_T, rp_.c_Q, rp_.rotor_inertia
+        tq_max = rp_.motor_torque_max
+        alpha_r = self._rotor_alpha
+        radius = rp_.radius
+        r4sq = (radius / 4.0) ** 2
+        z_min = rp_.ground_effect_z_min
+        inv_vi2 = 1.0 / (self._v_i * self._v_i)
+        d_xy, d_z, d_rot = ae.linear_drag_xy, ae.linear_drag_z, ae.rotational_damping
+        k_quad = 0.5 * ae.air_density * ae.drag_coefficient * ae.frontal_area
+        rw = ch.wheel_radius
+        jw = ch.wheel_inertia
+        k_t, c_tire = tp.vertical_stiffness, tp.vertical_damping
+        k_s, c_s, s_max = sp.stiffness, sp.damping, sp.stroke_max
+        k_stop, c_stop = sp.stop_stiffness, sp.stop_damping
+        strut = sp.strut_length
+        bx, cx, ex, by, cy, ey = tp.B_x, tp.C_x, tp.E_x, tp.B_y, tp.C_y, tp.E_y
+        sig_x, sig_y = tp.relaxation_length_x, tp.relaxation_length_y
+        u_lim = sig_x * tp.max_slip_ratio
+        y_lim = sig_y * math.tan(tp.max_slip_angle)
+        cdx, cdy, v_low = tp.low_speed_damping_x, tp.low_speed_damping_y, tp.low_speed
+        c_rr, v_eps = ch.rolling_resistance, ch.rolling_speed_eps
+        t_brake = brake * ch.brake_torque_max
+        t_max, w0 = ch.drive_torque_max, ch.drive_no_load_speed
+        kp_w, ki_w = ch.wheel_speed_kp, ch.wheel_speed_ki
+        steer_step = ch.steering_rate * dt
+        dfx, dfy, dfz = dist_f
+        dtx, dty, dtz = dist_t
+        arms_static = all(lock_engage) and all(pv >= 1.0 for pv in self._pin)
+
+        px, py, pz = self._p
+        vx, vy, vz = self._v
+        qx, qy, qz, qw = self._q
+        wx, wy, wz = self._wv
+        om, omd, thrust = self._om, self._omd, self._thrust
+        s, sd, wheel, ub, yb = self._s, self._sd, self._wheel, self._u, self._yb
+        fn_out, contact = self._fn, self._contact
+        delta = self._delta
+        steer_l, steer_r = self._steer
+        wint = self._wheel_int
+        sin, atan = math.sin, math.atan
+        heading = ((math.cos(steer_l), math.sin(steer_l)), (math.cos(steer_r), math.sin(steer_r)),
+                   (1.0, 0.0), (1.0, 0.0))
+        # per-wheel scratch
+        tl = [None] * 4
+        tt = [None] * 4
+        fx_w = [0.0] * 4
+        for _ in range(n_sub):
+            # rotation matrix body -> world
+            xx, yy, zz = qx * qx, qy * qy, qz * qz
+            xy, xz, yz = qx * qy, qx * qz, qy * qz
+            xw, yw, zw = qx * qw, qy * qw, qz * qw
+            r00 = 1.0 - 2.0 * (yy + zz)
+            r01 = 2.0 * (xy - zw)
+            r02 = 2.0 * (xz + yw)
+            r10 = 2.0 * (xy + zw)
+            r11 = 1.0 - 2.0 * (xx + zz)
+            r12 = 2.0 * (yz - xw)
+            r20 = 2.0 * (xz - yw)
+            r21 = 2.0 * (yz + xw)
+            r22 = 1.0 - 2.0 * (xx + yy)
+            # body-frame velocity and world angular velocity
+            vbx = r00 * vx + r10 * vy + r20 * vz
+            vby = r01 * vx + r11 * vy + r21 * vz
+            vbz = r02 * vx + r12 * vy + r22 * vz
+            owx = r00 * wx + r01 * wy + r02 * wz
+            owy = r10 * wx + r11 * wy + r12 * wz
+            owz = r20 * wx + r21 * wy + r22 * wz
+            # body-frame force and torque accumulators (world force separately)
+            fbx = -d_xy * vbx
+            fby = -d_xy * vby
+            fbz = -d_z * vbz
+            mbx = dtx - d_rot * wx
+            mby = dty - d_rot * wy
+            mbz = dtz - d_rot * wz
+            vmag = math.sqrt(vx * vx + vy * vy + vz * vz)
+            fwx = dfx - k_quad * vmag * vx
+            fwy = dfy - k_quad * vmag * vy
+            fwz = dfz - k_quad * vmag * vz
+            mwx = mwy = mwz = 0.0
+            # ---- rotors
+            hx = hy = hz = 0.0
+            vh2 = (vx * vx + vy * vy) * inv_vi2
+            for i in range(4):
+                o = om[i]
+                target = om_cmd[i]
+                if o == 0.0 and target == 0.0:
+                    omd[i] = 0.0
+                    thrust[i] = 0.0
+                    continue
+                q_aero = c_q * o * o
+                # exact first-order lag, then the motor torque limit
+                acc = (target - o) * alpha_r / dt
+                tq = q_aero + jr * acc
+                if tq > tq_max:
+                    acc = (tq_max - q_aero) / jr
+                elif tq < -tq_max:
+                    acc = (-tq_max - q_aero) / jr
+                omd[i] = acc
+                rx, ry, rz = rp[i]
+                nx, ny, nz = ra[i]
+                # ground effect from the hub's height above the terrain below it
+                hub_x = px + r00 * rx + r01 * ry + r02 * rz
+                hub_y = py + r10 * rx + r11 * ry + r12 * rz
+                hub_z = pz + r20 * rx + r21 * ry + r22 * rz
+                zr = hub_z - surface(hub_x, hub_y)[0]
+                if zr < z_min:
+                    zr = z_min
+                ge = 1.0 / (1.0 - r4sq / (zr * zr) / (1.0 + vh2))
+                t = c_t * o * o * ge
+                thrust[i] = t
+                fbx += t * nx
+                fby += t * ny
+                fbz += t * nz
+                sgn = spin[i]
+                react = -sgn * (q_aero + jr * acc)
+                mbx += ry * t * nz - rz * t * ny + react * nx
+                mby += rz * t * nx - rx * t * nz + react * ny
+                mbz += rx * t * ny - ry * t * nx + react * nz
+                hj = jr * sgn * o
+                hx += hj * nx
+                hy += hj * ny
+                hz += hj * nz
+            # gyroscopic torque of the spinning rotors: -w x h
+            mbx -= wy * hz - wz * hy
+            mby -= wz * hx - wx * hz
+            mbz -= wx * hy - wy * hx
+            # ---- steering (rate-limited) and Ackermann angles
+            if delta != steer_cmd:
+                dd = steer_cmd - delta
+                if dd > steer_step:
+                    dd = steer_step
+                elif dd < -steer_step:
+                    dd = -steer_step
+                delta += dd
+                steer_l, steer_r = geometry.ackermann_angles(P, delta)
+                heading = ((math.cos(steer_l), math.sin(steer_l)),
+                           (math.cos(steer_r), math.sin(steer_r)), (1.0, 0.0), (1.0, 0.0))
+            # ---- drive torque (rear axle, open differential)
+            w_rear = 0.5 * (wheel[2] + wheel[3])
+            if mode == DRIVE_WHEEL_SPEED:
+                err = wspeed_cmd - w_rear
+                t_req = kp_w * err + ki_w * wint
+            else:
+                err = 0.0
+                t_req = torque_cmd
+            if t_req * w_rear > 0.0:
+                avail = t_max * (1.0 - abs(w_rear) / w0)
+                if avail < 0.0:
+                    avail = 0.0
+            else:
+                avail = t_max
+            if t_req > avail:
+                t_drive = avail
+            elif t_req < -avail:
+                t_drive = -avail
+            else:
+                t_drive = t_req
+                if mode == DRIVE_WHEEL_SPEED:
+                    wint += err * dt    # integrate only while unsaturated (anti-windup)
+            # ---- wheels, suspension, tires
+            e0, e1, e2 = r02, r12, r22
+            sum_fs = 0.0
+            fte_l = [0.0] * 4
+            fs_l = [0.0] * 4
+            for i in range(4):
+                ax, ay, az = wa[i]
+                si = s[i]
+                sdi = sd[i]
+                # wheel centre relative to the CoM, world axes
+                cz_b = az - (strut - si)
+                rcx = r00 * ax + r01 * ay + r02 * cz_b
+                rcy = r10 * ax + r11 * ay + r12 * cz_b
+                rcz = r20 * ax + r21 * ay + r22 * cz_b
+                # suspension force (compression positive), with end stops
+                fs = k_s * si + c_s * sdi
+                if si < 0.0:
+                    fs += k_stop * si + c_stop * sdi
+                elif si > s_max:
+                    fs += k_stop * (si - s_max) + c_stop * sdi
+                fs_l[i] = fs
+                sum_fs += fs
+                mbx += ay * fs
+                mby -= ax * fs
+                h, gx, gy, mu = surface(px + rcx, py + rcy)
+                inv = 1.0 / math.sqrt(1.0 + gx * gx + gy * gy)
+                dist = (pz + rcz - h) * inv
+                pen = rw - dist
+                if pen <= 0.0:
+                    contact[i] = False
+                    fn_out[i] = 0.0
+                    fx_w[i] = 0.0
+                    tl[i] = None
+                    ub[i] = 0.0
+                    yb[i] = 0.0
+                    continue
+                nx, ny, nz = -gx * inv, -gy * inv, inv
+                # contact-point velocity (wheel centre: body point + strut motion)
+                vcx = vx + owy * rcz - owz * rcy + e0 * sdi
+                vcy = vy + owz * rcx - owx * rcz + e1 * sdi
+                vcz = vz + owx * rcy - owy * rcx + e2 * sdi
+                vn = vcx * nx + vcy * ny + vcz * nz
+                fn = k_t * pen - c_tire * vn
+                if fn < 0.0:
+                    fn = 0.0
+                contact[i] = True
+                fn_out[i] = fn
+                # wheel heading in the world, projected on the terrain plane
+                cs, sn = heading[i]
+                fx_ = r00 * cs + r01 * sn
+                fy_ = r10 * cs + r11 * sn
+                fz_ = r20 * cs + r21 * sn
+                fdn = fx_ * nx + fy_ * ny + fz_ * nz
+                lx, ly, lz = fx_ - fdn * nx, fy_ - fdn * ny, fz_ - fdn * nz
+                ln = 1.0 / math.sqrt(lx * lx + ly * ly + lz * lz)
+                lx, ly, lz = lx * ln, ly * ln, lz * ln
+                tx, ty, tz = ny * lz - nz * ly, nz * lx - nx * lz, nx * ly - ny * lx
+                vlong = vcx * lx + vcy * ly + vcz * lz
+                vlat = vcx * tx + vcy * ty + vcz * tz
+                # magic formula on the carcass deflections, low-speed damping, friction circle
+                d_peak = mu * fn
+                # magic formula, inlined (same as landair_sim.tires.magic_formula)
+                xs = bx * ub[i] / sig_x
+                fx = d_peak * sin(cx * atan(xs - ex * (xs - atan(xs))))
+                xs = by * atan(yb[i] / sig_y)
+                fy = d_peak * sin(cy * atan(xs - ey * (xs - atan(xs))))
+                avx = abs(vlong)
+                if avx < v_low:
+                    fade = 1.0 - avx / v_low
+                    fx += cdx * fade * (wheel[i] * rw - vlong)
+                    fy -= cdy * fade * vlat
+                if fx > d_peak:
+                    fx = d_peak
+                elif fx < -d_peak:
+                    fx = -d_peak
+                lim = d_peak * d_peak - fx * fx
+                lim = math.sqrt(lim) if lim > 0.0 else 0.0
+                if fy > lim:
+                    fy = lim
+                elif fy < -lim:
+                    fy = -lim
+                fx_w[i] = fx
+                ftx = fn * nx + fx * lx + fy * tx
+                fty = fn * ny + fx * ly + fy * ty
+                ftz = fn * nz + fx * lz + fy * tz
+                fte = ftx * e0 + fty * e1 + ftz * e2
+                fte_l[i] = fte
+                # across the strut: on the body at the contact point
+                ppx, ppy, ppz = ftx - fte * e0, fty - fte * e1, ftz - fte * e2
+                cpx, cpy, cpz = rcx - rw * nx, rcy - rw * ny, rcz - rw * nz
+                fwx += ppx
+                fwy += ppy
+                fwz += ppz
+                mwx += cpy * ppz - cpz * ppy
+                mwy += cpz * ppx - cpx * ppz
+                mwz += cpx * ppy - cpy * ppx
+                # for the deflection update with the new velocities
+                tl[i] = (lx, ly, lz, rcy * lz - rcz * ly, rcz * lx - rcx * lz,
+                         rcx * ly - rcy * lx, e0 * lx + e1 * ly + e2 * lz)
+                tt[i] = (tx, ty, tz, rcy * tz - rcz * ty, rcz * tx - rcx * tz,
+                         rcx * ty - rcy * tx, e0 * tx + e1 * ty + e2 * tz)
+            # ---- translational dynamics: sprung mass along the strut axis, whole mass across
+            fwx += r00 * fbx + r01 * fby + r02 * fbz
+            fwy += r10 * fbx + r11 * fby + r12 * fbz
+            fwz += r20 * fbx + r21 * fby + r22 * fbz
+            f_e = fwx * e0 + fwy * e1 + fwz * e2
+            g_e = -g * e2
+            a_e = (f_e + sum_fs) / ms + g_e
+            gpx, gpy, gpz = fwx, fwy, fwz - m * g
+            gpe = gpx * e0 + gpy * e1 + gpz * e2
+            ax_ = (gpx - gpe * e0) / m + a_e * e0
+            ay_ = (gpy - gpe * e1) / m + a_e * e1
+            az_ = (gpz - gpe * e2) / m + a_e * e2
+            # ---- rotational dynamics: I w' = M - w x I w
+            mbx += r00 * mwx + r10 * mwy + r20 * mwz
+            mby += r01 * mwx + r11 * mwy + r21 * mwz
+            mbz += r02 * mwx + r12 * mwy + r22 * mwz
+            lwx = i00 * wx + i01 * wy + i02 * wz
+            lwy = i10 * wx + i11 * wy + i12 * wz
+            lwz = i20 * wx + i21 * wy + i22 * wz
+            tqx = mbx - (wy * lwz - wz * lwy)
+            tqy = mby - (wz * lwx - wx * lwz)
+            tqz = mbz - (wx * lwy - wy * lwx)
+            dwx = j00 * tqx + j01 * tqy + j02 * tqz
+            dwy = j10 * tqx + j11 * tqy + j12 * tqz
+            dwz = j20 * tqx + j21 * tqy + j22 * tqz
+            # ---- velocities n -> n+1
+            vx += ax_ * dt
+            vy += ay_ * dt
+            vz += az_ * dt
+            wx += dwx * dt
+            wy += dwy * dt
+            wz += dwz * dt
+            owx = r00 * wx + r01 * wy + r02 * wz
+            owy = r10 * wx + r11 * wy + r12 * wz
+            owz = r20 * wx + r21 * wy + r22 * wz
+            a_att_e = ax_ * e0 + ay_ * e1 + az_ * e2
+            wr2 = wx * wx + wy * wy + wz * wz
+            for i in range(4):
+                rax_, ray_, raz_ = wa[i]
+                # attachment-point acceleration along the strut (body z)
+                acc_e = (a_att_e + dwx * ray_ - dwy * rax_
+                         + wz * (wx * rax_ + wy * ray_ + wz * raz_) - raz_ * wr2)
+                sdd = (fte_l[i] - fs_l[i]) / mu_w + g_e - acc_e
+                sd[i] += sdd * dt
+                s[i] += sd[i] * dt
+                # wheel spin: drive, rolling resistance, tire, brake (stiction)
+                t_w = -fx_w[i] * rw
+                if i >= 2:
+                    t_w += 0.5 * t_drive
+                if contact[i] and c_rr > 0.0:
+                    t_w -= c_rr * fn_out[i] * rw * math.tanh(wheel[i] * rw / v_eps)
+                w_free = wheel[i] + t_w * dt / jw
+                if t_brake > 0.0:
+                    hold = t_brake * dt / jw
+                    if abs(w_free) <= hold:
+                        w_free = 0.0
+                    elif w_free > 0.0:
+                        w_free -= hold
+                    else:
+                        w_free += hold
+                wheel[i] = w_free
+                geo = tl[i]
+                if geo is None:
+                    continue
+                # carcass deflections with the new contact-point velocities (implicit decay)
+                vl = (geo[0] * vx + geo[1] * vy + geo[2] * vz + geo[3] * owx + geo[4] * owy
+                      + geo[5] * owz + geo[6] * sd[i])
+                gt = tt[i]
+                vt = (gt[0] * vx + gt[1] * vy + gt[2] * vz + gt[3] * owx + gt[4] * owy
+                      + gt[5] * owz + gt[6] * sd[i])
+                avl = abs(vl)
+                u = (ub[i] + dt * (w_free * rw - vl)) / (1.0 + dt * avl / sig_x)
+                ub[i] = u_lim if u > u_lim else (-u_lim if u < -u_lim else u)
+                yv = (yb[i] - dt * vt) / (1.0 + dt * avl / sig_y)
+                yb[i] = y_lim if yv > y_lim else (-y_lim if yv < -y_lim else yv)
+            # ---- positions n -> n+1
+            px += vx * dt
+            py += vy * dt
+            pz += vz * dt
+            th = math.sqrt(wr2) * dt
+            if th > 0.0:
+                k = math.sin(0.5 * th) / (th / dt)
+                dqx, dqy, dqz, dqw = wx * k, wy * k, wz * k, math.cos(0.5 * th)
+                qx, qy, qz, qw = (qw * dqx + qx * dqw + qy * dqz - qz * dqy,
+                                  qw * dqy - qx * dqz + qy * dqw + qz * dqx,
+                                  qw * dqz + qx * dqy - qy * dqx + qz * dqw,
+                                  qw * dqw - qx * dqx - qy * dqy - qz * dqz)
+                qn = 1.0 / math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+                qx, qy, qz, qw = qx * qn, qy * qn, qz * qn, qw * qn
+            for i in range(4):
+                if om[i] != 0.0 or om_cmd[i] != 0.0:
+                    o = om[i] + omd[i] * dt
+                    om[i] = o if o > 0.0 else 0.0
+            # ---- arms and lock pins
+            if not arms_static:
+                gab = (-(r00 * ax_ + r10 * ay_ + r20 * (az_ + g)),
+                       -(r01 * ax_ + r11 * ay_ + r21 * (az_ + g)),
+                       -(r02 * ax_ + r12 * ay_ + r22 * (az_ + g)))
+                self._step_arms(dt, fold_target, lock_engage, gab)
+            # specific force (accelerometer) in body axes
+            self._f_spec = [r00 * ax_ + r10 * ay_ + r20 * (az_ + g),
+                            r01 * ax_ + r11 * ay_ + r21 * (az_ + g),
+                            r02 * ax_ + r12 * ay_ + r22 * (az_ + g)]
+        self._p = [px, py, pz]
+        self._v = [vx, vy, vz]
+        self._q = [qx, qy, qz, qw]
+        self._wv = [wx, wy, wz]
+        self._delta = delta
+        self._steer = (steer_l, steer_r)
+        self._wheel_int = wint
+
+    def _servo_torque(self, target, angle, rate):
+        sv = self.params.servos
+        wd = sv.position_gain * (target - angle)
+        if wd > sv.rate_max:
+            wd = sv.rate_max
+        elif wd < -sv.rate_max:
+            wd = -sv.rate_max
+        tau = sv.velocity_gain * (wd - rate)
+        if tau > sv.torque_max:
+            tau = sv.torque_max
+        elif tau < -sv.torque_max:
+            tau = -sv.torque_max
+        return tau
+
+    def _step_arms(self, dt, fold_target, lock_engage, gab):
+        """One physics step of the four arms and pins. gab: apparent gravity (3,) body m/s^2."""
+        sv = self.params.servos
+        ar = self.params.arms
+        pin_rate = dt / sv.pin_stroke_time
+        pb = sv.pin_block_travel
+        L, J = self._L, self._J_arm
+        lump = ar.tip_mass + 0.5 * ar.arm_mass
+        for i in range(4):
+            pin = self._pin[i]
+            phi, beta = self._phi[i], self._beta[i]
+            # lock pin travel
+            if lock_engage[i]:
+                if pin < 1.0:
+                    new = min(1.0, pin + pin_rate)
+                    if pin <= pb < new:
+                        lock = None
+                        for a, b in self._lock_positions(i):
+                            if abs(phi - a) <= sv.lock_tolerance and \
+                                    abs(beta - b) <= sv.lock_tolerance:
+                                lock = (a, b)
+                        if lock is None:
+                            new = pb          # pin stalls against the arm
+                        else:                 # chamfer centres the arm, then it is rigid
+                            self._phi[i], self._beta[i] = lock
+                            self._phid[i] = self._betad[i] = 0.0
+                    pin = new
+            elif pin > 0.0:
+                pin = max(0.0, pin - pin_rate)
+            self._pin[i] = pin
+            if pin > pb:
+                self._phid[i] = self._betad[i] = 0.0
+                continue
+            phi, beta = self._phi[i], self._beta[i]
+            phid, betad = self._phid[i], self._betad[i]
+            f_end = self._folded[i]
+            beta_t = self._folded_tilt[i] * min(max(phi / f_end, 0.0), 1.0)
+            tau_f = self._servo_torque(fold_target[i], phi, phid)
+            tau_t = self._servo_torque(beta_t, beta, betad)
+            psi = self._psi0[i] + geometry.FOLD_SIGN[i] * phi
+            cp, spn, cb, sb = math.cos(psi), math.sin(psi), math.cos(beta), math.sin(beta)
+            n = (-sb * cp, -sb * spn, cb)
+            lat = (-spn, cp, 0.0)
+            g_n = gab[0] * n[0] + gab[1] * n[1] + gab[2] * n[2]
+            g_l = gab[0] * lat[0] + gab[1] * lat[1]
+            sgn = self._spin[i]
+            react = -sgn * (self.params.rotors.c_Q * self._om[i] ** 2
+                            + self.params.rotors.rotor_inertia * self._omd[i])
+            q_tilt = L * self._thrust[i] + L * lump * g_n
+            q_fold = geometry.FOLD_SIGN[i] * (L * cb * lump * g_l + react * n[2])
+            # end stops
+            if phi < 0.0:
+                q_fold += -sv.stop_stiffness * phi - sv.stop_damping * phid
+            elif phi > f_end:
+                q_fold += -sv.stop_stiffness * (phi - f_end) - sv.stop_damping * phid
+            if beta < sv.tilt_min:
+                q_tilt += -sv.stop_stiffness * (beta - sv.tilt_min) - sv.stop_damping * betad
+            elif beta > sv.tilt_max:
+                q_tilt += -sv.stop_stiffness * (beta - sv.tilt_max) - sv.stop_damping * betad
+            phid += dt * (tau_f + q_fold - sv.joint_damping * phid) / J
+            betad += dt * (tau_t + q_tilt - sv.joint_damping * betad) / J
+            self._phid[i], self._betad[i] = phid, betad
+            self._phi[i] = phi + dt * phid
+            self._beta[i] = beta + dt * betad
+            self._servo_tau[i] = tau_f
+            self._tilt_tau[i] = tau_t
+
+    # ------------------------------------------------------------------ outputs
+    def _make_output(self):
+        P = self.params
+        px, py, pz = self._p
+        q = self._q
+        R = _rot(q)
+        vx, vy, vz = self._v
+        vb = [R[0][k] * vx + R[1][k] * vy + R[2][k] * vz for k in range(3)]
+        rotor_pos = []
+        rotor_h = []
+        ge = []
+        vh = math.hypot(vx, vy)
+        for i in range(4):
+            r = self._rp[i]
+            w = [self._p[k] + R[k][0] * r[0] + R[k][1] * r[1] + R[k][2] * r[2]
+                 for k in range(3)]
+            rotor_pos.append(w)
+            zr = w[2] - self.terrain.surface(w[0], w[1])[0]
+            rotor_h.append(zr)
+            zc = max(zr, P.rotors.ground_effect_z_min)
+            q_ = P.rotors.radius / (4.0 * zc)
+            s_ = vh / self._v_i
+            ge.append(1.0 / (1.0 - q_ * q_ / (1.0 + s_ * s_)))
+        thrust = [P.rotors.c_T * self._om[i] ** 2 * ge[i] for i in range(4)]
+        wheel_pos = []
+        for i in range(4):
+            a = self._wa[i]
+            c = (a[0], a[1], a[2] - (P.suspension.strut_length - self._s[i]))
+            wheel_pos.append([self._p[k] + R[k][0] * c[0] + R[k][1] * c[1] + R[k][2] * c[2]
+                              for k in range(3)])
+        h, gx, gy, _ = self.terrain.surface(px, py)
+        inv = 1.0 / math.sqrt(1.0 + gx * gx + gy * gy)
+        # ZYX Euler angles from R
+        roll = math.atan2(R[2][1], R[2][2])
+        pitch = math.asin(max(-1.0, min(1.0, -R[2][0])))
+        yaw = math.atan2(R[1][0], R[0][0])
+        sv = P.servos
+        fold_tau, tilt_tau = [], []
+        for i in range(4):
+            # what the servo loop commands now (also while the pin holds the arm)
+            beta_t = self._folded_tilt[i] * min(max(self._phi[i] / self._folded[i], 0.0), 1.0)
+            fold_tau.append(self._servo_torque(self._fold_target[i], self._phi[i],
+                                               self._phid[i]))
+            tilt_tau.append(self._servo_torque(beta_t, self._beta[i], self._betad[i]))
+        pin = list(self._pin)
+        tmax = sv.torque_max
+        # one numpy call per shape (small arrays cost ~1 us each); rows are views
+        f4 = np.array([self._phi, self._phid, fold_tau, pin, self._om, thrust, rotor_h, ge,
+                       self._wheel, self._s, self._sd, self._fn, self._beta, self._betad,
+                       tilt_tau])
+        b4 = np.array([self._contact, [v >= 1.0 for v in pin], [v <= 0.0 for v in pin],
+                       [abs(fold_tau[i]) >= tmax or abs(tilt_tau[i]) >= tmax
+                        for i in range(4)]])
+        v3 = np.array([self._p, vb, self._wv, self._v, self._f_spec,
+                       [-gx * inv, -gy * inv, inv], self._dist_f, self._dist_t])
+        m43 = np.array([rotor_pos, wheel_pos])
+        return PlantOutput(
+            t=self.time, step=self.step_index,
+            position=v3[0], quaternion=np.array(q),
+            velocity_body=v3[1], angular_velocity_body=v3[2],
+            velocity_world=v3[3], specific_force=v3[4],
+            arm_fold_angle=f4[0], arm_fold_rate=f4[1],
+            arm_servo_torque=f4[2], lock_pin=f4[3],
+            rotor_speed=f4[4], rotor_thrust=f4[5],
+            rotor_height=f4[6], ground_effect_ratio=f4[7],
+            rotor_position=m43[0], wheel_speed=f4[8],
+            steering_angle=self._delta, front_wheel_steer=np.array(self._steer),
+            suspension_stroke=f4[9], suspension_rate=f4[10],
+            tire_normal_force=f4[11], wheel_contact=b4[0],
+            height_above_ground=pz - h, terrain_height=h,
+            terrain_normal=v3[5],
+            span=self._span, projected_area=self._area, total_mass=P.mass,
+            disturbance_force=v3[6], disturbance_torque=v3[7],
+            roll=roll, pitch=pitch, yaw=yaw,
+            pin_engaged=b4[1], pin_retracted=b4[2], fold_saturated=b4[3],
+            arm_tilt_angle=f4[12], arm_tilt_rate=f4[13],
+            arm_tilt_servo_torque=f4[14], wheel_position=m43[1])
+
+    # ------------------------------------------------------------------ energy
+    def energy(self):
+        """(kinetic, potential, elastic) J of the current state.
+
+        kinetic: body (whole mass across the strut axis, sprung mass along it), unsprung masses
+        along the struts, rotation, wheel and rotor spin, arm joint motion. potential: gravity of
+        the whole robot (unsprung masses at their actual strut positions), zero at z = 0.
+        elastic: suspension springs and end stops, tire vertical springs. The tires' tangential
+        carcass springs are not included (zero when friction is switched off).
+        """
+        P = self.params
+        R = _rot(self._q)
+        e = [R[0][2], R[1][2], R[2][2]]
+        vx, vy, vz = self._v
+        ve = vx * e[0] + vy * e[1] + vz * e[2]
+        v2 = vx * vx + vy * vy + vz * vz
+        kin = 0.5 * self._m * (v2 - ve * ve) + 0.5 * self._ms * ve * ve
+        kin += sum(0.5 * self._mu * (ve + sdi) ** 2 for sdi in self._sd)
+        w = self._wv
+        iw = [sum(self._I[r][c] * w[c] for c in range(3)) for r in range(3)]
+        kin += 0.5 * sum(w[k] * iw[k] for k in range(3))
+        kin += sum(0.5 * P.chassis.wheel_inertia * x * x for x in self._wheel)
+        kin += sum(0.5 * P.rotors.rotor_inertia * x * x for x in self._om)
+        kin += sum(0.5 * self._J_arm * (a * a + b * b) for a, b in zip(self._phid, self._betad))
+        pot = self._m * self._g * self._p[2] + sum(self._mu * self._g * e[2] * si
+                                                   for si in self._s)
+        sp = P.suspension
+        ela = 0.0
+        for i in range(4):
+            si = self._s[i]
+            ela += 0.5 * sp.stiffness * si * si
+            if si < 0.0:
+                ela += 0.5 * sp.stop_stiffness * si * si
+            elif si > sp.stroke_max:
+                ela += 0.5 * sp.stop_stiffness * (si - sp.stroke_max) ** 2
+        for i, wp in enumerate(self._wheel_centres(R)):
+            h, gx, gy, _ = self.terrain.surface(wp[0], wp[1])
+            inv = 1.0 / math.sqrt(1.0 + gx * gx + gy * gy)
+            pen = P.chassis.wheel_radius - (wp[2] - h) * inv
+            if pen > 0.0:
+                ela += 0.5 * P.tires.vertical_stiffness * pen * pen
+        return kin, pot, ela
+
+    def _wheel_centres(self, R):
+        out = []
+        for i in range(4):
+            a = self._wa[i]
+            c = (a[0], a[1], a[2] - (self.params.suspension.strut_length - self._s[i]))
+            out.append([self._p[k] + R[k][0] * c[0] + R[k][1] * c[1] + R[k][2] * c[2]
+                        for k in range(3)])
+        return out
