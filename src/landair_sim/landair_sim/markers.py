@@ -13,7 +13,9 @@ Robot markers (namespace, ids, shape):
 
 - ``body`` 0: CUBE of body.length x body.width x body.height at the chassis origin.
 - ``arm`` 0..3 (FL, FR, RL, RR): CUBE from the pivot to the rotor hub, its x axis along the arm,
-  its z axis along the rotor axis (so the fold angle and the front arms' tilt are visible).
+  its z axis along the rotor axis (so the fold angle and the front arms' tilt are visible). Given
+  the state's rotor positions, the arms end exactly there and the servo tilts (not in PlantState)
+  are recovered from them, so an arm that thrust pushes up shows it; else the nominal tilts.
 - ``rotor`` 0..3: CYLINDER disc of the propeller radius centred on the hub, axis = rotor axis.
   Green when all four pins are engaged, else red for an arm whose pin is not engaged and amber for
   an arm whose pin is engaged while another is not.
@@ -65,7 +67,7 @@ class MarkerStyle:
     terrain_steep_deg: float = 35.0    # slope angle that gets the full steep colour
     disc_thickness: float = 0.01
     wheel_width: float = 0.06
-    pin_engaged_min: float = 0.99      # normalized pin travel counted as engaged
+    pin_engaged_min: float = 1.0       # pin travel counted as engaged (the plant's pin_engaged)
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
@@ -146,34 +148,89 @@ def _z_quaternion(z_axis):
 class ArmGeometry:
     """Arm ends and axes in the world frame, each (4, 3): pivots, hubs (rotor positions), the unit
     vector along each arm (pivot to hub) and the unit rotor axis; body_center (3,) m, the centre
-    of the body cuboid."""
+    of the body cuboid; tilts (4,) rad, the arm tilts used."""
     pivots: np.ndarray
     hubs: np.ndarray
     along: np.ndarray
     rotor_axes: np.ndarray
     body_center: np.ndarray
+    tilts: np.ndarray
 
 
-def arm_geometry_world(params, position, orientation, arm_fold_angle, arm_tilts=None):
-    """Pivots, rotor hubs and axes of the four arms in the world frame (see ArmGeometry).
+# Largest accepted gap between a published rotor position and the arm's reach (m). The plant
+# publishes rotor positions of the arm angles at the start of a control step (up to a few mm
+# behind the fold angles while an arm moves); a larger gap means the state is inconsistent.
+ROTOR_POSITION_TOLERANCE = 0.02
 
-    params: PlantParams; position (3,) m, the centre of mass in odom; orientation (4,) [x, y, z, w]
-    of base_link in odom; arm_fold_angle (4,) rad; arm_tilts (4,) rad or None for the servo's
-    nominal tilt schedule (geometry.nominal_tilts).
+
+def arm_tilts_from_rotor_positions(params, position, orientation, arm_fold_angle,
+                                   rotor_position):
+    """(4,) rad, the arm tilts that put the rotor hubs at rotor_position (4, 3) m in odom.
+
+    PlantState carries the rotor positions but not the tilt angles of the dual-axis servos, which
+    lag their schedule and are pushed up by thrust on an unlocked arm; this recovers them. With
+    the pivot and the fold angle known, the hub's elevation above the pivot gives the tilt; the
+    centre of mass depends weakly on the tilts (tip masses are 4 % of the total), so a
+    fixed-point iteration from the nominal tilts converges in a few passes. Raises
+    MarkerInputError if a hub is further than ROTOR_POSITION_TOLERANCE from the arm's reach.
     """
     p = _array(position, (3,), 'position')
     rot = Rotation.from_quat(_unit_quaternion(orientation))
     angles = _array(arm_fold_angle, (4,), 'arm_fold_angle')
-    tilts = None if arm_tilts is None else _array(arm_tilts, (4,), 'arm_tilts')
+    hubs_b = rot.inv().apply(_array(rotor_position, (4, 3), 'rotor_position') - p)
+    pivots_c = geometry.pivot_positions_chassis(params)
+    length = geometry.arm_length(params)
+    tilts = geometry.nominal_tilts(params, angles)
+    for _ in range(20):
+        d = hubs_b + geometry.com_chassis(params, angles, tilts) - pivots_c
+        new = np.arctan2(d[:, 2], np.hypot(d[:, 0], d[:, 1]))
+        done = np.max(np.abs(new - tilts)) < 1e-13
+        tilts = new
+        if done:
+            break
+    d = hubs_b + geometry.com_chassis(params, angles, tilts) - pivots_c
+    reach = geometry.tip_positions_chassis(params, angles, tilts) - pivots_c
+    gap = np.linalg.norm(d - reach, axis=1)
+    if np.max(gap) > ROTOR_POSITION_TOLERANCE:
+        i = int(np.argmax(gap))
+        raise MarkerInputError(
+            f'rotor_position[{i}] is {gap[i]:.3f} m from where an arm of length {length:.3f} m '
+            f'at arm_fold_angle[{i}] = {angles[i]:.4f} rad can put it (allowed '
+            f'{ROTOR_POSITION_TOLERANCE} m)')
+    return tilts
+
+
+def arm_geometry_world(params, position, orientation, arm_fold_angle, arm_tilts=None,
+                       rotor_position=None):
+    """Pivots, rotor hubs and axes of the four arms in the world frame (see ArmGeometry).
+
+    params: PlantParams; position (3,) m, the centre of mass in odom; orientation (4,) [x, y, z, w]
+    of base_link in odom; arm_fold_angle (4,) rad; arm_tilts (4,) rad or None; rotor_position
+    (4, 3) m in odom or None. With rotor_position the hubs are exactly those points and the tilts
+    (unless given) are recovered from them; without it the hubs follow from the geometry and the
+    tilts (unless given) from the servo's nominal schedule (geometry.nominal_tilts).
+    """
+    p = _array(position, (3,), 'position')
+    q = _unit_quaternion(orientation)
+    rot = Rotation.from_quat(q)
+    angles = _array(arm_fold_angle, (4,), 'arm_fold_angle')
+    if arm_tilts is not None:
+        tilts = _array(arm_tilts, (4,), 'arm_tilts')
+    elif rotor_position is not None:
+        tilts = arm_tilts_from_rotor_positions(params, p, q, angles, rotor_position)
+    else:
+        tilts = geometry.nominal_tilts(params, angles)
     com = geometry.com_chassis(params, angles, tilts)
-    pivots_b = geometry.pivot_positions_chassis(params) - com
-    hubs_b = geometry.rotor_positions_body(params, angles, tilts)
-    along_b = hubs_b - pivots_b
-    along_b /= np.linalg.norm(along_b, axis=1, keepdims=True)
-    axes_b = geometry.rotor_axes_body(params, angles, tilts)
-    return ArmGeometry(pivots=p + rot.apply(pivots_b), hubs=p + rot.apply(hubs_b),
-                       along=rot.apply(along_b), rotor_axes=rot.apply(axes_b),
-                       body_center=p + rot.apply(-com))
+    pivots = p + rot.apply(geometry.pivot_positions_chassis(params) - com)
+    if rotor_position is None:
+        hubs = p + rot.apply(geometry.rotor_positions_body(params, angles, tilts))
+    else:
+        hubs = _array(rotor_position, (4, 3), 'rotor_position')
+    along = hubs - pivots
+    along /= np.linalg.norm(along, axis=1, keepdims=True)
+    axes = rot.apply(geometry.rotor_axes_body(params, angles, tilts))
+    return ArmGeometry(pivots=pivots, hubs=hubs, along=along, rotor_axes=axes,
+                       body_center=p + rot.apply(-com), tilts=tilts)
 
 
 def wheel_centers_body(params, arm_fold_angle, suspension_stroke, arm_tilts=None):
@@ -187,13 +244,15 @@ def wheel_centers_body(params, arm_fold_angle, suspension_stroke, arm_tilts=None
 
 
 def robot_markers(params, position, orientation, arm_fold_angle, lock_pin, front_wheel_steer,
-                  suspension_stroke, wheel_contact=None, arm_tilts=None, style=None):
+                  suspension_stroke, wheel_contact=None, rotor_position=None, arm_tilts=None,
+                  style=None):
     """The 13 robot markers (see the module docstring) for one plant state.
 
     position (3,) m and orientation (4,) [x, y, z, w]: base_link (centre of mass) in odom;
     arm_fold_angle (4,) rad; lock_pin (4,) normalized pin travel in [0, 1]; front_wheel_steer (2,)
     rad (FL, FR, + = left); suspension_stroke (4,) m; wheel_contact (4,) bool or None (all in
-    contact); arm_tilts (4,) rad or None (nominal schedule); style: MarkerStyle or None.
+    contact); rotor_position (4, 3) m in odom or None: the arms end there and their tilts are
+    recovered from it (see arm_geometry_world); arm_tilts (4,) rad or None; style: MarkerStyle.
     Returns a list of MarkerSpec in the order body, arms, rotors, wheels.
     """
     style = MarkerStyle() if style is None else style
@@ -207,17 +266,18 @@ def robot_markers(params, position, orientation, arm_fold_angle, lock_pin, front
         raise MarkerInputError(f'wheel_contact must have shape (4,), got {contact.shape}')
     q = _unit_quaternion(orientation)
     rot = Rotation.from_quat(q)
-    arms = arm_geometry_world(params, position, q, arm_fold_angle, arm_tilts)
+    arms = arm_geometry_world(params, position, q, arm_fold_angle, arm_tilts, rotor_position)
     body = params.body
     specs = [MarkerSpec('body', 0, CUBE, arms.body_center, q,
                         np.array([body.length, body.width, body.height]), style.body_color)]
 
-    length = geometry.arm_length(params)
-    section = np.array([length, params.arms.section_width, params.arms.section_height])
     for i in range(4):
+        length = float(np.linalg.norm(arms.hubs[i] - arms.pivots[i]))
         specs.append(MarkerSpec(
             'arm', i, CUBE, 0.5 * (arms.pivots[i] + arms.hubs[i]),
-            _frame_quaternion(arms.along[i], arms.rotor_axes[i]), section, style.arm_color))
+            _frame_quaternion(arms.along[i], arms.rotor_axes[i]),
+            np.array([length, params.arms.section_width, params.arms.section_height]),
+            style.arm_color))
 
     engaged = pins >= style.pin_engaged_min
     radius = params.rotors.radius
@@ -229,7 +289,7 @@ def robot_markers(params, position, orientation, arm_fold_angle, lock_pin, front
                                 _z_quaternion(arms.rotor_axes[i]), disc, color))
 
     centers = np.asarray(position, dtype=float) + rot.apply(
-        wheel_centers_body(params, arm_fold_angle, suspension_stroke, arm_tilts))
+        wheel_centers_body(params, arm_fold_angle, suspension_stroke, arms.tilts))
     wheel_radius = params.chassis.wheel_radius
     wheel = np.array([2.0 * wheel_radius, 2.0 * wheel_radius, style.wheel_width])
     steer_angles = (steer[0], steer[1], 0.0, 0.0)

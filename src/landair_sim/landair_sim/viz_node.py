@@ -54,7 +54,7 @@ PARAMS = (
     Param('slope_start', 5.0, 'distance from the origin along the heading to the slope foot, m',
           -1000.0, 1000.0),
     Param('roughness_class', 'none', 'ISO 8608 road class', choices=ROUGHNESS),
-    Param('pin_engaged_min', 0.99, 'lock-pin travel counted as engaged (rotor colour)', 0.0,
+    Param('pin_engaged_min', 1.0, 'lock-pin travel counted as engaged (rotor colour)', 0.0,
           1.0),
 )
 
@@ -172,7 +172,7 @@ class VizNode(Node):
             self.params, (p.x, p.y, p.z), (o.x, o.y, o.z, o.w), np.asarray(msg.arm_fold_angle),
             np.asarray(msg.lock_pin), np.asarray(msg.front_wheel_steer),
             np.asarray(msg.suspension_stroke), wheel_contact=list(msg.wheel_contact),
-            style=self.style)
+            rotor_position=[(r.x, r.y, r.z) for r in msg.rotor_position], style=self.style)
 
 
 def main(args=None):

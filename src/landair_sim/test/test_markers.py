@@ -24,6 +24,7 @@ from scipy.spatial.transform import Rotation
 
 from landair_sim import geometry, markers
 from landair_sim.params import PlantParams
+from landair_sim.plant import ActuatorInput, Disturbance, Plant, ServoInput
 from landair_sim.terrain import Terrain, TerrainParams
 
 PARAMS = PlantParams()
@@ -131,6 +132,89 @@ def test_arm_ends_follow_any_pose_and_fold(angles, euler, position):
         assert np.linalg.det(r) == pytest.approx(1.0)
     body = specs[('body', 0)]
     assert abs(abs(np.dot(body.orientation, q)) - 1.0) < 1e-12
+
+
+def test_tilts_are_recovered_from_the_published_rotor_positions():
+    # A tilt the nominal schedule would not give (thrust lifting an unlocked arm, servo lag).
+    angles = np.array([0.0, 0.8, 1.5, FOLDED[3]])
+    tilts = np.array([0.3, 0.05, -0.04, 0.5])
+    position = np.array([-2.0, 4.0, 1.3])
+    q = Rotation.from_euler('ZYX', [-1.1, 0.25, -0.1]).as_quat()
+    rot = Rotation.from_quat(q)
+    hubs = position + rot.apply(geometry.rotor_positions_body(PARAMS, angles, tilts))
+    found = markers.arm_tilts_from_rotor_positions(PARAMS, position, q, angles, hubs)
+    np.testing.assert_allclose(found, tilts, atol=1e-10)
+    specs = by_ns(markers.robot_markers(PARAMS, position, q, angles, np.ones(4), (0.0, 0.0),
+                                        np.zeros(4), rotor_position=hubs))
+    axes = rot.apply(geometry.rotor_axes_body(PARAMS, angles, tilts))
+    com = geometry.com_chassis(PARAMS, angles, tilts)
+    pivots = position + rot.apply(geometry.pivot_positions_chassis(PARAMS) - com)
+    for i in range(4):
+        inner, outer = cube_ends(specs[('arm', i)])
+        np.testing.assert_allclose(outer, hubs[i], atol=1e-12)
+        np.testing.assert_allclose(inner, pivots[i], atol=1e-9)
+        np.testing.assert_allclose(local_axis(specs[('arm', i)], 2), axes[i], atol=1e-9)
+        np.testing.assert_allclose(local_axis(specs[('rotor', i)], 2), axes[i], atol=1e-9)
+    # Rotor positions the arms cannot reach (e.g. a state without them: all zeros) are refused.
+    with pytest.raises(markers.MarkerInputError, match=r'rotor_position\[\d\] is .* m from'):
+        markers.arm_tilts_from_rotor_positions(PARAMS, position, q, angles, np.zeros((4, 3)))
+
+
+def plant_markers(out):
+    return by_ns(markers.robot_markers(
+        PARAMS, out.position, out.quaternion, out.arm_fold_angle, out.lock_pin,
+        out.front_wheel_steer, out.suspension_stroke, wheel_contact=out.wheel_contact,
+        rotor_position=out.rotor_position))
+
+
+@pytest.mark.parametrize('arms', ['unfolded', 'folded'])
+def test_markers_match_the_plant_on_a_slope(arms):
+    """Against the plant's own outputs: wheel centres, rotor hubs and tilts, while settling."""
+    plant = Plant(PARAMS, Terrain(TerrainParams(slope_deg=10.0, slope_heading=0.5,
+                                                slope_start=-5.0)))
+    out = plant.reset(position=(1.0, 2.0, None), yaw=0.4, arms=arms)
+    fold = np.array(out.arm_fold_angle)
+    checked = []
+    for k in range(60):  # settle on the suspension: strokes and pose change, arms stay
+        if k % 20 == 0:
+            checked.append(np.array(out.suspension_stroke))
+            specs = plant_markers(out)
+            for i in range(4):
+                np.testing.assert_allclose(specs[('wheel', i)].position, out.wheel_position[i],
+                                           atol=1e-12)
+                np.testing.assert_allclose(cube_ends(specs[('arm', i)])[1], out.rotor_position[i],
+                                           atol=1e-12)
+            np.testing.assert_allclose(
+                markers.arm_tilts_from_rotor_positions(PARAMS, out.position, out.quaternion,
+                                                       out.arm_fold_angle, out.rotor_position),
+                out.arm_tilt_angle, atol=1e-9)
+        out = plant.step(ActuatorInput.idle(), ServoInput(fold_target=tuple(fold)),
+                         Disturbance())
+    assert np.max(np.abs(checked[-1] - checked[0])) > 1e-6  # the wheels really moved
+
+
+def test_markers_follow_the_plant_while_the_arms_fold():
+    plant = Plant(PARAMS, Terrain())
+    out = plant.reset(arms='unfolded')
+    command = ServoInput(fold_target=tuple(FOLDED), lock_engage=(False,) * 4)
+    moved = 0
+    for _ in range(400):
+        prev, out = out, plant.step(ActuatorInput.idle(), command, Disturbance())
+        specs = plant_markers(out)
+        tilts = markers.arm_tilts_from_rotor_positions(
+            PARAMS, out.position, out.quaternion, out.arm_fold_angle, out.rotor_position)
+        # The plant publishes the hubs of the arm angles at the start of the step, so the
+        # recovered tilts are those of the previous output (up to the centre-of-mass shift of
+        # one step of folding, about 1e-6 rad), not the schedule's.
+        np.testing.assert_allclose(tilts, prev.arm_tilt_angle, atol=1e-5)
+        moved += bool(np.any(out.arm_fold_rate != 0.0))
+        for i in range(4):
+            np.testing.assert_allclose(cube_ends(specs[('arm', i)])[1], out.rotor_position[i],
+                                       atol=1e-12)
+    assert moved > 50 and np.max(out.arm_fold_angle) > 0.5
+    # The servo tilts lag their schedule, so nominal tilts would draw the arms wrongly.
+    assert np.max(np.abs(out.arm_tilt_angle
+                         - geometry.nominal_tilts(PARAMS, out.arm_fold_angle))) > 0.02
 
 
 def test_body_cube_is_the_body_cuboid_at_the_chassis_origin():

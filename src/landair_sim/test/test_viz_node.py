@@ -13,11 +13,13 @@ geometry.rotor_positions_body, as the plant publishes them), so the checks are:
 - a malformed state is skipped and counted, the node keeps going; bad parameters raise
   ConfigError naming the parameter; the node is called 'viz' and runs on sim time.
 """
+import os
 import time
 
 import numpy as np
 import pytest
 import rclpy
+import yaml
 from geometry_msgs.msg import Point
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
@@ -30,7 +32,7 @@ from landair_sim.conversions import time_msg, time_of
 from landair_sim.params import PlantParams
 from landair_sim.params_ros import ConfigError
 from landair_sim.terrain import Terrain, TerrainParams
-from landair_sim.viz_node import VizNode
+from landair_sim.viz_node import PARAMS as VIZ_PARAMS, VizNode
 
 PARAMS = PlantParams()
 FOLDED = np.array(PARAMS.folded_angles)
@@ -223,3 +225,10 @@ def test_oversized_terrain_mesh_is_a_config_error():
                 Parameter('terrain_resolution', value=0.05)])
     finally:
         rclpy.try_shutdown(context=context)
+
+
+def test_config_file_holds_the_built_in_defaults():
+    path = os.path.join(os.path.dirname(__file__), '..', '..', '..', 'config', 'viz.yaml')
+    with open(path) as f:
+        values = yaml.safe_load(f)['viz']['ros__parameters']
+    assert values == {p.name: p.default for p in VIZ_PARAMS}
