@@ -14,6 +14,10 @@ import numbers
 
 from landair_fsm.errors import ConfigError
 
+# s: dwell and timeout comparisons tolerate the float rounding of nanosecond time stamps, so a
+# dwell of 0.05 s at a 0.01 s tick ends on the fifth tick, not the sixth.
+TIME_EPS = 1e-9
+
 
 @dataclasses.dataclass(frozen=True)
 class Spec:

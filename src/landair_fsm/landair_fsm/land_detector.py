@@ -25,6 +25,7 @@ import math
 
 import numpy as np
 
+from landair_fsm.config import TIME_EPS
 from landair_fsm.errors import InputError
 
 
@@ -58,7 +59,7 @@ class Hysteresis:
         if self._since is None:
             self._since = now
         dwell = self.set_time if condition else self.clear_time
-        if now - self._since >= dwell:
+        if now - self._since >= dwell - TIME_EPS:
             self.state = condition
             self._since = None
         return self.state

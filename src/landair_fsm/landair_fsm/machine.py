@@ -29,6 +29,7 @@ import math
 
 import numpy as np
 
+from landair_fsm.config import TIME_EPS
 from landair_fsm.errors import GoalRefused, InputError, TransitionError
 from landair_fsm.goals import GoalOutcome, GoalStatus, GoalType, validate_goal
 from landair_fsm.land_detector import LandDetector, LandStage
@@ -226,7 +227,7 @@ def classify_arms(sample, now, folded_angles, tolerance, timeout):
     if sample is None:
         return ArmConfiguration.UNKNOWN, 'no servo feedback'
     age = now - sample.stamp
-    if age > timeout:
+    if age > timeout + TIME_EPS:
         return ArmConfiguration.UNKNOWN, f'servo feedback {age:.3f} s old'
     bad = sample.contradiction()
     if bad:
@@ -357,8 +358,10 @@ class ModeMachine:
     def external_fault(self, reason):
         """A fault found outside the core (plant stream lost, bad message): latch it, abort the
         goals and go to the safe state of the current mode (ground: stop, hold, re-lock; air:
-        hover, or keep landing; never unlock). Returns the TickOutput at the last tick's time, or
-        None before the first tick."""
+        hover, or keep landing; never unlock).
+
+        Returns (TickOutput at the last tick's time, or None before the first tick; the
+        GoalEvents of the goals it aborted)."""
         self.fault = reason
         self._events, self._transitions, self._moved = [], [], False
         if self._now is None:
@@ -367,7 +370,7 @@ class ModeMachine:
                 self._pending = None
                 self._events.append(GoalEvent(key, 0, goal.goal_type, GoalOutcome.ABORTED,
                                               reason, self.mode, (math.nan,) * 3, 0.0))
-            return None
+            return None, tuple(self._events)
         self._drop_pending(GoalOutcome.ABORTED, reason)
         report = None
         if self.mode == Mode.TRANSFORM:
@@ -380,7 +383,8 @@ class ModeMachine:
         elif self.mode in (Mode.FLYING, Mode.TRAJECTORY_PLANNING):
             self._go(Mode.HOVERING, f'fault: {reason}', self._hold_here())
         self._finish(GoalOutcome.ABORTED, reason)
-        return self._output(report)
+        out = self._output(report)
+        return out, out.events
 
     # -- internals: helpers -------------------------------------------------------------------
     def _go(self, target, reason, setpoint=None):
@@ -495,7 +499,7 @@ class ModeMachine:
     def _activate_pending(self):
         """Start the waiting goal if its start_time has come; return a sequencer report if the
         goal started a transform."""
-        if self._pending is None or self._now < self._pending[1].start_time:
+        if self._pending is None or self._now < self._pending[1].start_time - TIME_EPS:
             return None
         key, goal = self._pending
         self._pending = None
@@ -624,7 +628,7 @@ class ModeMachine:
         elif mode == Mode.TAKEOFF:
             if land.above_takeoff_height:
                 self._go(Mode.FLYING, f'above takeoff_height {cfg.land.takeoff_height:g} m')
-            elif self._now - self._mode_since > mis.takeoff_timeout:
+            elif self._now - self._mode_since > mis.takeoff_timeout + TIME_EPS:
                 text = (f'TAKEOFF: not above {cfg.land.takeoff_height:g} m after '
                         f'{mis.takeoff_timeout:g} s')
                 self.fault = text
@@ -642,7 +646,7 @@ class ModeMachine:
                 if a.hover_since is None and self._arrived(a.setpoint, horizontal=False):
                     a.hover_since = self._now
                 if (a.hover_since is not None and a.goal.hover_time > 0.0
-                        and self._now - a.hover_since >= a.goal.hover_time):
+                        and self._now - a.hover_since >= a.goal.hover_time - TIME_EPS):
                     self._finish(GoalOutcome.SUCCEEDED, f'hovered {a.goal.hover_time:g} s')
         elif mode == Mode.TRAJECTORY_PLANNING:
             if self._inp.height_above_ground < mis.landing_handover_height:

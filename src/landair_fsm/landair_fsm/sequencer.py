@@ -29,6 +29,7 @@ import enum
 
 import numpy as np
 
+from landair_fsm.config import TIME_EPS
 from landair_fsm.errors import InputError, SequencerError
 
 ARM_NAMES = ('FL', 'FR', 'RL', 'RR')
@@ -234,7 +235,7 @@ class TransformSequencer:
         if sample is None:
             return self._fail(now, None, f'{step.text}: no servo feedback')
         age = now - sample.stamp
-        if age > cfg.servo_feedback_timeout:
+        if age > cfg.servo_feedback_timeout + TIME_EPS:
             return self._fail(now, sample, f'{step.text}: servo feedback lost (last sample '
                               f'{age:.3f} s old, limit {cfg.servo_feedback_timeout:g} s)')
         bad = sample.contradiction()
@@ -254,13 +255,13 @@ class TransformSequencer:
         if step.kind == StepKind.STANDSTILL:
             if stationary:
                 return self._advance(now, sample)
-            if elapsed > cfg.standstill_timeout:
+            if elapsed > cfg.standstill_timeout + TIME_EPS:
                 return self._fail(now, sample, f'{step.text}: robot still moving after '
                                   f'{elapsed:.2f} s (timeout {cfg.standstill_timeout:g} s)')
         elif step.kind == StepKind.UNLOCK:
             if np.all(sample.pin_retracted[idx]):
                 return self._advance(now, sample)
-            if elapsed > cfg.unlock_timeout:
+            if elapsed > cfg.unlock_timeout + TIME_EPS:
                 arm = next(i for i in idx if not sample.pin_retracted[i])
                 return self._fail(now, sample, f'{step.text}: pin {ARM_NAMES[arm]} not retracted '
                                   f'after {elapsed:.2f} s (timeout {cfg.unlock_timeout:g} s)')
@@ -270,11 +271,11 @@ class TransformSequencer:
             if np.all(err <= cfg.fold_angle_tolerance) and np.all(rate <= cfg.fold_rate_tolerance):
                 if self._settle_since is None:
                     self._settle_since = now
-                if now - self._settle_since >= cfg.settle_time:
+                if now - self._settle_since >= cfg.settle_time - TIME_EPS:
                     return self._advance(now, sample)
             else:
                 self._settle_since = None
-            if elapsed > cfg.move_timeout:
+            if elapsed > cfg.move_timeout + TIME_EPS:
                 worst = idx[int(np.argmax(err / cfg.fold_angle_tolerance
                                           + rate / cfg.fold_rate_tolerance))]
                 return self._fail(
@@ -287,7 +288,7 @@ class TransformSequencer:
                 self._hold[idx] = target[idx]
                 self._watch |= set(idx)
                 return self._advance(now, sample)
-            if elapsed > cfg.lock_timeout:
+            if elapsed > cfg.lock_timeout + TIME_EPS:
                 arm = next(i for i in idx if not sample.pin_engaged[i])
                 return self._fail(now, sample, f'{step.text}: pin {ARM_NAMES[arm]} not engaged '
                                   f'after {elapsed:.2f} s (timeout {cfg.lock_timeout:g} s)')

@@ -116,3 +116,48 @@ class KinematicRobot:
                          orientation=(0.0, 0.0, 0.0, 1.0), height_above_ground=h,
                          terrain_height=self.terrain, wheel_contact=(contact,) * 4,
                          suspension_stroke=(stroke,) * 4, servo=servo_sample)
+
+
+class HeadlessRig:
+    """The FSM core closed around a ServoModel and a KinematicRobot, stepped every ``dt`` s.
+
+    ``freeze_feedback = True`` keeps handing the machine the last servo sample (with its old
+    stamp), as a node does when the servo feedback stream stops. ``history`` holds one
+    (t, TickOutput, ServoSample) per tick.
+    """
+
+    def __init__(self, machine, servo, robot, dt=0.01, t0=0.0):
+        self.machine = machine
+        self.servo = servo
+        self.robot = robot
+        self.dt = dt
+        self.t0 = t0
+        self.k = 0
+        self.freeze_feedback = False
+        self.history = []
+        self._sample = None
+
+    @property
+    def now(self):
+        return self.t0 + self.k * self.dt
+
+    def step(self):
+        t = self.now
+        if not self.freeze_feedback or self._sample is None:
+            self._sample = self.servo.sample(t)
+        out = self.machine.tick(t, self.robot.tick_input(self._sample))
+        self.history.append((t, out, self._sample))
+        self.servo.command(out.fold_target, out.lock_engage)
+        self.servo.step(self.dt)
+        self.robot.step(out, self.dt)
+        self.k += 1
+        return out
+
+    def run_until(self, predicate, max_time, what):
+        """Step until ``predicate(out)`` is true; TimeoutError after ``max_time`` simulated s."""
+        end = self.now + max_time
+        while self.now <= end:
+            out = self.step()
+            if predicate(out):
+                return out
+        raise TimeoutError(f'{what} not reached within {max_time:g} s of simulation time')
