@@ -63,6 +63,8 @@ from landair_sim.terrain import Terrain
 # drive_mode values, as in landair_msgs/ActuatorCommand.msg
 DRIVE_TORQUE = 0
 DRIVE_WHEEL_SPEED = 1
+# rad, accepted overshoot of fold targets beyond [0, folded angle]
+FOLD_SLACK = 1e-9
 
 
 def _vec(value, n, name, dtype=float):
@@ -143,7 +145,7 @@ class ActuatorInput:
 @dataclasses.dataclass(frozen=True)
 class ServoInput:
     """Arm servo command (landair_msgs/ServoCommand without header): fold_target (4,) rad in
-    [0, folded_angle], lock_engage (4,) bool."""
+    [0, folded_angle] (+-FOLD_SLACK), lock_engage (4,) bool."""
     fold_target: tuple = (0.0, 0.0, 0.0, 0.0)
     lock_engage: tuple = (True, True, True, True)
 
@@ -487,7 +489,10 @@ class Plant:
         _in_range(brake, 0.0, 1.0, 'actuator.brake', '1')
         target = _floats(servo.fold_target, 4, 'servo.fold_target')
         for i, a in enumerate(target):
-            _in_range(a, 0.0, self._folded[i], f'servo.fold_target[{i}]', 'rad')
+            # 1 nrad slack for values that went through a message or a float round trip
+            _in_range(a, -FOLD_SLACK, self._folded[i] + FOLD_SLACK, f'servo.fold_target[{i}]',
+                      'rad')
+            target[i] = min(max(a, 0.0), self._folded[i])
         lock = servo.lock_engage
         if isinstance(lock, np.ndarray):
             lock = lock.tolist()
