@@ -19,10 +19,11 @@ Design decisions (see also the package README):
   and a reason. An accepted goal replaces the active one (ABORTED, "replaced by goal N") and
   clears a latched fault.
 - Safety rules, enforced from feedback every tick: pins are only ever commanded out in
-  TRANSFORM while the land detector says LANDED; an airborne mode is entered only with all arms
-  unfolded and locked; ``rotors_enabled`` = airborne mode and arms UNFOLDED (the controller's own
-  gate); ``drive_enabled`` = DRIVE and every pin engaged, and DRIVE is left with a fault as soon as
-  a pin is not; no TAKEOFF while a transform is unfinished.
+  TRANSFORM while the land detector says LANDED and all four wheels touch; an airborne mode is
+  entered only with all arms unfolded and locked; ``rotors_enabled`` = airborne mode and arms
+  UNFOLDED (the controller's own gate); ``drive_enabled`` = DRIVE and every pin engaged, and
+  DRIVE is left with a fault as soon as a pin is not; no TAKEOFF while a transform is
+  unfinished.
 """
 import dataclasses
 import math
@@ -348,7 +349,7 @@ class ModeMachine:
         if not self._moved:
             report = self._activate_pending()
         if self.sequencer.running and report is None:
-            report = self.sequencer.update(now, inputs.servo, on_ground=land.landed,
+            report = self.sequencer.update(now, inputs.servo, on_ground=self._on_ground(),
                                            stationary=self._stationary())
         if not self._moved:
             self._step_mode(report)
@@ -427,6 +428,10 @@ class ModeMachine:
 
     def _speed(self):
         return float(np.linalg.norm(self._inp.velocity))
+
+    def _on_ground(self):
+        """Pins may come out: the land detector says LANDED and every wheel touches now."""
+        return self._land.landed and self._land.wheels_in_contact == 4
 
     def _stationary(self):
         return self._speed() < self.config.sequencer.standstill_speed
@@ -533,9 +538,10 @@ class ModeMachine:
             if arms == ArmConfiguration.UNKNOWN:
                 return f'{here} now: arm state unknown ({detail})'
             needs = self._needs_transform(goal)
-            if needs and not self._land.landed:
+            if needs and not self._on_ground():
                 return (f'{here} now: a transform needs the robot on the ground, land detector '
-                        f'says {self._land.stage.name}')
+                        f'says {self._land.stage.name} with {self._land.wheels_in_contact} of 4 '
+                        'wheels in contact')
             if not needs and not self._all_locked():
                 return f'{here} now: {detail}; every pin must be engaged'
             return ''
@@ -568,7 +574,7 @@ class ModeMachine:
         self._purpose = purpose
         self._go(Mode.TRANSFORM, reason, self._hold_here())
         self.sequencer.start(self._now, direction, self._inp.servo)
-        return self.sequencer.update(self._now, self._inp.servo, on_ground=self._land.landed,
+        return self.sequencer.update(self._now, self._inp.servo, on_ground=self._on_ground(),
                                      stationary=self._stationary())
 
     def _start(self, active):
@@ -701,7 +707,7 @@ class ModeMachine:
             command = self.sequencer.hold_command()
         step = report.step_text if report is not None else ''
         locks = tuple(bool(b) for b in command.lock_engage)
-        if not all(locks) and not (self.mode == Mode.TRANSFORM and self._land.landed
+        if not all(locks) and not (self.mode == Mode.TRANSFORM and self._on_ground()
                                    and self.sequencer.running):
             # Interlock: unreachable by design; if it is ever reached, lock and say so.
             locks = (True,) * 4

@@ -225,7 +225,8 @@ class TransformSequencer:
     def update(self, now, sample, on_ground, stationary):
         """Advance at simulation time ``now`` (s) with feedback ``sample`` (ServoSample or None).
 
-        on_ground: the land detector reports LANDED; stationary: ground speed below
+        on_ground: the land detector reports LANDED and every wheel touches; stationary: speed
+        below
         ``standstill_speed``. Returns a SequencerReport with the command for this step.
         """
         if not self.running:
