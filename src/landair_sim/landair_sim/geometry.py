@@ -31,6 +31,7 @@ larger of its extents along body x and body y (length and width, as the paper qu
 unfolded span 1.25 m (hubs at +-0.625 m), folded span 0.70 m (the body length; the folded tips lie
 inside the footprint), projected area 1.5625 m^2 -> 0.329 m^2, i.e. 78.9 % smaller.
 """
+import collections
 import math
 
 import numpy as np
@@ -237,6 +238,34 @@ def convex_hull_area(points):
 def projected_area(params, arm_angles, arm_tilts=None):
     """m^2, area of the convex hull of the outline (vertical projection in body axes)."""
     return convex_hull_area(outline_points(params, arm_angles, arm_tilts))
+
+
+Configuration = collections.namedtuple(
+    'Configuration', 'rotor_positions rotor_axes wheel_positions inertia com span projected_area')
+
+
+def arm_configuration(params, arm_angles, arm_tilts=None):
+    """Everything above for one arm configuration, computed once (the plant's refresh).
+
+    Returns Configuration(rotor_positions (4,3), rotor_axes (4,3), wheel_positions (4,3) body,
+    relative to the CoM; inertia (3,3) about the CoM; com (3,) chassis frame; span m;
+    projected_area m^2).
+    """
+    a = _angles(arm_angles)
+    t = nominal_tilts(params, a) if arm_tilts is None else _angles(arm_tilts, 'arm_tilts')
+    m, p, local = _point_masses(params, a, t)
+    com = (m[:, None] * p).sum(axis=0) / m.sum()
+    r = p - com
+    rr = np.einsum('i,ij,ik->jk', m, r, r)
+    inertia = local.sum(axis=0) + np.trace(rr) * np.eye(3) - rr
+    inertia = 0.5 * (inertia + inertia.T)
+    _, _, axes = _arm_frames(params, a, t)
+    tips = pivot_positions_chassis(params) + arm_length(params) * _arm_frames(params, a, t)[0]
+    hx, hy = params.body.length / 2.0, params.body.width / 2.0
+    outline = np.vstack([[[hx, hy], [hx, -hy], [-hx, -hy], [-hx, hy]], tips[:, :2]])
+    ext = outline.max(axis=0) - outline.min(axis=0)
+    return Configuration(tips - com, axes, wheel_attach_chassis(params) - com, inertia, com,
+                         float(max(ext[0], ext[1])), convex_hull_area(outline))
 
 
 def arm_inertia_about_pivot(params):

@@ -276,7 +276,7 @@ class PlantParams:
     suspension: SuspensionParams = dataclasses.field(default_factory=SuspensionParams)
     servos: ServoParams = dataclasses.field(default_factory=ServoParams)
     aero: AeroParams = dataclasses.field(default_factory=AeroParams)
-    gravity: float = _p(9.81, 0.0, 30.0, 'm/s^2')
+    gravity: float = _p(9.81, 0.01, 30.0, 'm/s^2')
 
     def __post_init__(self):
         for name, cls in _SECTIONS:

@@ -11,9 +11,10 @@ angle and rate, the tilt angle and rate (dual-axis servo) and the lock-pin trave
 Model (every parameter in landair_sim.params, units there):
 
 - Rigid body: Newton-Euler of the whole robot about its centre of mass, with the inertia tensor and
-  the centre of mass of the current arm configuration (landair_sim.geometry, refreshed once per
-  control period while the arms move; they move < 0.006 rad per 4 ms period). The arms' relative
-  angular momentum about their pivots is neglected in the body's Euler equation.
+  the centre of mass of the current arm configuration (landair_sim.geometry, refreshed at the
+  start of a control period once an arm has moved by GEOMETRY_TOLERANCE = 0.01 rad, and exactly
+  when the arms come to rest; at the servo rate of 1.5 rad/s that is every ~7 ms while folding).
+  The arms' relative angular momentum about their pivots is neglected in the Euler equation.
 - Unsprung masses (quarter car per corner): each wheel moves along its strut (body z) with mass
   m_u; the strut pushes body and wheel apart with k s + c s' (plus stiff end stops at s = 0 and
   s = stroke_max). Along the strut axis the body therefore carries the sprung mass m - 4 m_u,
@@ -65,6 +66,8 @@ DRIVE_TORQUE = 0
 DRIVE_WHEEL_SPEED = 1
 # rad, accepted overshoot of fold targets beyond [0, folded angle]
 FOLD_SLACK = 1e-9
+# rad, arm motion after which the arm-dependent geometry is recomputed (see _refresh_geometry)
+GEOMETRY_TOLERANCE = 0.01
 
 
 def _vec(value, n, name, dtype=float):
@@ -179,7 +182,7 @@ def random_disturbance(rng, magnitude):
             return mag * d / norm
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(slots=True)
 class PlantOutput:
     """Plant state at one instant; names mirror landair_msgs/PlantState.msg where they exist.
 
@@ -318,23 +321,36 @@ class Plant:
         self._rotor_alpha = 1.0 - math.exp(-self.dt_physics / p.rotors.motor_time_constant)
         self._spin = list(p.rotors.spin_direction)
 
-    def _refresh_geometry(self):
-        """Recompute the arm-dependent geometry (numpy, once per control period at most)."""
+    def _refresh_geometry(self, force=False):
+        """Recompute the arm-dependent geometry (numpy, ~0.2 ms): when an arm has moved by more
+        than GEOMETRY_TOLERANCE since the last refresh, or has moved at all and the arms are now
+        at rest (so a locked configuration is always exact)."""
         p = self.params
         key = tuple(self._phi) + tuple(self._beta)
-        if key == self._geom_key:
-            return
+        if self._geom_key is not None and not force:
+            moved = max(abs(a - b) for a, b in zip(key, self._geom_key))
+            if moved == 0.0:
+                return
+            resting = not any(self._phid) and not any(self._betad)
+            if moved < GEOMETRY_TOLERANCE and not resting:
+                return
         self._geom_key = key
-        phi = np.array(self._phi)
-        beta = np.array(self._beta)
-        self._rp = geometry.rotor_positions_body(p, phi, beta).tolist()
-        self._ra = geometry.rotor_axes_body(p, phi, beta).tolist()
-        self._wa = geometry.wheel_positions_body(p, phi, beta).tolist()
-        inertia = geometry.inertia_tensor(p, phi, beta)
+        conf = geometry.arm_configuration(p, np.array(self._phi), np.array(self._beta))
+        self._rp = conf.rotor_positions.tolist()
+        self._ra = conf.rotor_axes.tolist()
+        self._wa = conf.wheel_positions.tolist()
+        inertia = conf.inertia
+        self._span = conf.span
+        self._area = conf.projected_area
         self._I = inertia.tolist()
-        self._Iinv = np.linalg.inv(inertia).tolist()
-        self._span = geometry.span(p, phi, beta)
-        self._area = geometry.projected_area(p, phi, beta)
+        # body-z translation + rotation block of the mass matrix with the strokes eliminated
+        mu = self.params.suspension.unsprung_mass
+        c = np.array([[w[1], -w[0], 0.0] for w in self._wa])
+        k = np.zeros((4, 4))
+        k[0, 0] = self.params.mass - 4.0 * mu
+        k[0, 1:] = k[1:, 0] = -mu * c.sum(axis=0)
+        k[1:, 1:] = inertia - mu * c.T @ c
+        self._Kinv = np.linalg.inv(k).tolist()
 
     def _lock_positions(self, i):
         return ((0.0, 0.0), (self._folded[i], self._folded_tilt[i]))
@@ -438,20 +454,23 @@ class Plant:
               n[0] * xb[1] - n[1] * xb[0]]
         m = [[xb[k], yb[k], n[k]] for k in range(3)]
         self._q = _quat_from_matrix(m)
-        # Static split of the sprung weight along the normal: front/rear by the lever arms.
+        # Static split of the weight along the normal: tire loads front/rear by the lever arms
+        # about the centre of mass (moment balance), springs carry them less the wheel's weight.
         wa = self._wa
         xf = 0.5 * (wa[0][0] + wa[1][0])
         xr = 0.5 * (wa[2][0] + wa[3][0])
-        w_s = self._ms * self._g * n[2]
+        weight = self._m * self._g * n[2]
         share = [-xr / (xf - xr) / 2.0] * 2 + [xf / (xf - xr) / 2.0] * 2
         sp, tp = p.suspension, p.tires
         self._s = []
         heights = []
         for i in range(4):
-            fs = w_s * share[i]
+            fn = weight * share[i]
+            fs = fn - self._mu * self._g * n[2]
             s = min(max(fs / sp.stiffness, 0.0), sp.stroke_max)
             self._s.append(s)
-            fn = fs + self._mu * self._g * n[2]
+            self._fn[i] = fn
+            self._contact[i] = True
             delta = fn / tp.vertical_stiffness
             # normal distance of the centre of mass above the terrain for this corner
             heights.append(p.chassis.wheel_radius - delta + (sp.strut_length - s) - wa[i][2])
@@ -535,12 +554,11 @@ class Plant:
         P = self.params
         rp_, tp, sp, ch, ae = P.rotors, P.tires, P.suspension, P.chassis, P.aero
         dt = self.dt_physics
-        m, ms, mu_w, g = self._m, self._ms, self._mu, self._g
+        m, mu_w, g = self._m, self._mu, self._g
         surface = self.terrain.surface
         # geometry of this control period
         rp, ra, wa = self._rp, self._ra, self._wa
         (i00, i01, i02), (i10, i11, i12), (i20, i21, i22) = self._I
-        (j00, j01, j02), (j10, j11, j12), (j20, j21, j22) = self._Iinv
         spin = self._spin
         c_t, c_q, jr = rp_.c_T, rp_.c_Q, rp_.rotor_inertia
         tq_max = rp_.motor_torque_max
@@ -588,6 +606,9 @@ class Plant:
         tl = [None] * 4
         tt = [None] * 4
         fx_w = [0.0] * 4
+        q_l = [0.0] * 4
+        ((k00, k01, k02, k03), (k10, k11, k12, k13), (k20, k21, k22, k23),
+         (k30, k31, k32, k33)) = self._Kinv
         for _ in range(n_sub):
             # rotation matrix body -> world
             xx, yy, zz = qx * qx, qy * qy, qz * qz
@@ -703,9 +724,8 @@ class Plant:
                     wint += err * dt    # integrate only while unsaturated (anti-windup)
             # ---- wheels, suspension, tires
             e0, e1, e2 = r02, r12, r22
-            sum_fs = 0.0
-            fte_l = [0.0] * 4
-            fs_l = [0.0] * 4
+            wr2 = wx * wx + wy * wy + wz * wz
+            q_sum = qc_x = qc_y = sd_sum = 0.0
             for i in range(4):
                 ax, ay, az = wa[i]
                 si = s[i]
@@ -721,10 +741,10 @@ class Plant:
                     fs += k_stop * si + c_stop * sdi
                 elif si > s_max:
                     fs += k_stop * (si - s_max) + c_stop * sdi
-                fs_l[i] = fs
-                sum_fs += fs
-                mbx += ay * fs
-                mby -= ax * fs
+                # generalised force on the stroke: -spring, gravity, centripetal (tire below)
+                qi = -fs - mu_w * g * r22 - mu_w * (wz * (wx * ax + wy * ay + wz * cz_b)
+                                                    - cz_b * wr2)
+                sd_sum += sdi
                 h, gx, gy, mu = surface(px + rcx, py + rcy)
                 inv = 1.0 / math.sqrt(1.0 + gx * gx + gy * gy)
                 dist = (pz + rcz - h) * inv
@@ -736,6 +756,10 @@ class Plant:
                     tl[i] = None
                     ub[i] = 0.0
                     yb[i] = 0.0
+                    q_l[i] = qi
+                    q_sum += qi
+                    qc_x += ay * qi
+                    qc_y -= ax * qi
                     continue
                 nx, ny, nz = -gx * inv, -gy * inv, inv
                 # contact-point velocity (wheel centre: body point + strut motion)
@@ -786,47 +810,60 @@ class Plant:
                 ftx = fn * nx + fx * lx + fy * tx
                 fty = fn * ny + fx * ly + fy * ty
                 ftz = fn * nz + fx * lz + fy * tz
-                fte = ftx * e0 + fty * e1 + ftz * e2
-                fte_l[i] = fte
-                # across the strut: on the body at the contact point
-                ppx, ppy, ppz = ftx - fte * e0, fty - fte * e1, ftz - fte * e2
+                # the whole tire force acts on the system at the contact point; its component
+                # along the strut also drives the stroke
+                qi += ftx * e0 + fty * e1 + ftz * e2
+                q_l[i] = qi
+                q_sum += qi
+                qc_x += ay * qi
+                qc_y -= ax * qi
                 cpx, cpy, cpz = rcx - rw * nx, rcy - rw * ny, rcz - rw * nz
-                fwx += ppx
-                fwy += ppy
-                fwz += ppz
-                mwx += cpy * ppz - cpz * ppy
-                mwy += cpz * ppx - cpx * ppz
-                mwz += cpx * ppy - cpy * ppx
+                fwx += ftx
+                fwy += fty
+                fwz += ftz
+                mwx += cpy * ftz - cpz * fty
+                mwy += cpz * ftx - cpx * ftz
+                mwz += cpx * fty - cpy * ftx
                 # for the deflection update with the new velocities
                 tl[i] = (lx, ly, lz, rcy * lz - rcz * ly, rcz * lx - rcx * lz,
                          rcx * ly - rcy * lx, e0 * lx + e1 * ly + e2 * lz)
                 tt[i] = (tx, ty, tz, rcy * tz - rcz * ty, rcz * tx - rcx * tz,
                          rcx * ty - rcy * tx, e0 * tx + e1 * ty + e2 * tz)
-            # ---- translational dynamics: sprung mass along the strut axis, whole mass across
-            fwx += r00 * fbx + r01 * fby + r02 * fbz
-            fwy += r10 * fbx + r11 * fby + r12 * fbz
-            fwz += r20 * fbx + r21 * fby + r22 * fbz
-            f_e = fwx * e0 + fwy * e1 + fwz * e2
-            g_e = -g * e2
-            a_e = (f_e + sum_fs) / ms + g_e
-            gpx, gpy, gpz = fwx, fwy, fwz - m * g
-            gpe = gpx * e0 + gpy * e1 + gpz * e2
-            ax_ = (gpx - gpe * e0) / m + a_e * e0
-            ay_ = (gpy - gpe * e1) / m + a_e * e1
-            az_ = (gpz - gpe * e2) / m + a_e * e2
-            # ---- rotational dynamics: I w' = M - w x I w
+            # ---- coupled body + stroke dynamics (body axes). Generalised coordinates: CoM
+            # translation, rotation, the four strokes s_i along body z. Mass matrix
+            #   [[m I, 0, m_u z], [0, I, m_u c_i], [m_u z^T, m_u c_i^T, m_u]],
+            # c_i = r_i x z = (y_i, -x_i, 0); the strokes are eliminated exactly, leaving the
+            # constant 4x4 block K (body z translation + rotation) inverted at geometry refresh.
+            fbx += r00 * fwx + r10 * fwy + r20 * fwz - m * g * r20
+            fby += r01 * fwx + r11 * fwy + r21 * fwz - m * g * r21
+            fbz += r02 * fwx + r12 * fwy + r22 * fwz - m * g * r22
             mbx += r00 * mwx + r10 * mwy + r20 * mwz
             mby += r01 * mwx + r11 * mwy + r21 * mwz
             mbz += r02 * mwx + r12 * mwy + r22 * mwz
-            lwx = i00 * wx + i01 * wy + i02 * wz
-            lwy = i10 * wx + i11 * wy + i12 * wz
+            # relative momentum of the strokes: m_u sum(s') z and m_u sum(c_i s'_i)
+            pz_rel = mu_w * sd_sum
+            hcx = mu_w * (sd[0] * wa[0][1] + sd[1] * wa[1][1] + sd[2] * wa[2][1]
+                          + sd[3] * wa[3][1])
+            hcy = -mu_w * (sd[0] * wa[0][0] + sd[1] * wa[1][0] + sd[2] * wa[2][0]
+                           + sd[3] * wa[3][0])
+            fbx -= wy * pz_rel
+            fby += wx * pz_rel
+            lwx = i00 * wx + i01 * wy + i02 * wz + hcx
+            lwy = i10 * wx + i11 * wy + i12 * wz + hcy
             lwz = i20 * wx + i21 * wy + i22 * wz
-            tqx = mbx - (wy * lwz - wz * lwy)
-            tqy = mby - (wz * lwx - wx * lwz)
+            tqx = mbx - (wy * lwz - wz * lwy) - qc_x
+            tqy = mby - (wz * lwx - wx * lwz) - qc_y
             tqz = mbz - (wx * lwy - wy * lwx)
-            dwx = j00 * tqx + j01 * tqy + j02 * tqz
-            dwy = j10 * tqx + j11 * tqy + j12 * tqz
-            dwz = j20 * tqx + j21 * tqy + j22 * tqz
+            rz_ = fbz - q_sum
+            abx = fbx / m
+            aby = fby / m
+            abz = k00 * rz_ + k01 * tqx + k02 * tqy + k03 * tqz
+            dwx = k10 * rz_ + k11 * tqx + k12 * tqy + k13 * tqz
+            dwy = k20 * rz_ + k21 * tqx + k22 * tqy + k23 * tqz
+            dwz = k30 * rz_ + k31 * tqx + k32 * tqy + k33 * tqz
+            ax_ = r00 * abx + r01 * aby + r02 * abz
+            ay_ = r10 * abx + r11 * aby + r12 * abz
+            az_ = r20 * abx + r21 * aby + r22 * abz
             # ---- velocities n -> n+1
             vx += ax_ * dt
             vy += ay_ * dt
@@ -837,14 +874,10 @@ class Plant:
             owx = r00 * wx + r01 * wy + r02 * wz
             owy = r10 * wx + r11 * wy + r12 * wz
             owz = r20 * wx + r21 * wy + r22 * wz
-            a_att_e = ax_ * e0 + ay_ * e1 + az_ * e2
             wr2 = wx * wx + wy * wy + wz * wz
             for i in range(4):
-                rax_, ray_, raz_ = wa[i]
-                # attachment-point acceleration along the strut (body z)
-                acc_e = (a_att_e + dwx * ray_ - dwy * rax_
-                         + wz * (wx * rax_ + wy * ray_ + wz * raz_) - raz_ * wr2)
-                sdd = (fte_l[i] - fs_l[i]) / mu_w + g_e - acc_e
+                rax_, ray_ = wa[i][0], wa[i][1]
+                sdd = q_l[i] / mu_w - abz - (ray_ * dwx - rax_ * dwy)
                 sd[i] += sdd * dt
                 s[i] += sd[i] * dt
                 # wheel spin: drive, rolling resistance, tire, brake (stiction)
@@ -901,10 +934,8 @@ class Plant:
                        -(r01 * ax_ + r11 * ay_ + r21 * (az_ + g)),
                        -(r02 * ax_ + r12 * ay_ + r22 * (az_ + g)))
                 self._step_arms(dt, fold_target, lock_engage, gab)
-            # specific force (accelerometer) in body axes
-            self._f_spec = [r00 * ax_ + r10 * ay_ + r20 * (az_ + g),
-                            r01 * ax_ + r11 * ay_ + r21 * (az_ + g),
-                            r02 * ax_ + r12 * ay_ + r22 * (az_ + g)]
+            # specific force (accelerometer) in body axes: a - g
+            self._f_spec = [abx + g * r20, aby + g * r21, abz + g * r22]
         self._p = [px, py, pz]
         self._v = [vx, vy, vz]
         self._q = [qx, qy, qz, qw]
@@ -999,45 +1030,48 @@ class Plant:
         P = self.params
         px, py, pz = self._p
         q = self._q
-        R = _rot(q)
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = _rot(q)
         vx, vy, vz = self._v
-        vb = [R[0][k] * vx + R[1][k] * vy + R[2][k] * vz for k in range(3)]
-        rotor_pos = []
-        rotor_h = []
-        ge = []
-        vh = math.hypot(vx, vy)
-        for i in range(4):
-            r = self._rp[i]
-            w = [self._p[k] + R[k][0] * r[0] + R[k][1] * r[1] + R[k][2] * r[2]
-                 for k in range(3)]
-            rotor_pos.append(w)
-            zr = w[2] - self.terrain.surface(w[0], w[1])[0]
+        vb = [r00 * vx + r10 * vy + r20 * vz, r01 * vx + r11 * vy + r21 * vz,
+              r02 * vx + r12 * vy + r22 * vz]
+        surface = self.terrain.surface
+        rotor_pos, rotor_h, ge, thrust = [], [], [], []
+        s2 = (vx * vx + vy * vy) / (self._v_i * self._v_i)
+        z_min, r4 = P.rotors.ground_effect_z_min, P.rotors.radius / 4.0
+        c_t = P.rotors.c_T
+        for (rx, ry, rz), om in zip(self._rp, self._om):
+            wx = px + r00 * rx + r01 * ry + r02 * rz
+            wy = py + r10 * rx + r11 * ry + r12 * rz
+            wz = pz + r20 * rx + r21 * ry + r22 * rz
+            rotor_pos.append((wx, wy, wz))
+            zr = wz - surface(wx, wy)[0]
             rotor_h.append(zr)
-            zc = max(zr, P.rotors.ground_effect_z_min)
-            q_ = P.rotors.radius / (4.0 * zc)
-            s_ = vh / self._v_i
-            ge.append(1.0 / (1.0 - q_ * q_ / (1.0 + s_ * s_)))
-        thrust = [P.rotors.c_T * self._om[i] ** 2 * ge[i] for i in range(4)]
+            q_ = r4 / (zr if zr > z_min else z_min)
+            ratio = 1.0 / (1.0 - q_ * q_ / (1.0 + s2))
+            ge.append(ratio)
+            thrust.append(c_t * om * om * ratio)
         wheel_pos = []
-        for i in range(4):
-            a = self._wa[i]
-            c = (a[0], a[1], a[2] - (P.suspension.strut_length - self._s[i]))
-            wheel_pos.append([self._p[k] + R[k][0] * c[0] + R[k][1] * c[1] + R[k][2] * c[2]
-                              for k in range(3)])
-        h, gx, gy, _ = self.terrain.surface(px, py)
+        strut = P.suspension.strut_length
+        for (ax, ay, az), si in zip(self._wa, self._s):
+            cz = az - (strut - si)
+            wheel_pos.append((px + r00 * ax + r01 * ay + r02 * cz,
+                              py + r10 * ax + r11 * ay + r12 * cz,
+                              pz + r20 * ax + r21 * ay + r22 * cz))
+        h, gx, gy, _ = surface(px, py)
         inv = 1.0 / math.sqrt(1.0 + gx * gx + gy * gy)
         # ZYX Euler angles from R
-        roll = math.atan2(R[2][1], R[2][2])
-        pitch = math.asin(max(-1.0, min(1.0, -R[2][0])))
-        yaw = math.atan2(R[1][0], R[0][0])
+        roll = math.atan2(r21, r22)
+        pitch = math.asin(max(-1.0, min(1.0, -r20)))
+        yaw = math.atan2(r10, r00)
         sv = P.servos
         fold_tau, tilt_tau = [], []
+        servo = self._servo_torque
         for i in range(4):
             # what the servo loop commands now (also while the pin holds the arm)
-            beta_t = self._folded_tilt[i] * min(max(self._phi[i] / self._folded[i], 0.0), 1.0)
-            fold_tau.append(self._servo_torque(self._fold_target[i], self._phi[i],
-                                               self._phid[i]))
-            tilt_tau.append(self._servo_torque(beta_t, self._beta[i], self._betad[i]))
+            phi = self._phi[i]
+            beta_t = self._folded_tilt[i] * min(max(phi / self._folded[i], 0.0), 1.0)
+            fold_tau.append(servo(self._fold_target[i], phi, self._phid[i]))
+            tilt_tau.append(servo(beta_t, self._beta[i], self._betad[i]))
         pin = list(self._pin)
         tmax = sv.torque_max
         # one numpy call per shape (small arrays cost ~1 us each); rows are views
@@ -1076,8 +1110,8 @@ class Plant:
     def energy(self):
         """(kinetic, potential, elastic) J of the current state.
 
-        kinetic: body (whole mass across the strut axis, sprung mass along it), unsprung masses
-        along the struts, rotation, wheel and rotor spin, arm joint motion. potential: gravity of
+        kinetic: 1/2 v^T M v with the mass matrix of the body and the four strokes (see
+        _integrate), wheel and rotor spin, arm joint motion. potential: gravity of
         the whole robot (unsprung masses at their actual strut positions), zero at z = 0.
         elastic: suspension springs and end stops, tire vertical springs. The tires' tangential
         carcass springs are not included (zero when friction is switched off).
@@ -1088,9 +1122,11 @@ class Plant:
         vx, vy, vz = self._v
         ve = vx * e[0] + vy * e[1] + vz * e[2]
         v2 = vx * vx + vy * vy + vz * vz
-        kin = 0.5 * self._m * (v2 - ve * ve) + 0.5 * self._ms * ve * ve
-        kin += sum(0.5 * self._mu * (ve + sdi) ** 2 for sdi in self._sd)
         w = self._wv
+        kin = 0.5 * self._m * v2
+        for a, sdi in zip(self._wa, self._sd):
+            # stroke motion relative to the body, and its cross term with the body motion
+            kin += self._mu * sdi * (ve + a[1] * w[0] - a[0] * w[1]) + 0.5 * self._mu * sdi ** 2
         iw = [sum(self._I[r][c] * w[c] for c in range(3)) for r in range(3)]
         kin += 0.5 * sum(w[k] * iw[k] for k in range(3))
         kin += sum(0.5 * P.chassis.wheel_inertia * x * x for x in self._wheel)

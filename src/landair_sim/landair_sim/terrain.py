@@ -178,6 +178,7 @@ class Terrain:
         self.grid = roughness_grid(p)
         self.grid.setflags(write=False)
         self._flat = self.grid.ravel().tolist() if self._rough else None
+        self.surface = self._surface_rough if self._rough else self._surface_smooth
 
     def _roughness(self, x, y):
         """(r, dr/dx, dr/dy), bilinear on the periodic grid."""
@@ -217,10 +218,44 @@ class Terrain:
         return h, gx, gy
 
     def surface(self, x, y):
-        """(h, dh/dx, dh/dy, mu) at (x, y) in one call (the plant's contact model)."""
+        """(h, dh/dx, dh/dy, mu) at (x, y) in one call (the plant's contact model); plain
+        floats in and out. Replaced per instance by a smooth or a rough fast path."""
         h, gx, gy = self.height_gradient(x, y)
         d = x * self._ch + y * self._sh - self._d0
         return h, gx, gy, (self._mu_slope if d > 0.0 else self._mu_flat)
+
+    def _surface_smooth(self, x, y):
+        d = x * self._ch + y * self._sh - self._d0
+        if d > 0.0:
+            t = self._tan
+            return t * d, t * self._ch, t * self._sh, self._mu_slope
+        return 0.0, 0.0, 0.0, self._mu_flat
+
+    def _surface_rough(self, x, y):
+        # ramp + bilinear roughness, inlined (same arithmetic as height_gradient)
+        n, dx, g = self._n, self._dx, self._flat
+        u = x / dx
+        v = y / dx
+        iu = math.floor(u)
+        iv = math.floor(v)
+        fu = u - iu
+        fv = v - iv
+        i0 = iu % n
+        j0 = (iv % n) * n
+        i1 = (i0 + 1) % n
+        j1 = (j0 + n) % (n * n)
+        h00 = g[j0 + i0]
+        a = g[j0 + i1] - h00
+        b = g[j1 + i0] - h00
+        c = g[j1 + i1] - h00 - a - b
+        h = h00 + a * fu + b * fv + c * fu * fv
+        gx = (a + c * fv) / dx
+        gy = (b + c * fu) / dx
+        d = x * self._ch + y * self._sh - self._d0
+        if d > 0.0:
+            t = self._tan
+            return h + t * d, gx + t * self._ch, gy + t * self._sh, self._mu_slope
+        return h, gx, gy, self._mu_flat
 
     def height(self, x, y):
         """m, terrain height at (x, y)."""

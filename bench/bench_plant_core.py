@@ -1,0 +1,83 @@
+"""Benchmark of the plant core: physics steps per second on one core (target >= 20 000).
+
+Cases: hovering (arms unfolded and locked, four rotors at hover speed, 20 m up, ground effect
+evaluated every step), driving (arms folded and locked, wheel-speed mode at ~5 m/s on flat
+ground), driving on ISO class C rough ground, and an arm transform (pins retracted, arms folding,
+geometry refreshed every control period). Each case runs `--seconds` of simulated time,
+`--repeats` times; the median rate counts physics steps including the per-control-step input
+checks and output building. Prints a table; writes JSON only with --json PATH.
+
+    python bench/bench_plant_core.py [--repeats 5] [--seconds 2] [--json out.json]
+"""
+import argparse
+import json
+import platform
+import statistics
+import time
+
+from landair_sim.params import PlantParams
+from landair_sim.plant import (DRIVE_WHEEL_SPEED, ActuatorInput, Disturbance, Plant,
+                               ServoInput)
+from landair_sim.terrain import Terrain, TerrainParams
+
+
+def case_setup(name, params):
+    folded = params.folded_angles
+    if name == 'hover':
+        plant = Plant(params, Terrain())
+        w = params.hover_rotor_speed
+        plant.reset(position=(0.0, 0.0, 20.0), on_ground=False, rotor_speed=[w] * 4)
+        return plant, ActuatorInput(rotor_speed=(w,) * 4), ServoInput.hold([0.0] * 4)
+    if name in ('drive', 'drive_rough'):
+        terrain = Terrain(TerrainParams(roughness_class='C', seed=1)) if name == 'drive_rough' \
+            else Terrain()
+        plant = Plant(params, terrain)
+        plant.reset(arms='folded')
+        act = ActuatorInput(drive_mode=DRIVE_WHEEL_SPEED, wheel_speed=50.0)
+        return plant, act, ServoInput.hold(folded)
+    if name == 'transform':
+        plant = Plant(params, Terrain())
+        plant.reset()
+        return plant, ActuatorInput.idle(), ServoInput(folded, (False,) * 4)
+    raise ValueError(name)
+
+
+def run_case(name, params, seconds):
+    plant, act, servo = case_setup(name, params)
+    dist = Disturbance.none()
+    n_control = int(round(seconds * plant.control_rate_hz))
+    t0 = time.perf_counter()
+    for _ in range(n_control):
+        plant.step(act, servo, dist)
+    elapsed = time.perf_counter() - t0
+    return n_control * plant.substeps / elapsed
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--repeats', type=int, default=5)
+    ap.add_argument('--seconds', type=float, default=2.0, help='simulated seconds per repeat')
+    ap.add_argument('--cases', default='hover,drive,drive_rough,transform')
+    ap.add_argument('--json', default=None, help='write the results to this path')
+    args = ap.parse_args(argv)
+    params = PlantParams()
+    results = {}
+    print(f'plant core benchmark, python {platform.python_version()}, {args.repeats} repeats '
+          f'x {args.seconds:g} s simulated, physics 1000 Hz / control 250 Hz')
+    for name in args.cases.split(','):
+        rates = [run_case(name, params, args.seconds) for _ in range(args.repeats)]
+        med = statistics.median(rates)
+        results[name] = {'median_steps_per_s': med, 'min': min(rates), 'max': max(rates),
+                         'us_per_step': 1e6 / med, 'meets_20k': med >= 20000.0}
+        print(f'  {name:12s} median {med:9.0f} steps/s  ({1e6 / med:5.1f} us/step; '
+              f'min {min(rates):.0f}, max {max(rates):.0f})  target 20000: '
+              f'{"met" if med >= 20000.0 else "MISSED"}')
+    if args.json:
+        with open(args.json, 'w', encoding='utf-8') as stream:
+            json.dump({'repeats': args.repeats, 'seconds': args.seconds, 'results': results},
+                      stream, indent=2)
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
