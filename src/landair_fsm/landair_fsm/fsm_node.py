@@ -57,11 +57,12 @@ NODE_PARAMS = (
     Param('servo_feedback_source', 'plant_state',
           'where the sequencer reads servo feedback: the PlantState (reproducible) or '
           '/landair/servo_feedback', choices=('plant_state', 'servo_feedback')),
-    Param('pin_engaged_threshold', 0.98,
-          'plant_state source: pin travel at or above which a pin counts as engaged, 1', 0.5, 1.0),
-    Param('pin_retracted_threshold', 0.02,
-          'plant_state source: pin travel at or below which a pin counts as retracted, 1', 0.0,
-          0.5),
+    Param('pin_engaged_threshold', 1.0,
+          'plant_state source: pin travel at or above which a pin counts as engaged, 1 (the '
+          "plant's own pin_engaged is travel >= 1)", 0.5, 1.0),
+    Param('pin_retracted_threshold', 0.0,
+          'plant_state source: pin travel at or below which a pin counts as retracted, 1 (the '
+          "plant's own pin_retracted is travel <= 0)", 0.0, 0.5),
     Param('state_timeout', 2.0,
           'wall seconds without a PlantState before the stream counts as lost', 0.05, 3600.0),
     Param('feedback_period', 0.1,

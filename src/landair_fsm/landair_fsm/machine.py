@@ -9,7 +9,8 @@ Design decisions (see also the package README):
 - Transforms run in their own mode: STATIC or DRIVE --goal--> TRANSFORM --done--> DRIVE or
   TAKEOFF. So DRIVE is only ever entered with every pin engaged, the wheels may drive in every
   DRIVE tick (``drive_enabled``), and TRANSFORM always means "brake, rotors idle". The
-  transform's first step waits for a standstill, which is how DRIVE --TAKEOFF--> stops first.
+  transform's first step waits, pins in, for a standstill on all four wheels (land detector
+  LANDED), which is how DRIVE --TAKEOFF--> stops first.
 - At most one transition per tick, so every mode the machine passes through is in at least one
   output (the mission test sees each state). Transitions are checked against ``TRANSITIONS``; a
   transition the table does not declare raises ``TransitionError``.
@@ -41,8 +42,8 @@ from landair_fsm.sequencer import (ARM_NAMES, Direction, SeqStatus, ServoSample,
 M = Mode
 # Every transition the machine may take, with the guard that allows it.
 TRANSITIONS = {
-    (M.STATIC, M.TRANSFORM): 'DRIVE_TO with arms not folded, or TAKEOFF with arms not unfolded; '
-                             'on the ground (LANDED)',
+    (M.STATIC, M.TRANSFORM): 'DRIVE_TO with arms not folded, or TAKEOFF with arms not unfolded '
+                             '(the transform waits for standstill on the ground)',
     (M.STATIC, M.DRIVE): 'DRIVE_TO with every pin engaged (arms folded, or drive_fold_arms off)',
     (M.STATIC, M.TAKEOFF): 'TAKEOFF with arms unfolded and locked',
     (M.STATIC, M.HOVERING): 'initial_mode HOVERING at the first tick, arms unfolded and locked',
@@ -537,12 +538,8 @@ class ModeMachine:
                                                  'already flying'))
             if arms == ArmConfiguration.UNKNOWN:
                 return f'{here} now: arm state unknown ({detail})'
-            needs = self._needs_transform(goal)
-            if needs and not self._on_ground():
-                return (f'{here} now: a transform needs the robot on the ground, land detector '
-                        f'says {self._land.stage.name} with {self._land.wheels_in_contact} of 4 '
-                        'wheels in contact')
-            if not needs and not self._all_locked():
+            # A transform waits (pins in) for the robot to settle on the ground; see sequencer.
+            if not self._needs_transform(goal) and not self._all_locked():
                 return f'{here} now: {detail}; every pin must be engaged'
             return ''
         if t == GoalType.FLY_TO and mode not in (Mode.HOVERING, Mode.FLYING):

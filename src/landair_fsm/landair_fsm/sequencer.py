@@ -11,7 +11,9 @@ ever out at once:
 - drive -> flight (UNFOLD): wait for standstill, unlock FL+FR, unfold FL+FR, lock FL+FR,
                             unlock RL+RR, unfold RL+RR, lock RL+RR.
 
-Each step has its own confirmation and timeout: unlock until both pins report retracted
+The first step waits, pins in, until the robot stands still on all four wheels with the land
+detector at LANDED (``standstill_timeout``). Each later step has its own confirmation and
+timeout: unlock until both pins report retracted
 (``unlock_timeout``); fold/unfold until both arms are within ``fold_angle_tolerance`` of the
 target with |rate| below ``fold_rate_tolerance`` continuously for ``settle_time``
 (``move_timeout``); lock until both pins report engaged (``lock_timeout``). The fold target of an
@@ -243,9 +245,6 @@ class TransformSequencer:
         if bad:
             return self._fail(now, sample, f'{step.text}: servo feedback contradicts itself '
                               f'(pin {bad} reported engaged and retracted)')
-        if not on_ground:
-            return self._fail(now, sample, f'{step.text}: robot is not on the ground (land '
-                              'detector); arms re-locked')
         for i in sorted(self._watch):
             if not sample.pin_engaged[i]:
                 return self._fail(now, sample, f'{step.text}: pin {ARM_NAMES[i]} lost '
@@ -254,11 +253,17 @@ class TransformSequencer:
         idx = list(step.arms)
         target = self.goal_angles(step.direction)
         if step.kind == StepKind.STANDSTILL:
-            if stationary:
+            # Every pin is still in: waiting here for the robot to stop and settle on its wheels
+            # (e.g. just after start-up or touchdown) is safe.
+            if stationary and on_ground:
                 return self._advance(now, sample)
             if elapsed > cfg.standstill_timeout + TIME_EPS:
-                return self._fail(now, sample, f'{step.text}: robot still moving after '
-                                  f'{elapsed:.2f} s (timeout {cfg.standstill_timeout:g} s)')
+                what = 'robot still moving' if on_ground else 'robot not on the ground'
+                return self._fail(now, sample, f'{step.text}: {what} after {elapsed:.2f} s '
+                                  f'(timeout {cfg.standstill_timeout:g} s)')
+        elif not on_ground:
+            return self._fail(now, sample, f'{step.text}: robot is not on the ground (land '
+                              'detector); arms re-locked')
         elif step.kind == StepKind.UNLOCK:
             if np.all(sample.pin_retracted[idx]):
                 return self._advance(now, sample)
