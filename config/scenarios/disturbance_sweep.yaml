@@ -1,0 +1,35 @@
+# SPEC 5.2: undisturbed, and random-direction forces at the CoM of 40 / 60 / 80 N, 10 seeds per
+# controller, slope and level. The force (direction drawn from the plant's seeded generator) acts
+# from the LAND goal's start to the end of the run; the LAND goal therefore has an absolute start
+# time (at_s), so the onset is a fixed simulation time known before the run starts.
+name: disturbance_sweep
+description: Slope landing under random CoM forces of 40, 60 and 80 N on 10 and 30 deg slopes.
+kind: landing
+controllers: [fusion, pid]
+seed: 0
+terrain:
+  slope_deg: 10.0
+  slope_start_m: 2.0
+initial:
+  arms: unfolded
+disturbance:
+  force_n: 40.0
+  start_at: land
+mission:
+  - goal: TAKEOFF
+    altitude: 2.0
+  - goal: FLY_TO
+    target: [4.0, 0.0]
+    altitude: 2.0
+  - goal: HOVER
+    hover_time: 0.0
+  - goal: LAND
+    label: land
+    target: [4.0, 0.0]
+    at_s: 25.0
+sweep:
+  slope_deg: [10.0, 30.0]
+  disturbance_n: [0.0, 40.0, 60.0, 80.0]   # 0 = the undisturbed reference (one seed)
+  seeds: 10
+limits:
+  max_sim_time_s: 120.0

@@ -1,0 +1,138 @@
+"""Metrics on synthetic bags with known answers (tests/support/synthbag.py).
+
+The bags are written with the recorder's own code and rclpy's CDR serialization; the metrics
+module reads them back with mcap + mcap_ros2 only. Every expected value is closed-form.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from landair_orchestra.metrics import (MetricsConfig, MetricsError, drop_report,
+                                       driving_metrics, fold_events, fold_order_violations,
+                                       landing_metrics, lock_violations, mode_sequence,
+                                       read_bag, run_metrics)
+from support.synthbag import DT, LandingTruth, drive_bag, fold_bag, landing_bag
+
+TRUTH = LandingTruth()
+
+
+@pytest.fixture(scope='module')
+def landing(tmp_path_factory):
+    return read_bag(landing_bag(tmp_path_factory.mktemp('bags') / 'landing.mcap', TRUTH))
+
+
+def test_landing_metrics_match_the_closed_form(landing):
+    cfg = MetricsConfig(settle_window_s=TRUTH.settle_window, pitch_band_deg=TRUTH.pitch_band_deg,
+                        stroke_band_m=TRUTH.stroke_band)
+    m = landing_metrics(landing, cfg)
+    assert m['problems'] == []
+    assert m['landing_found']
+    assert m['t_plan_s'] == pytest.approx(TRUTH.t_plan, abs=1e-9)
+    # Touchdown is the first step with all four wheels down (one touched 0.1 s earlier).
+    assert m['landing_time_s'] == pytest.approx(TRUTH.landing_time, abs=DT)
+    # The offset uses the trajectory in force at touchdown (revision 2), not the first one.
+    assert m['landing_offset_m'] == pytest.approx(TRUTH.offset, abs=1e-9)
+    assert m['landing_offset_horizontal_m'] == pytest.approx(TRUTH.offset_horizontal, abs=1e-9)
+    assert m['touchdown_vz_mps'] == pytest.approx(TRUTH.v_td[2], abs=1e-12)
+    assert m['touchdown_vn_mps'] == pytest.approx(float(np.dot(TRUTH.v_td, TRUTH.normal)),
+                                                  abs=1e-12)
+    assert m['max_pitch_osc_deg'] == pytest.approx(TRUTH.pitch_amp_deg, rel=1e-6)
+    assert m['pitch_settle_s'] == pytest.approx(TRUTH.pitch_settle, abs=DT)
+    assert m['final_pitch_deg'] == pytest.approx(-TRUTH.slope_deg, abs=1e-6)
+    assert m['final_tilt_deg'] == pytest.approx(TRUTH.slope_deg, abs=1e-6)
+    assert m['max_suspension_stroke_m'] == pytest.approx(
+        TRUTH.stroke_static + TRUTH.stroke_amp, rel=1e-9)
+    assert m['suspension_settle_s'] == pytest.approx(TRUTH.stroke_settle, abs=DT)
+
+
+def test_the_settling_window_ends_when_the_robot_moves_on(tmp_path):
+    # A bag that leaves STATIC (TRANSFORM) 0.3 s after touchdown: the final values come from
+    # the shortened window, so the pitch has not settled yet and max osc is still the peak.
+    truth = LandingTruth(t_end=10.0)
+    data = read_bag(landing_bag(tmp_path / 'l.mcap', truth))
+    data.modes = [m if m[0] < truth.t_touch + 0.3 else (m[0], m[1], 1, 'TRANSFORM', '', '')
+                  for m in data.modes]
+    m = landing_metrics(data)
+    assert m['t_window_end_s'] == pytest.approx(truth.t_touch + 0.3, abs=DT)
+    assert m['pitch_settle_s'] <= 0.3 + DT
+
+
+def test_run_metrics_success_and_faults(landing, tmp_path):
+    m = run_metrics(landing, 'landing')
+    assert m['bag_success'] and m['problems'] == []
+    assert m['mode_sequence'] == ['HOVERING', 'TRAJECTORY_PLANNING', 'LANDING', 'STATIC']
+    assert m['dropped']['ok']
+    faulty = read_bag(landing_bag(tmp_path / 'f.mcap', fault_at=2.0))
+    m = run_metrics(faulty, 'landing')
+    assert not m['bag_success']
+    assert any('synthetic fault' in p for p in m['problems'])
+
+
+def test_no_landing_is_reported_not_invented(tmp_path):
+    data = read_bag(drive_bag(tmp_path / 'd.mcap'))
+    m = landing_metrics(data)
+    assert not m['landing_found'] and math.isnan(m['landing_time_s'])
+    assert 'never entered TRAJECTORY_PLANNING' in m['problems'][0]
+
+
+def test_dropped_messages_are_found_by_step_and_by_the_recorder_counts(landing, tmp_path):
+    assert drop_report(landing)['ok']
+    lossy = read_bag(landing_bag(tmp_path / 'lossy.mcap', drop_steps=(100, 101, 500)))
+    rep = drop_report(lossy)
+    assert not rep['ok']
+    assert rep['missing'] == {'/landair/actuator_command': [100, 101, 500]}
+    assert 'received 2501 != written 2498' in rep['recorder']['/landair/actuator_command']
+
+
+def test_motor_vertical_displacement_of_whole_cosine_periods(tmp_path):
+    amps = (0.004, 0.006, 0.008, 0.010)
+    data = read_bag(drive_bag(tmp_path / 'd.mcap', amplitude=amps))
+    m = driving_metrics(data, MetricsConfig(drive_skip_s=2.0))
+    assert m['drive_found']
+    # mean |A cos| over whole periods = 2A/pi; the linear climb is removed by the fit.
+    expected = [1000.0 * 2.0 * a / math.pi for a in amps]
+    assert m['motor_vertical_disp_each_mm'] == pytest.approx(expected, rel=5e-3)
+    assert m['motor_vertical_disp_mm'] == pytest.approx(np.mean(expected), rel=5e-3)
+    assert m['drive_interval_s'][0] == pytest.approx(3.0, abs=DT)
+    assert m['drive_mean_speed_mps'] == pytest.approx(1.0, rel=1e-9)
+
+
+def test_fold_order_and_lock_pins(tmp_path):
+    good = read_bag(fold_bag(tmp_path / 'good.mcap'))
+    events = fold_events(good)
+    unfold = [e for e in events if e['direction'] == 'unfold']
+    fold = [e for e in events if e['direction'] == 'fold']
+    assert sorted(e['arm'] for e in unfold[:2]) == ['fl', 'fr'], 'front unfolds first'
+    assert sorted(e['arm'] for e in fold[:2]) == ['rl', 'rr'], 'rear folds first'
+    assert fold_order_violations(good) == []
+    checked, bad = lock_violations(good)
+    assert checked > 0 and bad == []
+    assert mode_sequence(good) == ['DRIVE', 'TRANSFORM', 'TAKEOFF', 'FLYING', 'HOVERING',
+                                   'TRAJECTORY_PLANNING', 'LANDING', 'STATIC', 'TRANSFORM',
+                                   'DRIVE']
+    wrong = read_bag(fold_bag(tmp_path / 'wrong.mcap', wrong_order=True))
+    problems = fold_order_violations(wrong)
+    # The front pair leaves 0 by the 0.05 rad tolerance at 12 + 0.05 / (1.57 / 0.8) s, long
+    # before the rear pair reaches within 0.05 rad of folded at 13.8 - 0.05 / (1.57 / 0.8) s.
+    assert len(problems) == 1, problems
+    assert problems[0] == 'fold: FL/FR started at 12.028 s before RL/RR finished at 13.776 s'
+    loose = read_bag(fold_bag(tmp_path / 'loose.mcap', unlocked_while='HOVERING'))
+    checked, bad = lock_violations(loose)
+    assert bad and {b[1] for b in bad} == {'HOVERING'}
+    assert all(b[2][3] == 0.5 for b in bad)
+
+
+def test_a_single_pin_dip_in_a_flight_mode_is_caught(tmp_path):
+    data = read_bag(landing_bag(tmp_path / 'dip.mcap', pin_dip_at=0.5))
+    checked, bad = lock_violations(data)
+    assert len(bad) == 1 and bad[0][1] == 'HOVERING' and bad[0][2][2] == 0.9
+
+
+def test_unreadable_files_raise_a_named_error(tmp_path):
+    junk = tmp_path / 'junk.mcap'
+    junk.write_bytes(b'not an mcap file at all')
+    with pytest.raises(MetricsError, match='junk.mcap'):
+        read_bag(str(junk))
+    with pytest.raises(MetricsError, match='no such file'):
+        read_bag(str(tmp_path / 'missing.mcap'))
