@@ -286,8 +286,8 @@ def test_ground_effect_ratio_function():
         1.0 / (1.0 - 0.5 * (r / 1.2) ** 2) - 1.0)
     assert ground_effect_ratio(0.3, vi, r, vi, zmin) - 1.0 < 0.55 * base
     # clamped below z_min, finite at and below R/4
-    assert ground_effect_ratio(0.05, 0.0, r, vi, zmin) == ground_effect_ratio(zmin, 0.0, r, vi,
-                                                                             zmin)
+    at_clamp = ground_effect_ratio(zmin, 0.0, r, vi, zmin)
+    assert ground_effect_ratio(0.05, 0.0, r, vi, zmin) == at_clamp
     assert math.isfinite(ground_effect_ratio(-1.0, 0.0, r, vi, zmin))
     assert ground_effect_ratio(100.0, 0.0, r, vi, zmin) == pytest.approx(1.0, abs=1e-5)
     with pytest.raises(ValueError, match='z_min'):
