@@ -289,3 +289,23 @@ def test_malformed_plant_state_is_a_fault_and_still_answered(harness):
     mode, servo = h.answer(1)
     assert mode.fault.startswith('bad plant state at step 1: position must be finite')
     assert all(servo.lock_engage) and mode.name == 'STATIC'
+
+
+def test_cancel_through_the_action_stops_the_drive(harness):
+    h = harness
+    h.lockstep()
+    handle, result, _ = h.send_goal(type=GoalType.DRIVE_TO, target=_point(10, 0, 0))
+    for _ in range(5):
+        mode, _ = h.lockstep()
+    assert mode.name == 'DRIVE'
+    cancel = handle.cancel_goal_async()
+    h.spin_until(lambda: cancel.done(), 10.0, 'cancel response')
+    assert len(cancel.result().goals_canceling) == 1
+    while not result.done():
+        mode, _ = h.lockstep()
+        assert h.k < 100
+    res = h.spin_until(lambda: result.result(), 10.0, 'result')
+    assert res.status == GoalStatus.STATUS_CANCELED
+    assert res.result.outcome == Mission.Result.ABORTED
+    assert res.result.reason == 'canceled by the client'
+    assert mode.name == 'STATIC' and mode.last_transition_reason == 'canceled by the client'
