@@ -85,6 +85,8 @@ PARAMS = CORE_PARAMS + NODE_PARAMS
 
 @dataclasses.dataclass(frozen=True)
 class NodeConfig:
+    """Every parameter of the node: the core's (validated FsmConfig) and the node's own."""
+    core: core_config.FsmConfig
     servo_feedback_source: str
     pin_engaged_threshold: float
     pin_retracted_threshold: float
@@ -173,12 +175,12 @@ class FsmNode(Node):
             self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
         values = declare(self, PARAMS)
         try:
-            self.core_cfg = core_config.FsmConfig.make(
+            core = core_config.FsmConfig.make(
                 **{k: v for k, v in values.items() if k in core_config.SPECS})
         except CoreConfigError as exc:
             raise ConfigError(str(exc)) from exc
-        self.cfg = NodeConfig(**{p.name: values[p.name] for p in NODE_PARAMS})
-        self.machine = ModeMachine(self.core_cfg)
+        self.cfg = NodeConfig(core=core, **{p.name: values[p.name] for p in NODE_PARAMS})
+        self.machine = ModeMachine(self.cfg.core)
 
         self._feedback = []          # recent ServoFeedback samples, oldest first
         self._saturated = [False] * 4
@@ -213,7 +215,7 @@ class FsmNode(Node):
         self.create_timer(self.cfg.diagnostics_period, self.publish_diagnostics, clock=steady)
         self.get_logger().info(
             f'fsm up: servo feedback from {self.cfg.servo_feedback_source}, initial mode '
-            f'{self.core_cfg.mission.initial_mode}, state timeout {self.cfg.state_timeout:g} s')
+            f'{self.cfg.core.mission.initial_mode}, state timeout {self.cfg.state_timeout:g} s')
 
     # -- plant streams ------------------------------------------------------------------------
     def on_servo_feedback(self, msg):
@@ -229,11 +231,17 @@ class FsmNode(Node):
         del self._feedback[:-64]
 
     def on_plant_state(self, msg):
+        step = int(msg.step)
+        if self._last_step is not None and step < self._last_step:
+            # Not a re-send: a restarted plant. Do not feed the watchdog; restart the fsm too.
+            self.get_logger().error(f'PlantState step {step} after step {self._last_step}: '
+                                    'plant restarted? ignored (restart the fsm as well)',
+                                    throttle_duration_sec=1.0)
+            return
         self._last_state_wall = time.monotonic()
         self._stream_lost = False
-        step = int(msg.step)
-        if self._last_step is not None and step <= self._last_step:
-            if step == self._last_step and self._cache is not None:
+        if step == self._last_step:
+            if self._cache is not None:
                 self._resends += 1
                 self.pub_mode.publish(self._cache[0])
                 self.pub_servo.publish(self._cache[1])

@@ -309,3 +309,37 @@ def test_cancel_through_the_action_stops_the_drive(harness):
     assert res.result.outcome == Mission.Result.ABORTED
     assert res.result.reason == 'canceled by the client'
     assert mode.name == 'STATIC' and mode.last_transition_reason == 'canceled by the client'
+
+
+@pytest.mark.parametrize('overrides,words', [
+    ({'settle_time': -1.0}, "parameter 'settle_time'"),
+    ({'folded_angles': [2.0, 2.0, 2.0]}, "parameter 'folded_angles' must have 4 values"),
+    ({'servo_feedback_source': 'imu'}, "'servo_feedback_source' = 'imu' is not one of"),
+    ({'min_altitude': 0.3}, "'min_altitude' = 0.3 m must exceed 'takeoff_height'"),
+])
+def test_bad_parameters_stop_the_node_naming_the_parameter(overrides, words, ros_domain):
+    from landair_sim.params_ros import ConfigError
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        with pytest.raises(ConfigError) as info:
+            FsmNode(context=context, parameter_overrides=[Parameter(k, value=v)
+                                                          for k, v in overrides.items()])
+        assert words in str(info.value), str(info.value)
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+def test_sim_time_by_default_unless_overridden(ros_domain):
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        default = FsmNode(context=context)
+        assert default.get_parameter('use_sim_time').value is True
+        default.destroy_node()
+        wall = FsmNode(context=context,
+                       parameter_overrides=[Parameter('use_sim_time', value=False)])
+        assert wall.get_parameter('use_sim_time').value is False
+        wall.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
