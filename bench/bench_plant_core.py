@@ -5,12 +5,15 @@ evaluated every step), driving (arms folded and locked, wheel-speed mode at ~5 m
 ground), driving on ISO class C rough ground, and an arm transform (pins retracted, arms folding,
 geometry refreshed every control period). Each case runs `--seconds` of simulated time,
 `--repeats` times; the median rate counts physics steps including the per-control-step input
-checks and output building. Prints a table; writes JSON only with --json PATH.
+checks and output building, by wall clock and by this process's CPU time (the target is judged
+on CPU time, which other processes on a shared machine do not inflate). Prints a table; writes
+JSON only with --json PATH.
 
     python bench/bench_plant_core.py [--repeats 5] [--seconds 2] [--json out.json]
 """
 import argparse
 import json
+import os
 import platform
 import statistics
 import time
@@ -46,11 +49,12 @@ def run_case(name, params, seconds):
     plant, act, servo = case_setup(name, params)
     dist = Disturbance.none()
     n_control = int(round(seconds * plant.control_rate_hz))
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(n_control):
         plant.step(act, servo, dist)
-    elapsed = time.perf_counter() - t0
-    return n_control * plant.substeps / elapsed
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    n = n_control * plant.substeps
+    return n / wall, n / cpu
 
 
 def main(argv=None):
@@ -64,18 +68,24 @@ def main(argv=None):
     results = {}
     print(f'plant core benchmark, python {platform.python_version()}, {args.repeats} repeats '
           f'x {args.seconds:g} s simulated, physics 1000 Hz / control 250 Hz')
+    load = os.getloadavg()[0] if hasattr(os, 'getloadavg') else float('nan')
+    print(f'  load average {load:.2f} on {os.cpu_count()} cores (other load slows the wall '
+          'clock; CPU time counts only this process)')
     for name in args.cases.split(','):
-        rates = [run_case(name, params, args.seconds) for _ in range(args.repeats)]
-        med = statistics.median(rates)
-        results[name] = {'median_steps_per_s': med, 'min': min(rates), 'max': max(rates),
-                         'us_per_step': 1e6 / med, 'meets_20k': med >= 20000.0}
-        print(f'  {name:12s} median {med:9.0f} steps/s  ({1e6 / med:5.1f} us/step; '
-              f'min {min(rates):.0f}, max {max(rates):.0f})  target 20000: '
-              f'{"met" if med >= 20000.0 else "MISSED"}')
+        runs = [run_case(name, params, args.seconds) for _ in range(args.repeats)]
+        wall = [r[0] for r in runs]
+        cpu = [r[1] for r in runs]
+        med, med_cpu = statistics.median(wall), statistics.median(cpu)
+        results[name] = {'median_steps_per_s_wall': med, 'median_steps_per_s_cpu': med_cpu,
+                         'min_wall': min(wall), 'max_wall': max(wall),
+                         'us_per_step_cpu': 1e6 / med_cpu, 'meets_20k_cpu': med_cpu >= 2e4}
+        print(f'  {name:12s} median {med:8.0f} steps/s wall, {med_cpu:8.0f} steps/s CPU '
+              f'({1e6 / med_cpu:5.1f} us/step CPU; wall min {min(wall):.0f} max '
+              f'{max(wall):.0f})  target 20000: {"met" if med_cpu >= 2e4 else "MISSED"}')
     if args.json:
         with open(args.json, 'w', encoding='utf-8') as stream:
-            json.dump({'repeats': args.repeats, 'seconds': args.seconds, 'results': results},
-                      stream, indent=2)
+            json.dump({'repeats': args.repeats, 'seconds': args.seconds, 'load_average': load,
+                       'results': results}, stream, indent=2)
     return 0
 
 

@@ -326,6 +326,8 @@ class Plant:
         than GEOMETRY_TOLERANCE since the last refresh, or has moved at all and the arms are now
         at rest (so a locked configuration is always exact)."""
         p = self.params
+        if not self._arms_dirty and self._geom_key is not None and not force:
+            return
         key = tuple(self._phi) + tuple(self._beta)
         if self._geom_key is not None and not force:
             moved = max(abs(a - b) for a, b in zip(key, self._geom_key))
@@ -335,6 +337,7 @@ class Plant:
             if moved < GEOMETRY_TOLERANCE and not resting:
                 return
         self._geom_key = key
+        self._arms_dirty = False
         conf = geometry.arm_configuration(p, np.array(self._phi), np.array(self._beta))
         self._rp = conf.rotor_positions.tolist()
         self._ra = conf.rotor_axes.tolist()
@@ -397,6 +400,7 @@ class Plant:
                           for a, b in self._lock_positions(i))
             self._pin.append(1.0 if at_lock else 0.0)
         self._geom_key = None
+        self._arms_dirty = True
         self._refresh_geometry()
 
         if rotor_speed is None:
@@ -984,6 +988,7 @@ class Plant:
                         else:                 # chamfer centres the arm, then it is rigid
                             self._phi[i], self._beta[i] = lock
                             self._phid[i] = self._betad[i] = 0.0
+                            self._arms_dirty = True
                     pin = new
             elif pin > 0.0:
                 pin = max(0.0, pin - pin_rate)
@@ -991,6 +996,7 @@ class Plant:
             if pin > pb:
                 self._phid[i] = self._betad[i] = 0.0
                 continue
+            self._arms_dirty = True
             phi, beta = self._phi[i], self._beta[i]
             phid, betad = self._phid[i], self._betad[i]
             f_end = self._folded[i]
@@ -1072,21 +1078,29 @@ class Plant:
             beta_t = self._folded_tilt[i] * min(max(phi / self._folded[i], 0.0), 1.0)
             fold_tau.append(servo(self._fold_target[i], phi, self._phid[i]))
             tilt_tau.append(servo(beta_t, self._beta[i], self._betad[i]))
-        pin = list(self._pin)
+        pin = self._pin
         tmax = sv.torque_max
-        # one numpy call per shape (small arrays cost ~1 us each); rows are views
-        f4 = np.array([self._phi, self._phid, fold_tau, pin, self._om, thrust, rotor_h, ge,
-                       self._wheel, self._s, self._sd, self._fn, self._beta, self._betad,
-                       tilt_tau])
-        b4 = np.array([self._contact, [v >= 1.0 for v in pin], [v <= 0.0 for v in pin],
-                       [abs(fold_tau[i]) >= tmax or abs(tilt_tau[i]) >= tmax
-                        for i in range(4)]])
-        v3 = np.array([self._p, vb, self._wv, self._v, self._f_spec,
-                       [-gx * inv, -gy * inv, inv], self._dist_f, self._dist_t])
-        m43 = np.array([rotor_pos, wheel_pos])
+        # One flat float array and one bool array, the fields are views into them: nested
+        # lists cost numpy ~2 us per row to convert, a flat list ~2 us in all.
+        flat = (self._phi + self._phid + fold_tau + pin + self._om + thrust + rotor_h + ge
+                + self._wheel + self._s + self._sd + self._fn + self._beta + self._betad
+                + tilt_tau + self._p + vb + self._wv + self._v + self._f_spec
+                + [-gx * inv, -gy * inv, inv] + self._dist_f + self._dist_t + q
+                + list(self._steer))
+        for xyz in rotor_pos:
+            flat.extend(xyz)
+        for xyz in wheel_pos:
+            flat.extend(xyz)
+        arr = np.array(flat)
+        f4 = arr[:60].reshape(15, 4)
+        v3 = arr[60:84].reshape(8, 3)
+        m43 = arr[90:114].reshape(2, 4, 3)
+        b4 = np.array(self._contact + [v >= 1.0 for v in pin] + [v <= 0.0 for v in pin]
+                      + [abs(fold_tau[i]) >= tmax or abs(tilt_tau[i]) >= tmax
+                         for i in range(4)]).reshape(4, 4)
         return PlantOutput(
             t=self.time, step=self.step_index,
-            position=v3[0], quaternion=np.array(q),
+            position=v3[0], quaternion=arr[84:88],
             velocity_body=v3[1], angular_velocity_body=v3[2],
             velocity_world=v3[3], specific_force=v3[4],
             arm_fold_angle=f4[0], arm_fold_rate=f4[1],
@@ -1094,7 +1108,7 @@ class Plant:
             rotor_speed=f4[4], rotor_thrust=f4[5],
             rotor_height=f4[6], ground_effect_ratio=f4[7],
             rotor_position=m43[0], wheel_speed=f4[8],
-            steering_angle=self._delta, front_wheel_steer=np.array(self._steer),
+            steering_angle=self._delta, front_wheel_steer=arr[88:90],
             suspension_stroke=f4[9], suspension_rate=f4[10],
             tire_normal_force=f4[11], wheel_contact=b4[0],
             height_above_ground=pz - h, terrain_height=h,
