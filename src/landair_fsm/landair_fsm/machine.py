@@ -377,6 +377,7 @@ class ModeMachine:
         report = None
         if self.mode == Mode.TRANSFORM:
             report = self.sequencer.abort(self._now, self._inp.servo, reason)
+            self._purpose = None
             self._go(Mode.STATIC, f'fault: {reason}', self._hold_here())
         elif self.mode == Mode.DRIVE:
             self._go(Mode.STATIC, f'fault: {reason}', self._hold_here())
@@ -619,6 +620,7 @@ class ModeMachine:
         if mode == Mode.TRANSFORM and report is not None:
             if report.status == SeqStatus.FAILED:
                 self.fault = report.fault
+                self._purpose = None
                 self._go(Mode.STATIC, f'transform failed: {report.fault}', self._hold_here())
                 self._finish(GoalOutcome.FAILED, report.fault)
             elif report.status == SeqStatus.DONE:
