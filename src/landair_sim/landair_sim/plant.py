@@ -11,17 +11,23 @@ angle and rate, the tilt angle and rate (dual-axis servo) and the lock-pin trave
 Model (every parameter in landair_sim.params, units there):
 
 - Rigid body: Newton-Euler of the whole robot about its centre of mass, with the inertia tensor and
-  the centre of mass of the current arm configuration (landair_sim.geometry, refreshed at the
-  start of a control period once an arm has moved by GEOMETRY_TOLERANCE = 0.01 rad, and exactly
-  when the arms come to rest; at the servo rate of 1.5 rad/s that is every ~7 ms while folding).
-  The arms' relative angular momentum about their pivots is neglected in the Euler equation.
-- Unsprung masses (quarter car per corner): each wheel moves along its strut (body z) with mass
-  m_u; the strut pushes body and wheel apart with k s + c s' (plus stiff end stops at s = 0 and
-  s = stroke_max). Along the strut axis the body therefore carries the sprung mass m - 4 m_u,
-  across it the whole mass (the wheels are rigid sideways). The tire is a spring-damper between
-  wheel and terrain, normal force k_t delta + c_t delta' >= 0, zero when the wheel is off the
-  ground. The tire force's component along the strut acts on the wheel, the rest on the body at
-  the contact point.
+  the centre of mass of the current arm configuration (landair_sim.geometry). While the arms
+  move, the rotor positions and axes and the centre of mass follow them every control period;
+  the inertia tensor once an arm moved by GEOMETRY_TOLERANCE = 0.01 rad (every ~7 ms at the
+  1.5 rad/s servo rate) and exactly when the arms come to rest. The arms' relative angular
+  momentum about their pivots is neglected in the Euler equation.
+- Unsprung masses (quarter car per corner): each wheel (mass m_u) slides along its strut (body
+  z through the attachment point); the strut pushes body and wheel apart with k s + c s' (plus
+  stiff end stops at s = 0, full extension, and s = stroke_max). Generalised coordinates: centre
+  of mass translation, body rotation and the four strokes; the mass matrix is
+  [[m I, 0, m_u z], [0, I, m_u c_i], [m_u z^T, m_u c_i^T, m_u]] with c_i = r_i x z, and the
+  strokes are eliminated exactly (a constant 4x4 block in body axes, inverted when the geometry
+  is refreshed), with the Coriolis terms of the stroke motion. So along the struts the body
+  carries the sprung mass, across them the whole mass, and the suspension forces are internal.
+  The inertia and centre of mass take the wheels at full extension (the strokes move the centre
+  of mass by < 5 mm). The tire is a spring-damper between wheel and terrain along the terrain
+  normal, normal force k_t delta + c_t delta' >= 0, zero when the wheel is off the ground; the
+  whole tire force acts at the contact point, its component along the strut also on the stroke.
 - Rotors: T = c_T Omega^2 * ground-effect ratio (landair_sim.aero, per rotor from its own height
   above the terrain below it and the horizontal speed), Q = c_Q Omega^2, first-order lag to the
   command limited by the motor torque (|Q + J_r Omega'| <= motor_torque_max), reaction torque
@@ -320,37 +326,68 @@ class Plant:
         self._v_i = p.hover_induced_velocity
         self._rotor_alpha = 1.0 - math.exp(-self.dt_physics / p.rotors.motor_time_constant)
         self._spin = list(p.rotors.spin_direction)
+        # arm-independent mass moment (chassis frame): body cuboid at the origin, unsprung
+        # masses at the wheel centres with the struts fully extended
+        self._pivots = geometry.pivot_positions_chassis(p).tolist()
+        self._attach = geometry.wheel_attach_chassis(p).tolist()
+        mu = p.suspension.unsprung_mass
+        self._fixed_moment = tuple(
+            mu * sum(a[k] - (p.suspension.strut_length if k == 2 else 0.0)
+                     for a in self._attach) for k in range(3))
 
     def _refresh_geometry(self, force=False):
-        """Recompute the arm-dependent geometry (numpy, ~0.2 ms): when an arm has moved by more
-        than GEOMETRY_TOLERANCE since the last refresh, or has moved at all and the arms are now
-        at rest (so a locked configuration is always exact)."""
-        p = self.params
-        if not self._arms_dirty and self._geom_key is not None and not force:
+        """Bring the arm-dependent geometry up to date after the arms moved.
+
+        Kinematics (rotor hubs and axes, strut attachment points relative to the centre of mass,
+        span, projected area) are recomputed in plain floats whenever an arm moved, so every
+        output is consistent with its own arm angles. The inertia tensor and the mass-matrix
+        block (numpy, ~0.3 ms) are recomputed once an arm moved by GEOMETRY_TOLERANCE since
+        their last refresh, or when the arms have come to rest (a locked configuration is exact).
+        """
+        if not (self._arms_dirty or force):
             return
-        key = tuple(self._phi) + tuple(self._beta)
+        self._arms_dirty = False
+        p = self.params
+        phi, beta = self._phi, self._beta
+        L, m = self._L, self._m
+        ma, mt = p.arms.arm_mass, p.arms.tip_mass
+        cx, cy, cz = self._fixed_moment
+        tips, axes = [], []
+        for i in range(4):
+            px_, py_, pz_ = self._pivots[i]
+            psi = self._psi0[i] + geometry.FOLD_SIGN[i] * phi[i]
+            cp, sp_, cb, sb = math.cos(psi), math.sin(psi), math.cos(beta[i]), math.sin(beta[i])
+            dx, dy, dz = cb * cp, cb * sp_, sb
+            tips.append((px_ + L * dx, py_ + L * dy, pz_ + L * dz))
+            axes.append([-sb * cp, -sb * sp_, cb])
+            w = ma + mt
+            cx += w * px_ + (0.5 * ma + mt) * L * dx
+            cy += w * py_ + (0.5 * ma + mt) * L * dy
+            cz += w * pz_ + (0.5 * ma + mt) * L * dz
+        com = (cx / m, cy / m, cz / m)
+        self._rp = [[t[0] - com[0], t[1] - com[1], t[2] - com[2]] for t in tips]
+        self._ra = axes
+        self._wa = [[a[0] - com[0], a[1] - com[1], a[2] - com[2]] for a in self._attach]
+        hx, hy = p.body.length / 2.0, p.body.width / 2.0
+        xs = [hx, -hx] + [t[0] for t in tips]
+        ys = [hy, -hy] + [t[1] for t in tips]
+        self._span = max(max(xs) - min(xs), max(ys) - min(ys))
+        self._area = geometry.convex_hull_area(
+            [(hx, hy), (hx, -hy), (-hx, -hy), (-hx, hy)] + [(t[0], t[1]) for t in tips])
+        key = tuple(phi) + tuple(beta)
         if self._geom_key is not None and not force:
             moved = max(abs(a - b) for a, b in zip(key, self._geom_key))
-            if moved == 0.0:
-                return
             resting = not any(self._phid) and not any(self._betad)
-            if moved < GEOMETRY_TOLERANCE and not resting:
+            if moved < GEOMETRY_TOLERANCE and not (resting and moved > 0.0):
                 return
         self._geom_key = key
-        self._arms_dirty = False
-        conf = geometry.arm_configuration(p, np.array(self._phi), np.array(self._beta))
-        self._rp = conf.rotor_positions.tolist()
-        self._ra = conf.rotor_axes.tolist()
-        self._wa = conf.wheel_positions.tolist()
-        inertia = conf.inertia
-        self._span = conf.span
-        self._area = conf.projected_area
+        inertia = geometry.inertia_tensor(p, np.array(phi), np.array(beta))
         self._I = inertia.tolist()
         # body-z translation + rotation block of the mass matrix with the strokes eliminated
-        mu = self.params.suspension.unsprung_mass
+        mu = p.suspension.unsprung_mass
         c = np.array([[w[1], -w[0], 0.0] for w in self._wa])
         k = np.zeros((4, 4))
-        k[0, 0] = self.params.mass - 4.0 * mu
+        k[0, 0] = p.mass - 4.0 * mu
         k[0, 1:] = k[1:, 0] = -mu * c.sum(axis=0)
         k[1:, 1:] = inertia - mu * c.T @ c
         self._Kinv = np.linalg.inv(k).tolist()
@@ -401,7 +438,7 @@ class Plant:
             self._pin.append(1.0 if at_lock else 0.0)
         self._geom_key = None
         self._arms_dirty = True
-        self._refresh_geometry()
+        self._refresh_geometry(force=True)
 
         if rotor_speed is None:
             self._om = [0.0] * 4
@@ -536,9 +573,9 @@ class Plant:
         self._dist_f = cmd[8]
         self._fold_target = cmd[6]
         self._dist_t = cmd[9]
-        self._refresh_geometry()
         self._integrate(self.substeps, cmd)
         self.step_index += 1
+        self._refresh_geometry()          # so the output matches its own arm angles
         self._out = self._make_output()
         return self._out
 
@@ -603,7 +640,7 @@ class Plant:
         delta = self._delta
         steer_l, steer_r = self._steer
         wint = self._wheel_int
-        sin, atan = math.sin, math.atan
+        sin, atan, sqrt, tanh = math.sin, math.atan, math.sqrt, math.tanh
         heading = ((math.cos(steer_l), math.sin(steer_l)), (math.cos(steer_r), math.sin(steer_r)),
                    (1.0, 0.0), (1.0, 0.0))
         # per-wheel scratch
@@ -641,7 +678,7 @@ class Plant:
             mbx = dtx - d_rot * wx
             mby = dty - d_rot * wy
             mbz = dtz - d_rot * wz
-            vmag = math.sqrt(vx * vx + vy * vy + vz * vz)
+            vmag = sqrt(vx * vx + vy * vy + vz * vz)
             fwx = dfx - k_quad * vmag * vx
             fwy = dfy - k_quad * vmag * vy
             fwz = dfz - k_quad * vmag * vz
@@ -750,7 +787,7 @@ class Plant:
                                                     - cz_b * wr2)
                 sd_sum += sdi
                 h, gx, gy, mu = surface(px + rcx, py + rcy)
-                inv = 1.0 / math.sqrt(1.0 + gx * gx + gy * gy)
+                inv = 1.0 / sqrt(1.0 + gx * gx + gy * gy)
                 dist = (pz + rcz - h) * inv
                 pen = rw - dist
                 if pen <= 0.0:
@@ -783,7 +820,7 @@ class Plant:
                 fz_ = r20 * cs + r21 * sn
                 fdn = fx_ * nx + fy_ * ny + fz_ * nz
                 lx, ly, lz = fx_ - fdn * nx, fy_ - fdn * ny, fz_ - fdn * nz
-                ln = 1.0 / math.sqrt(lx * lx + ly * ly + lz * lz)
+                ln = 1.0 / sqrt(lx * lx + ly * ly + lz * lz)
                 lx, ly, lz = lx * ln, ly * ln, lz * ln
                 tx, ty, tz = ny * lz - nz * ly, nz * lx - nx * lz, nx * ly - ny * lx
                 vlong = vcx * lx + vcy * ly + vcz * lz
@@ -805,7 +842,7 @@ class Plant:
                 elif fx < -d_peak:
                     fx = -d_peak
                 lim = d_peak * d_peak - fx * fx
-                lim = math.sqrt(lim) if lim > 0.0 else 0.0
+                lim = sqrt(lim) if lim > 0.0 else 0.0
                 if fy > lim:
                     fy = lim
                 elif fy < -lim:
@@ -889,7 +926,7 @@ class Plant:
                 if i >= 2:
                     t_w += 0.5 * t_drive
                 if contact[i] and c_rr > 0.0:
-                    t_w -= c_rr * fn_out[i] * rw * math.tanh(wheel[i] * rw / v_eps)
+                    t_w -= c_rr * fn_out[i] * rw * tanh(wheel[i] * rw / v_eps)
                 w_free = wheel[i] + t_w * dt / jw
                 if t_brake > 0.0:
                     hold = t_brake * dt / jw
@@ -918,7 +955,7 @@ class Plant:
             px += vx * dt
             py += vy * dt
             pz += vz * dt
-            th = math.sqrt(wr2) * dt
+            th = sqrt(wr2) * dt
             if th > 0.0:
                 k = math.sin(0.5 * th) / (th / dt)
                 dqx, dqy, dqz, dqw = wx * k, wy * k, wz * k, math.cos(0.5 * th)
@@ -926,7 +963,7 @@ class Plant:
                                   qw * dqy - qx * dqz + qy * dqw + qz * dqx,
                                   qw * dqz + qx * dqy - qy * dqx + qz * dqw,
                                   qw * dqw - qx * dqx - qy * dqy - qz * dqz)
-                qn = 1.0 / math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+                qn = 1.0 / sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
                 qx, qy, qz, qw = qx * qn, qy * qn, qz * qn, qw * qn
             for i in range(4):
                 if om[i] != 0.0 or om_cmd[i] != 0.0:

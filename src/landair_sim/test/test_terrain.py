@@ -115,3 +115,17 @@ def test_roughness_adds_to_the_ramp():
     for x, y in [(1.0, 0.2), (2.5, -1.0)]:
         assert ramp.height(x, y) == pytest.approx(flat.height(x, y)
                                                   + x * math.tan(math.radians(15.0)))
+
+
+@pytest.mark.parametrize('params', [
+    TerrainParams(roughness_class='D', seed=3, roughness_grid_points=64, slope_deg=12.0,
+                  slope_start=1.0, slope_heading=0.4, friction_slope=0.3),
+    TerrainParams(slope_deg=12.0, slope_start=1.0, slope_heading=0.4, friction_slope=0.3),
+    TerrainParams()])
+def test_fast_surface_paths_equal_the_reference_evaluation(params):
+    t = Terrain(params)
+    rng = np.random.default_rng(0)
+    for x, y in rng.uniform(-40.0, 40.0, (500, 2)):
+        h, gx, gy = t.height_gradient(x, y)
+        assert t.surface(x, y) == pytest.approx((h, gx, gy, t.friction(x, y)), rel=1e-12,
+                                                abs=1e-15)
