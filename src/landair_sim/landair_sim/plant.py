@@ -629,6 +629,12 @@ class Plant:
         dfx, dfy, dfz = dist_f
         dtx, dty, dtz = dist_t
         arms_static = all(lock_engage) and all(pv >= 1.0 for pv in self._pin)
+        # rotors stopped and commanded to stay stopped: skip their loops
+        rotors_on = any(om_cmd) or any(self._om)
+        rotor_range = range(4) if rotors_on else ()
+        if not rotors_on:
+            self._omd[:] = [0.0] * 4
+            self._thrust[:] = [0.0] * 4
 
         px, py, pz = self._p
         vx, vy, vz = self._v
@@ -686,7 +692,7 @@ class Plant:
             # ---- rotors
             hx = hy = hz = 0.0
             vh2 = (vx * vx + vy * vy) * inv_vi2
-            for i in range(4):
+            for i in rotor_range:
                 o = om[i]
                 target = om_cmd[i]
                 if o == 0.0 and target == 0.0:
@@ -965,7 +971,7 @@ class Plant:
                                   qw * dqw - qx * dqx - qy * dqy - qz * dqz)
                 qn = 1.0 / sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
                 qx, qy, qz, qw = qx * qn, qy * qn, qz * qn, qw * qn
-            for i in range(4):
+            for i in rotor_range:
                 if om[i] != 0.0 or om_cmd[i] != 0.0:
                     o = om[i] + omd[i] * dt
                     om[i] = o if o > 0.0 else 0.0
@@ -975,8 +981,8 @@ class Plant:
                        -(r01 * ax_ + r11 * ay_ + r21 * (az_ + g)),
                        -(r02 * ax_ + r12 * ay_ + r22 * (az_ + g)))
                 self._step_arms(dt, fold_target, lock_engage, gab)
-            # specific force (accelerometer) in body axes: a - g
-            self._f_spec = [abx + g * r20, aby + g * r21, abz + g * r22]
+        # specific force (accelerometer) in body axes at the last substep: a - g
+        self._f_spec = [abx + g * r20, aby + g * r21, abz + g * r22]
         self._p = [px, py, pz]
         self._v = [vx, vy, vz]
         self._q = [qx, qy, qz, qw]
