@@ -199,14 +199,13 @@ def test_markers_follow_the_plant_while_the_arms_fold():
     command = ServoInput(fold_target=tuple(FOLDED), lock_engage=(False,) * 4)
     moved = 0
     for _ in range(400):
-        prev, out = out, plant.step(ActuatorInput.idle(), command, Disturbance())
+        out = plant.step(ActuatorInput.idle(), command, Disturbance())
         specs = plant_markers(out)
         tilts = markers.arm_tilts_from_rotor_positions(
             PARAMS, out.position, out.quaternion, out.arm_fold_angle, out.rotor_position)
-        # The plant publishes the hubs of the arm angles at the start of the step, so the
-        # recovered tilts are those of the previous output (up to the centre-of-mass shift of
-        # one step of folding, about 1e-6 rad), not the schedule's.
-        np.testing.assert_allclose(tilts, prev.arm_tilt_angle, atol=1e-5)
+        # The plant publishes the hubs of its own arm angles and tilts at the end of the step,
+        # so the recovered tilts are exactly the published ones.
+        np.testing.assert_allclose(tilts, out.arm_tilt_angle, atol=1e-9)
         moved += bool(np.any(out.arm_fold_rate != 0.0))
         for i in range(4):
             np.testing.assert_allclose(cube_ends(specs[('arm', i)])[1], out.rotor_position[i],
