@@ -1,0 +1,430 @@
+"""``record``: records the landair stack's topics into an MCAP file (ROS adapter of recorder.py).
+
+    record [--output PATH] [--folder] [--topics T ...] [--compression zstd|lz4|none]
+           [--chunk-size BYTES] [--max-chunk-interval S] [--stats PATH] [--overwrite]
+           [--duration S] [--log-time clock|stamp] [--ros-args -p name:=value ...]
+
+Every option is also a ROS parameter of the node ``record`` (same name, underscores). Topics
+are found by discovery every ``discovery_period`` s: by default landair_sim.topics.ALL, anything
+under /landair, /clock and /diagnostics; with ``topics`` exactly that list. Each topic gets a
+raw subscription whose QoS matches its publishers (rosbag2's rule: reliable / transient local
+only if every publisher offers it), so latched topics such as /landair/mode are recorded with
+their last sample. SIGINT or SIGTERM (or ``duration``) finishes the file with summary, index
+and stats, and the process exits 0. Exit status 2: bad parameters or existing output; 1: the
+writer failed.
+"""
+import argparse
+import dataclasses
+import datetime
+import json
+import os
+import signal
+import sys
+import time
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.exceptions import ParameterException, ParameterUninitializedException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
+from rclpy.utilities import remove_ros_args
+
+from landair_sim import topics as stack_topics
+from landair_sim.msgdefs import DefinitionError, DefinitionSource, import_type
+from landair_sim.recorder import (CHUNK_INTERVAL_RANGE, CHUNK_SIZE_RANGE, COMPRESSIONS,
+                                  DEFAULT_CHUNK_SIZE, DEFAULT_MAX_CHUNK_INTERVAL,
+                                  LOG_TIME_SOURCES, STATS_FORMAT, LogClock, McapRecorder,
+                                  QueuedRecorder, RecorderConfig, RecorderConfigError,
+                                  RecorderError, adapt_qos, clock_ns, is_stack_topic, qos_dict,
+                                  qos_yaml, resolve_output, write_text_atomic)
+
+NODE_NAME = 'record'
+DRAIN_MAX = 64
+_RELIABILITY = {'reliable': ReliabilityPolicy.RELIABLE,
+                'best_effort': ReliabilityPolicy.BEST_EFFORT}
+_DURABILITY = {'transient_local': DurabilityPolicy.TRANSIENT_LOCAL,
+               'volatile': DurabilityPolicy.VOLATILE}
+
+
+@dataclasses.dataclass(frozen=True)
+class RecordNodeConfig:
+    """Parameters of the record node (units in the names' descriptions, see PARAMETERS)."""
+
+    output: str = ''
+    topics: tuple = ()
+    folder: bool = False
+    overwrite: bool = False
+    stats: str = ''
+    stats_interval: float = 1.0
+    queue_depth: int = 0
+    warn_depth: int = 2000
+    discovery_period: float = 0.2
+    duration: float = 0.0
+    recorder: RecorderConfig = RecorderConfig()
+
+    def __post_init__(self):
+        for name, lo, hi in (('stats_interval', 0.05, 3600.0), ('discovery_period', 0.01, 60.0),
+                             ('duration', 0.0, 1e7)):
+            value = getattr(self, name)
+            if not (lo <= value <= hi):
+                raise RecorderConfigError(f'{name} {value!r} s must be in [{lo}, {hi}]')
+        for name, lo, hi in (('queue_depth', 0, 1_000_000), ('warn_depth', 1, 100_000_000)):
+            value = getattr(self, name)
+            if not (lo <= value <= hi):
+                raise RecorderConfigError(f'{name} {value!r} must be an integer in [{lo}, {hi}]')
+        bad = [t for t in self.topics if not t.startswith('/')]
+        if bad:
+            raise RecorderConfigError(f'topics must be absolute names starting with "/": {bad}')
+
+
+def _float_range(lo, hi):
+    return [FloatingPointRange(from_value=float(lo), to_value=float(hi))]
+
+
+def _int_range(lo, hi):
+    return [IntegerRange(from_value=int(lo), to_value=int(hi))]
+
+
+# name: (default, description, descriptor extras)
+PARAMETERS = {
+    'output': ('', 'output file or folder; "" = landair_<date>.mcap in the working directory',
+               {}),
+    'topics': (Parameter.Type.STRING_ARRAY, 'topics to record; unset/empty = the stack\'s', {}),
+    'folder': (False, 'write a rosbag2-style folder (metadata.yaml + <name>_0.mcap)', {}),
+    'overwrite': (False, 'replace an existing output', {}),
+    'compression': ('zstd', f'chunk compression: {", ".join(sorted(COMPRESSIONS))}', {}),
+    'chunk_size': (DEFAULT_CHUNK_SIZE, 'bytes of messages that close a chunk',
+                   {'integer_range': _int_range(*CHUNK_SIZE_RANGE)}),
+    'max_chunk_interval': (DEFAULT_MAX_CHUNK_INTERVAL, 's (wall) after which a chunk closes',
+                           {'floating_point_range': _float_range(*CHUNK_INTERVAL_RANGE)}),
+    'fsync': (False, 'fsync after every chunk (power-loss safety)', {}),
+    'log_time': ('clock', 'log_time source: clock (latest /clock) or stamp (header stamp)', {}),
+    'stats': ('', 'JSON stats file, refreshed every stats_interval and at the end', {}),
+    'stats_interval': (1.0, 's (wall) between live stats and lag checks',
+                       {'floating_point_range': _float_range(0.05, 3600.0)}),
+    'queue_depth': (0, 'history depth of every subscription (0 = keep all)',
+                    {'integer_range': _int_range(0, 1_000_000)}),
+    'warn_depth': (2000, 'messages waiting for the writer before a falling-behind warning',
+                   {'integer_range': _int_range(1, 100_000_000)}),
+    'discovery_period': (0.2, 's (wall) between topic discovery passes',
+                         {'floating_point_range': _float_range(0.01, 60.0)}),
+    'duration': (0.0, 's (wall) to record, 0 = until SIGINT/SIGTERM',
+                 {'floating_point_range': _float_range(0.0, 1e7)}),
+}
+
+
+def default_output(now=None):
+    stamp = (now or datetime.datetime.now()).strftime('%Y%m%d_%H%M%S')
+    return os.path.abspath(f'landair_{stamp}.mcap')
+
+
+class RecordNode(Node):
+    """Discovers the selected topics and records them through a QueuedRecorder."""
+
+    def __init__(self, **kwargs):
+        super().__init__(NODE_NAME, **kwargs)
+        for name, (default, description, extra) in PARAMETERS.items():
+            self.declare_parameter(name, default, ParameterDescriptor(
+                description=description, **extra))
+        self.config = self._read_config()
+        out = self.config.output or default_output()
+        self.paths = resolve_output(out, self.config.folder, self.config.overwrite)
+        self._definitions = DefinitionSource()
+        self._clock_times = LogClock(self.config.recorder.log_time_source)
+        self.writer = QueuedRecorder(McapRecorder(self.paths, self.config.recorder,
+                                                  now=time.monotonic()),
+                                     warn_depth=self.config.warn_depth)
+        self._subscriptions_by_topic = {}
+        self._skipped = {}
+        self._warned_lag = False
+        self._wall_start = time.time()
+        self.done = Future()
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(self.config.discovery_period, self.discover, clock=steady)
+        self.create_timer(self.config.stats_interval, self.check, clock=steady)
+        if self.config.duration > 0:
+            self._deadline = time.monotonic() + self.config.duration
+        else:
+            self._deadline = None
+        self.get_logger().info(
+            f'recording to {self.paths.part} (renamed to {self.paths.final} when finished); '
+            f'topics: {", ".join(self.config.topics) or "the stack default"}')
+        self.discover()
+
+    def _read_config(self):
+        p = {name: self._value(name) for name in PARAMETERS}
+        recorder = RecorderConfig(
+            compression=p['compression'], chunk_size=p['chunk_size'],
+            max_chunk_interval=float(p['max_chunk_interval']), fsync=p['fsync'],
+            log_time_source=p['log_time'])
+        return RecordNodeConfig(
+            output=p['output'], topics=tuple(p['topics'] or ()), folder=p['folder'],
+            overwrite=p['overwrite'], stats=p['stats'],
+            stats_interval=float(p['stats_interval']), queue_depth=p['queue_depth'],
+            warn_depth=p['warn_depth'], discovery_period=float(p['discovery_period']),
+            duration=float(p['duration']), recorder=recorder)
+
+    def _value(self, name):
+        try:
+            return self.get_parameter(name).value
+        except ParameterUninitializedException:   # typed parameter without default, not set
+            return None
+
+    def _wanted(self, topic):
+        if self.config.topics:
+            return topic in self.config.topics
+        return is_stack_topic(topic)
+
+    def discover(self):
+        """One discovery pass: subscribe to every wanted topic that now has publishers."""
+        for topic, _types in self.get_topic_names_and_types():
+            if topic in self._subscriptions_by_topic or topic in self._skipped:
+                continue
+            if not self._wanted(topic):
+                continue
+            infos = self.get_publishers_info_by_topic(topic)
+            if infos:
+                self._subscribe(topic, infos)
+
+    def _skip(self, topic, reason):
+        self._skipped[topic] = reason
+        self.get_logger().warning(f'not recording {topic}: {reason}')
+
+    def _subscribe(self, topic, infos):
+        types = sorted({i.topic_type for i in infos})
+        if len(types) != 1:
+            self._skip(topic, f'publishers disagree on its type: {types}')
+            return
+        type_name = types[0]
+        try:
+            msg_type = import_type(type_name)
+        except DefinitionError as exc:
+            self._skip(topic, str(exc))
+            return
+        try:
+            definition = self._definitions.full_text(type_name)
+        except DefinitionError as exc:
+            self.get_logger().warning(f'{topic}: {exc}; recorded without definition')
+            definition = ''
+        type_hash = str(infos[0].topic_type_hash)
+        if not type_hash.startswith('RIHS'):
+            type_hash = self._definitions.type_hash(type_name)
+        offered = [qos_dict(i.qos_profile) for i in infos]
+        reliability, durability = adapt_qos(offered)
+        channel = self.writer.add_channel(topic, type_name, definition, qos_yaml(offered),
+                                          type_hash)
+        keep_all = self.config.queue_depth == 0
+        qos = QoSProfile(history=HistoryPolicy.KEEP_ALL if keep_all else HistoryPolicy.KEEP_LAST,
+                         depth=max(1, self.config.queue_depth),
+                         reliability=_RELIABILITY[reliability],
+                         durability=_DURABILITY[durability])
+        events = SubscriptionEventCallbacks(
+            message_lost=lambda info, t=topic, c=channel.id: self._on_lost(t, c, info))
+        holder = []
+        sub = self.create_subscription(msg_type, topic,
+                                       self._callback(topic, channel, msg_type, holder), qos,
+                                       raw=True, event_callbacks=events)
+        holder.append(sub)
+        self._subscriptions_by_topic[topic] = sub
+        self.get_logger().info(f'recording {topic} [{type_name}] ({reliability}, {durability})')
+
+    def _callback(self, topic, channel, msg_type, holder):
+        """Raw-bytes callback of one topic. After the message the executor handed over, it
+        takes up to DRAIN_MAX more that are already waiting on the same subscription: the
+        executor's per-callback cost (most of the recorder's CPU) is then paid per burst."""
+        submit = self.writer.submit
+        times = self._clock_times.times
+        layout = channel.layout
+        cid = channel.id
+        if topic == stack_topics.CLOCK:
+            observe = self._clock_times.observe_clock
+
+            def process(data):
+                ns = clock_ns(data)
+                observe(ns)
+                log, pub = times(ns)
+                submit(cid, data, log, pub)
+        else:
+            def process(data):
+                log, pub = times(layout.stamp_ns(data))
+                submit(cid, data, log, pub, layout.step_of(data))
+
+        def on_message(data):
+            process(data)
+            handle = holder[0].handle
+            with handle:
+                for _ in range(DRAIN_MAX):
+                    taken = handle.take_message(msg_type, True)
+                    if taken is None:
+                        break
+                    process(taken[0])
+        return on_message
+
+    def _on_lost(self, topic, channel_id, info):
+        self.writer.recorder.stats[channel_id].lost = info.total_count
+        self.get_logger().warning(
+            f'{topic}: the middleware lost {info.total_count_change} message(s) '
+            f'({info.total_count} in total): the recorder is falling behind')
+
+    def check(self):
+        """Periodic: writer failure, falling-behind warning, live stats, duration."""
+        if self.writer.error is not None:
+            self.get_logger().error(f'writer failed: {self.writer.error}')
+            if not self.done.done():
+                self.done.set_result(1)
+            return
+        depth = self.writer.depth
+        if self.writer.lagging():
+            self.get_logger().warning(
+                f'recorder falling behind: {depth} messages waiting for the writer '
+                f'(max {self.writer.max_depth}, lag {self.writer.last_lag:.3f} s)')
+            self._warned_lag = True
+        elif self._warned_lag and depth == 0:
+            self.get_logger().info('recorder caught up (writer queue empty)')
+            self._warned_lag = False
+        if self.config.stats:
+            write_text_atomic(self.config.stats, json.dumps(
+                self.document(self.writer.snapshot(), complete=False), indent=1,
+                sort_keys=True))
+        if self._deadline is not None and time.monotonic() >= self._deadline:
+            if not self.done.done():
+                self.done.set_result(0)
+
+    def document(self, snapshot, complete):
+        """The stats document: per-topic counts, queue figures, topics asked for but unseen."""
+        unseen = [t for t in self.config.topics if t not in self._subscriptions_by_topic
+                  and t not in self._skipped]
+        total = sum(t['written'] for t in snapshot['topics'].values())
+        return {
+            'format': STATS_FORMAT,
+            'complete': complete,
+            'output': self.paths.final,
+            'wall_start': self._wall_start,
+            'wall_duration_s': time.time() - self._wall_start,
+            'message_count': total,
+            'topics': snapshot['topics'],
+            'flushed_messages': snapshot['flushed_messages'],
+            'chunks_flushed': snapshot['chunks_flushed'],
+            'queue': snapshot['queue'],
+            'selected_not_seen': unseen,
+            'skipped': dict(self._skipped),
+            'config': {'compression': self.config.recorder.compression,
+                       'chunk_size': self.config.recorder.chunk_size,
+                       'max_chunk_interval': self.config.recorder.max_chunk_interval,
+                       'log_time': self.config.recorder.log_time_source,
+                       'queue_depth': self.config.queue_depth},
+        }
+
+    def finish(self):
+        """Stop receiving, drain the writer, close the file; returns the final document."""
+        for sub in list(self._subscriptions_by_topic.values()):
+            self.destroy_subscription(sub)
+        self.writer.recorder.flush()
+        doc = self.writer.close(lambda snap: self.document(snap, complete=True))
+        if self.config.stats:
+            write_text_atomic(self.config.stats, json.dumps(doc, indent=1, sort_keys=True))
+        log = self.get_logger()
+        for topic, t in sorted(doc['topics'].items()):
+            steps = ''
+            if t['first_step'] is not None:
+                steps = (f', steps {t["first_step"]}..{t["last_step"]} gaps {t["step_gaps"]} '
+                         f'repeats {t["step_repeats"]} backwards {t["step_backwards"]}')
+            log.info(f'{topic}: received {t["received"]}, written {t["written"]}, '
+                     f'lost {t["lost"]}{steps}')
+        for topic in doc['selected_not_seen']:
+            log.warning(f'{topic}: asked for, but no publisher was ever seen')
+        log.info(f'wrote {doc["message_count"]} messages to {self.paths.final} '
+                 f'(max writer queue {doc["queue"]["max_depth"]}, '
+                 f'max lag {doc["queue"]["max_lag_s"]:.3f} s)')
+        return doc
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(
+        prog='record', description='Record the landair stack\'s topics into an MCAP file '
+        '(ros2 profile, full message definitions, cdr). Options are also ROS parameters.')
+    parser.add_argument('-o', '--output', help='output file (.mcap) or, with --folder, folder')
+    parser.add_argument('--folder', action='store_true', default=None,
+                        help='rosbag2-style folder with metadata.yaml')
+    parser.add_argument('--topics', nargs='+', metavar='TOPIC', help='record exactly these')
+    parser.add_argument('--compression', choices=sorted(COMPRESSIONS))
+    parser.add_argument('--chunk-size', type=int, metavar='BYTES')
+    parser.add_argument('--max-chunk-interval', type=float, metavar='S')
+    parser.add_argument('--fsync', action='store_true', default=None)
+    parser.add_argument('--log-time', choices=LOG_TIME_SOURCES)
+    parser.add_argument('--stats', metavar='PATH', help='JSON stats file (live and final)')
+    parser.add_argument('--stats-interval', type=float, metavar='S')
+    parser.add_argument('--queue-depth', type=int, metavar='N')
+    parser.add_argument('--warn-depth', type=int, metavar='N')
+    parser.add_argument('--discovery-period', type=float, metavar='S')
+    parser.add_argument('--duration', type=float, metavar='S')
+    parser.add_argument('--overwrite', action='store_true', default=None)
+    return parser
+
+
+def parameter_overrides(opts):
+    """ROS parameters from the command-line options that were given."""
+    out = []
+    for name in PARAMETERS:
+        value = getattr(opts, name, None)
+        if value is None:
+            continue
+        if isinstance(value, list):
+            value = [str(v) for v in value]
+        out.append(Parameter(name, value=value))
+    return out
+
+
+def main(args=None):
+    argv = sys.argv if args is None else ['record', *args]
+    opts = build_parser().parse_args(remove_ros_args(argv)[1:])
+    # Own SIGINT/SIGTERM handling: the node must still be able to log and finish the file after
+    # the signal, so rclpy's handlers (which shut the context down at once) are not installed.
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    status = 0
+    try:
+        node = RecordNode(parameter_overrides=parameter_overrides(opts))
+        wake = node.create_guard_condition(lambda: None)
+
+        def stop(signum, _frame):
+            node.get_logger().info(f'{signal.Signals(signum).name}: finishing the recording')
+            if not node.done.done():
+                node.done.set_result(0)
+            wake.trigger()
+        signal.signal(signal.SIGINT, stop)
+        signal.signal(signal.SIGTERM, stop)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not node.done.done():
+            executor.spin_once(timeout_sec=0.1)
+        status = node.done.result() if node.done.done() else 0
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (RecorderConfigError, RecorderError, FileExistsError, ParameterException) as exc:
+        print(f'record: error: {exc}', file=sys.stderr)
+        status = 2
+        node = None
+    finally:
+        # A second signal must not cut the summary short; finishing is bounded by the drain.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        if node is not None:
+            try:
+                node.finish()
+            except RecorderError as exc:
+                print(f'record: error: {exc}', file=sys.stderr)
+                status = 1
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+if __name__ == '__main__':
+    sys.exit(main())
