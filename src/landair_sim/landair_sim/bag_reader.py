@@ -162,8 +162,8 @@ class BagReader:
             self._reader = make_reader(self._file)
             header = self._reader.get_header()
             summary = self._reader.get_summary()
-            if summary is None or not summary.channels:
-                raise BagError(f'{self.path}: MCAP summary has no channels; '
+            if summary is None:
+                raise BagError(f'{self.path}: MCAP file without summary; '
                                + recover_hint(self.path))
             self.profile = header.profile
             self.metadata = {m.name: dict(m.metadata) for m in self._reader.iter_metadata()}
