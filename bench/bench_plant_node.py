@@ -81,6 +81,7 @@ def main(argv=None):
     results = {'machine': f'{platform.node()} {platform.machine()} {os.cpu_count()} cores',
                'python': platform.python_version()}
     with DomainLease() as lease, tempfile.TemporaryDirectory() as logdir:
+        lease.apply()   # this process's own node must be in the plant's domain too
         for mode in ('free_run', 'lockstep'):
             results[f'plant_node_rtf_{mode}'] = measure(mode, args.seconds, lease, logdir)
     results['lockstep_over_free_run'] = (results['plant_node_rtf_lockstep']
