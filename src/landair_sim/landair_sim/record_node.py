@@ -389,6 +389,7 @@ def main(args=None):
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     status = 0
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         node = RecordNode(parameter_overrides=parameter_overrides(opts))
         wake = node.create_guard_condition(lambda: None)
@@ -413,8 +414,8 @@ def main(args=None):
         node = None
     finally:
         # A second signal must not cut the summary short; finishing is bounded by the drain.
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        for sig in previous:
+            signal.signal(sig, signal.SIG_IGN)
         if node is not None:
             try:
                 node.finish()
@@ -423,6 +424,8 @@ def main(args=None):
                 status = 1
             node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return status
 
 
