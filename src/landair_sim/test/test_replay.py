@@ -15,6 +15,7 @@ reliable, keep-all) receives what a real ``replay`` process publishes:
   traceback.
 The schedule itself (when each message is due) is checked as arithmetic, not by timing.
 """
+import signal
 import subprocess
 
 import pytest
@@ -181,6 +182,27 @@ def test_selection_and_start_offset(bag, ros, tmp_path, ros_domain):
         proc.stop()
     assert got[topics.PLANT_STATE] == states
     assert got[topics.MODE] == modes
+
+
+def test_loop_repeats_until_sigint(bag, ros, tmp_path, ros_domain):
+    path, content = bag
+    node, executor = ros
+    proc = start_replay(tmp_path, ros_domain.env(), path, '--loop', '--rate', '5', '--topics',
+                        topics.PLANT_STATE, '--wait-for-subscribers', '1', '--wait-timeout', '60')
+    states = [d for _, d in content[topics.PLANT_STATE]]
+    try:
+        got = subscribe(node, [topics.PLANT_STATE, topics.CLOCK])
+        wait_until(lambda: executor.spin_once(timeout_sec=0.01) or len(
+            got[topics.PLANT_STATE]) >= 2 * len(states) or not proc.running(), 60.0,
+            'two passes of the recording', 0)
+        assert proc.running(), proc.read_log()
+        proc.signal(signal.SIGINT)
+        wait_until(lambda: proc.poll() is not None, 20.0, 'replay to exit on SIGINT')
+        assert proc.poll() == 0, proc.read_log()
+    finally:
+        proc.stop()
+    n = len(got[topics.PLANT_STATE])
+    assert got[topics.PLANT_STATE] == (states * (n // len(states) + 1))[:n]
 
 
 def test_truncated_file_gives_a_clear_error_and_exit_2(bag, tmp_path, ros_domain):
