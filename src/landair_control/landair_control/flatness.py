@@ -122,12 +122,23 @@ def slope_normal(slope_angle, slope_heading):
                      math.cos(slope_angle)])
 
 
-def touchdown_acceleration(normal, gravity):
-    """Smallest acceleration a (3,) with a + g e_z parallel to the unit normal n.
+TOUCHDOWN_MODES = ('glide', 'level')
 
-    a = g (n . e_z) n - g e_z: the thrust carries exactly the normal component of gravity and the
-    remaining tangential component g sin(angle) points down the slope. Its normal component is
-    zero, so the approach along the normal is at constant speed at touchdown.
+
+def touchdown_acceleration(normal, gravity, mode='glide'):
+    """Acceleration a (3,) with a + g e_z parallel to the unit (upward) normal n.
+
+    Every such a is lambda n - g e_z (lambda > 0): its tangential part is g sin(angle) down the
+    slope whatever lambda is. mode 'glide': lambda = g (n . e_z), the smallest |a|; the thrust
+    carries exactly the normal component of gravity, the normal acceleration is zero, so the
+    approach along the normal runs at constant speed. mode 'level': lambda = g / (n . e_z), the
+    vertical acceleration is zero (constant descent rate, horizontal braking g tan(angle)).
     """
     n = np.asarray(normal, dtype=float)
-    return gravity * n[2] * n - gravity * E_Z
+    if mode == 'glide':
+        lam = gravity * n[2]
+    elif mode == 'level':
+        lam = gravity / n[2]
+    else:
+        raise ValueError(f"mode must be one of {TOUCHDOWN_MODES}, got {mode!r}")
+    return lam * n - gravity * E_Z

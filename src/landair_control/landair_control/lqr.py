@@ -13,15 +13,18 @@ x_i pitch and produces kappa(z_i) T_i, kappa the ground-effect ratio of landair_
 linearisation keeps the ground-effect thrust gain dT/dz = T0_i kappa'(z_i) < 0, which grows as the
 robot nears the ground; it stiffens the height loop and couples pitch/roll with the rotor heights.
 The equilibrium thrust is T0_i = m g / (4 kappa_i). With contact (after the first wheel touches)
-each wheel corner adds a spring-damper (suspension in series with the tire) acting on the corner's
-height z + y_k roll - x_k pitch: these are the suspension states' forces in the quasi-static
-approximation (the unsprung masses are light and fast compared with the body modes).
+each wheel corner *in contact* adds a spring-damper (suspension in series with the tire) acting on
+the corner's height z + y_k roll - x_k pitch: these are the suspension states' forces in the
+quasi-static approximation (the unsprung masses are light and fast compared with the body
+modes). The model is linearised at the instant of contact, so a wheel that is not touching gets
+no spring: a model with springs under all four corners would "hold" the robot's pitch with a
+spring that is not there and, used after a one-axle contact, rolls the robot over that axle.
 
 Gains: control.lqr (infinite horizon, continuous time) on a grid of heights at construction
 (configure) time, never per tick; the gain in force is linearly interpolated in height (clamped to
-the grid). A separate gain for the contact model. The integrator has anti-windup: it integrates
-only while the commanded collective is not saturated in the direction the error pushes it, and is
-clamped to |iz| <= integrator_limit.
+the grid). A separate gain for each of the 15 sets of wheels in contact. The integrator has
+anti-windup: it integrates only while the commanded collective is not saturated in the direction
+the error pushes it, and is clamped to |iz| <= integrator_limit.
 
 Inputs each tick: U = U_ff - K x, then
 
@@ -183,8 +186,24 @@ def ground_effect_and_slope(model, z):
     return k, slope
 
 
+def _wheels(contact):
+    """Tuple of the wheel indices a contact argument selects (False/None: none, True: all)."""
+    if contact is None or contact is False:
+        return ()
+    if contact is True:
+        return (0, 1, 2, 3)
+    mask = tuple(bool(c) for c in contact)
+    if len(mask) != 4:
+        raise ValueError(f'contact must be a bool or 4 booleans, got {contact!r}')
+    return tuple(i for i in range(4) if mask[i])
+
+
 def linear_model(model, height, contact=False):
-    """(A (13, 13), B (13, 4), kappa (4,)) of the model at CoM height ``height`` (m)."""
+    """(A (13, 13), B (13, 4), kappa (4,)) of the model at CoM height ``height`` (m).
+
+    contact: False (airborne), True (all four wheels on the ground) or 4 booleans (FL, FR, RL,
+    RR) naming the wheels in contact: only those corners get their spring-damper.
+    """
     m, g = model.mass, model.gravity
     rp = np.asarray(model.rotor_positions, dtype=float)
     inv_j = np.linalg.inv(np.asarray(model.inertia, dtype=float))
@@ -210,9 +229,10 @@ def linear_model(model, height, contact=False):
     torque_x[0, IP] -= model.rotational_damping
     torque_x[1, IQ] -= model.rotational_damping
     torque_x[2, IR] -= model.rotational_damping
-    if contact:
+    wheels = _wheels(contact)
+    if wheels:
         wp = np.asarray(model.wheel_positions, dtype=float)
-        for k in range(4):
+        for k in wheels:
             corner = np.zeros(N_STATE)
             corner[IZ], corner[IROLL], corner[IPITCH] = 1.0, wp[k, 1], -wp[k, 0]
             corner_rate = np.zeros(N_STATE)
@@ -288,9 +308,16 @@ class LqrController:
         self.gains = np.array(gains)
         self._phis = np.array(phis)
         self._gammas = np.array(gammas)
-        a, b, _ = linear_model(model, config.contact_height, contact=True)
-        self.contact_gain = lqr_gain(a, b, q, r)
-        self._contact_phi, self._contact_gamma = prediction(a, b, config.horizon)
+        # One gain per set of wheels in contact (15 non-empty subsets of FL, FR, RL, RR): a
+        # spring that is not touching the ground must not be assumed to hold the robot.
+        self.contact_gains = {}
+        self._contact_pred = {}
+        for code in range(1, 16):
+            mask = tuple(bool(code >> i & 1) for i in range(4))
+            a, b, _ = linear_model(model, config.contact_height, contact=mask)
+            self.contact_gains[mask] = lqr_gain(a, b, q, r)
+            self._contact_pred[mask] = prediction(a, b, config.horizon)
+        self.contact_gain = self.contact_gains[(True, True, True, True)]
         rows = np.zeros((len(CONSTRAINT_NAMES), N_STATE))
         for i, idx in enumerate((IROLL, IPITCH, IP, IQ)):
             rows[2 * i, idx] = 1.0
@@ -308,9 +335,11 @@ class LqrController:
         self._u_prev = None if thrust is None else np.array(thrust, dtype=float)
 
     def gain(self, height, contact=False):
-        """K (4, 13) in force at CoM height ``height`` (m): interpolated, clamped to the grid."""
-        if contact:
-            return self.contact_gain
+        """K (4, 13) in force at CoM height ``height`` (m): interpolated, clamped to the grid;
+        with contact (True or 4 booleans) the gain of that contact set."""
+        wheels = _wheels(contact)
+        if wheels:
+            return self.contact_gains[tuple(i in wheels for i in range(4))]
         return self._interp(self.gains, height)
 
     def _interp(self, table, height):
@@ -330,7 +359,8 @@ class LqrController:
         minus reference [z, vz, roll, pitch, yaw, p, q, r] (m, m/s, rad, rad/s); thrust_state:
         (4,) N, present rotor thrusts c_T Omega^2; thrust_ff: (4,) N feedforward (the reference
         of the actuator states); vz_ref: m/s, reference vertical speed (for the descent limit);
-        contact: use the contact model's gain. Returns LqrOutput.
+        contact: False, True (all four) or 4 booleans: the wheels in contact (their contact
+        model's gain is used). Returns LqrOutput.
         """
         if not (math.isfinite(dt) and dt > 0.0):
             raise ValueError(f'dt must be finite and > 0, got {dt!r}')
@@ -339,8 +369,11 @@ class LqrController:
         x[:8] = error
         x[IINT] = self.integral
         x[ITHRUST] = np.asarray(thrust_state, dtype=float) - thrust_ff
-        if contact:
-            k, phi, gamma = self.contact_gain, self._contact_phi, self._contact_gamma
+        wheels = _wheels(contact)
+        if wheels:
+            mask = tuple(i in wheels for i in range(4))
+            k = self.contact_gains[mask]
+            phi, gamma = self._contact_pred[mask]
         else:
             k = self._interp(self.gains, height)
             phi = self._interp(self._phis, height)

@@ -63,6 +63,7 @@ class Pid:
         self.integral = float(integral)
         self._prev = None
         self._d = 0.0
+        self.hold = False  # True freezes the integral (e.g. while the ground carries the robot)
 
     def update(self, setpoint, measurement, dt, rate=None, feedforward=0.0):
         """Output for one step of dt (s). ``rate``: measured d(measurement)/dt if available."""
@@ -83,7 +84,7 @@ class Pid:
         unsat = g.kp * error + self.integral + g.kd * self._d + feedforward
         out = min(max(unsat, -g.out_limit), g.out_limit)
         # Conditional integration: hold the integral while saturated in the error's direction.
-        if g.ki > 0.0 and not ((out != unsat) and (error * unsat > 0.0)):
+        if g.ki > 0.0 and not self.hold and not ((out != unsat) and (error * unsat > 0.0)):
             self.integral = min(max(self.integral + g.ki * error * dt, -g.i_limit), g.i_limit)
         return out
 
@@ -96,13 +97,14 @@ def _gains(kp, ki=0.0, kd=0.0, i_limit=math.inf, out_limit=math.inf, d_tau=0.0):
 class CascadeConfig:
     """Gains and limits of the cascade (SI; outputs: pos -> m/s, vel -> m/s^2, rate -> rad/s^2).
 
-    max_speed_xy m/s; max_climb / max_descent m/s; max_tilt rad; max_rate rad/s (roll/pitch);
+    max_speed_xy m/s; max_climb / max_descent m/s; max_tilt rad; tilt_margin rad (tilt allowed
+    beyond a feedforward's own); max_rate rad/s (roll/pitch);
     max_yaw_rate rad/s; att_gain 1/s (roll, pitch); yaw_gain 1/s.
     """
 
-    pos_xy: PidGains = _gains(1.1)
+    pos_xy: PidGains = _gains(2.0)
     pos_z: PidGains = _gains(1.6)
-    vel_xy: PidGains = _gains(2.4, 0.6, 0.0, 1.5, 6.0)
+    vel_xy: PidGains = _gains(4.0, 1.2, 0.0, 1.5, 6.0)
     vel_z: PidGains = _gains(4.0, 2.0, 0.0, 3.0, 8.0)
     rate_rp: PidGains = _gains(14.0, 4.0, 0.0, 4.0, 40.0)
     rate_yaw: PidGains = _gains(6.0, 1.0, 0.0, 1.0, 8.0)
@@ -112,12 +114,13 @@ class CascadeConfig:
     max_climb: float = 1.5
     max_descent: float = 1.0
     max_tilt: float = 0.6
+    tilt_margin: float = 0.2
     max_rate: float = 2.5
     max_yaw_rate: float = 1.0
 
     def __post_init__(self):
         for name in ('att_gain', 'yaw_gain', 'max_speed_xy', 'max_climb', 'max_descent',
-                     'max_tilt', 'max_rate', 'max_yaw_rate'):
+                     'max_tilt', 'tilt_margin', 'max_rate', 'max_yaw_rate'):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
                     math.isfinite(v) and v > 0.0):
@@ -161,33 +164,49 @@ class Cascade:
         for pid in self._pos + self._vel + self._rate:
             pid.reset()
 
+    def hold_integrators(self, hold, rates=True):
+        """Freeze (True) or release (False) the integrators of the position and velocity loops
+        and, if ``rates``, of the body-rate loop."""
+        for pid in self._pos + self._vel + (self._rate if rates else []):
+            pid.hold = bool(hold)
+        if not rates:
+            for pid in self._rate:
+                pid.hold = False
+
     def velocity_command(self, dt, position, position_ref, velocity_ff=None):
-        """(3,) m/s: limited position-loop output plus feedforward."""
+        """(3,) m/s: position-loop output (limited: max_speed_xy, climb/descent) plus the
+        feedforward, which is not limited (a planned trajectory brings its own limits)."""
         c = self.config
         v = np.array([self._pos[k].update(position_ref[k], position[k], dt) for k in range(3)])
-        if velocity_ff is not None:
-            v = v + velocity_ff
         speed = math.hypot(v[0], v[1])
         if speed > c.max_speed_xy:
             v[:2] *= c.max_speed_xy / speed
         v[2] = min(max(v[2], -c.max_descent), c.max_climb)
+        if velocity_ff is not None:
+            v = v + velocity_ff
         return v
 
     def acceleration_command(self, dt, velocity, velocity_cmd, accel_ff=None):
-        """(3,) m/s^2: velocity-loop output plus feedforward, horizontal part tilt-limited."""
+        """(3,) m/s^2: velocity-loop output plus feedforward; the tilt of the thrust vector is
+        limited to max_tilt, or to the feedforward's own tilt plus tilt_margin if larger."""
         c = self.config
         a = np.array([self._vel[k].update(velocity_cmd[k], velocity[k], dt) for k in range(3)])
+        tilt = c.max_tilt
         if accel_ff is not None:
             a = a + accel_ff
+            ff_tilt = math.atan2(math.hypot(accel_ff[0], accel_ff[1]),
+                                 max(accel_ff[2] + self.gravity, 1e-6))
+            tilt = min(max(tilt, ff_tilt + c.tilt_margin), 1.3)
         a[2] = max(a[2], -0.8 * self.gravity)  # keep a positive collective
-        limit = (a[2] + self.gravity) * math.tan(c.max_tilt)
+        limit = (a[2] + self.gravity) * math.tan(tilt)
         horiz = math.hypot(a[0], a[1])
         if horiz > limit:
             a[:2] *= limit / horiz
         return a
 
-    def attitude_wrench(self, dt, rotation, omega, accel_cmd, yaw_ref):
-        """Wrench that tracks the thrust vector accel_cmd + g e_z (3,) at heading yaw_ref."""
+    def attitude_wrench(self, dt, rotation, omega, accel_cmd, yaw_ref, omega_ff=None):
+        """Wrench that tracks the thrust vector accel_cmd + g e_z (3,) at heading yaw_ref;
+        omega_ff (3,) rad/s: body-rate feedforward (from the trajectory's jerk), body axes."""
         c = self.config
         thrust = flatness.thrust_vector(accel_cmd, self.gravity)
         norm = float(np.linalg.norm(thrust))
@@ -197,11 +216,23 @@ class Cascade:
         w_cmd = np.array([-c.att_gain * e_r[0], -c.att_gain * e_r[1], -c.yaw_gain * e_r[2]])
         w_cmd[:2] = np.clip(w_cmd[:2], -c.max_rate, c.max_rate)
         w_cmd[2] = min(max(w_cmd[2], -c.max_yaw_rate), c.max_yaw_rate)
+        if omega_ff is not None:
+            w_cmd = w_cmd + omega_ff
         alpha = np.array([self._rate[k].update(w_cmd[k], omega[k], dt, rate=None)
                           for k in range(3)])
         torque = self.inertia @ alpha + np.cross(omega, self.inertia @ omega)
         collective = self.mass * float(thrust @ rotation[:, 2])
         return Wrench(max(collective, 0.0), torque, r_ref, accel_cmd)
+
+    def yield_wrench(self, dt, rotation, omega, omega_ref=None):
+        """Wrench that holds no attitude (reference = present attitude), only body rates
+        (omega_ref (3,) rad/s, default zero), with the collective of hover (m g along world z).
+        For ground contact."""
+        w_ref = np.zeros(3) if omega_ref is None else omega_ref
+        alpha = np.array([self._rate[k].update(w_ref[k], omega[k], dt) for k in range(3)])
+        torque = self.inertia @ alpha + np.cross(omega, self.inertia @ omega)
+        collective = self.mass * self.gravity * float(rotation[2, 2])
+        return Wrench(max(collective, 0.0), torque, rotation, np.zeros(3))
 
     def step(self, dt, position, velocity, rotation, omega, position_ref, yaw_ref,
              velocity_ff=None, accel_ff=None):

@@ -11,17 +11,41 @@ limit scalings, duration stretches); each one is checked along its whole length 
   vertex t* = -(c0 . j) / |j|^2. The check is exact.
 - body rate: |omega| = |c x j| / |c|^2 (see flatness). On a segment c x j = c0 x j is constant,
   so the maximum is at the minimum of |c|, the same t*. Exact as well.
-- clearance (landings): the CoM stays at least ``ride_height - clearance_tolerance`` above the
-  landing plane, checked at segment ends and at the vertex of each segment's normal component.
+- clearance (landings): the CoM stays at least ``touchdown_height - clearance_tolerance`` above
+  the
+  landing plane and above the flat ground (if its height is given); the distance to a plane is a
+  cubic on each segment, checked exactly at the segment ends and its interior extrema.
+- wheel clearance (landings): the robot's lowest points (wheel bottoms, struts extended) placed
+  with the attitude the flat outputs give stay at least ``wheel_clearance`` above the terrain
+  planes until the settle segment begins (sampled every ``clearance_step``): a trajectory that
+  skims the slope with the attitude not yet aligned would touch down early with one axle.
 - duration <= max_duration.
 - jerk cost J = (1/T) sum_i d_i |j_i|^2, exact for piecewise-constant jerk.
 
 The cheapest feasible candidate wins. An infeasible goal gives a Plan with feasible=False and a
 reason naming the failed checks; bad *arguments* (non-finite state, bad config) raise.
 
-Slope landing target: the CoM at ``ride_height`` above the touchdown point along the slope normal
-n, velocity ``-approach_speed * n`` (into the slope), acceleration a_f = g (n . e_z) n - g e_z so
-that the thrust direction a_f + g e_z, and with it the body z axis and pitch, is parallel to n.
+Slope landing target: the CoM at ``touchdown_height`` above the touchdown point along the slope
+normal n, velocity ``-approach_speed * n`` (into the slope), and an acceleration
+a_f = lambda n - g e_z, so that the thrust direction a_f + g e_z, and with it the body z axis and
+pitch, is parallel to n. Its tangential part is always g sin(angle) down the slope; lambda sets
+the normal part (flatness.touchdown_acceleration): 'glide' (lambda = g cos(angle), no normal
+acceleration, the smallest |a_f|) or 'level' (lambda = g / cos(angle), no vertical acceleration:
+the robot descends at a constant rate and brakes horizontally with the pitch of the slope, which
+steepens the final approach; without it a steep-slope approach skims along the surface).
+
+A ruckig profile generally ends inside a jerk phase, so the thrust direction would still turn at
+touchdown (|omega| = |c x j| / |c|^2 up to j_max / |c|): the robot would hit the slope rotating,
+and a robot with a high centre of mass tips over on a steep slope. Each landing candidate
+therefore ends with a zero-jerk *settle* segment of ``settle_time`` s: ruckig plans (single
+target) to the state tau = settle_time before touchdown on the constant-acceleration arc through
+the touchdown state,
+
+    p_pre = p_T - v_T tau + a_f tau^2 / 2,   v_pre = v_T - a_f tau,   a_pre = a_f,
+
+and the segment p(t) = p_pre + v_pre t + a_f t^2 / 2 follows, analytic and exact. On it the jerk
+and the body rate are zero and the attitude matches the slope; since a_f . n = 0 the approach
+along the normal runs at exactly the touchdown speed.
 """
 from dataclasses import dataclass, field
 import math
@@ -30,7 +54,7 @@ import numpy as np
 from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
 
 from landair_control import flatness
-from landair_control.segments import JerkSegments
+from landair_control.segments import JerkSegments, sample_many
 
 _MERGE_TOL = 1e-9  # s, breakpoints closer than this are the same instant
 
@@ -67,11 +91,21 @@ class PlannerConfig:
     mass: kg; gravity: m/s^2; min_thrust / max_thrust: N, collective thrust bounds;
     max_velocity / min_velocity: m/s (min is negative: -1.5 on z = at most 1.5 m/s down);
     max_acceleration / min_acceleration: m/s^2; max_jerk: m/s^3 (> 0);
-    max_body_rate: rad/s; ride_height: m, CoM height above the ground (along the normal) when the
-    robot stands on its wheels; approach_speeds: m/s, candidate touchdown speeds along the normal;
+    max_body_rate: rad/s; touchdown_height: m, CoM height above the ground (along the normal) at
+    the instant the wheels touch: struts fully extended, tires undeflected (the static ride height
+    is lower by the static suspension and tire compression, about 3 cm; aiming at the static
+    height would make the wheels touch early, while the robot still slides along the slope);
+    approach_speeds: m/s, candidate touchdown speeds along the normal;
+    settle_times: s, candidate durations of the final zero-jerk segment of a landing;
+    touchdown_modes: candidate terminal accelerations of a landing ('level': zero vertical
+    acceleration, 'glide': zero normal acceleration; see flatness.touchdown_acceleration);
     velocity_scales / jerk_scales: candidate scalings of the velocity and jerk limits;
     duration_scales: candidate stretches of the time-optimal duration (>= 1);
     max_duration: s; clearance_tolerance: m, allowed dip below ride height before touchdown;
+    contact_points: (K, 3) m, lowest points of the robot in flight (wheel bottoms with the struts
+    extended) relative to the CoM, body axes; wheel_clearance: m, the least distance they must
+    keep from the terrain planes until the settle segment; clearance_step: s, sampling step of
+    that check;
     check_all_candidates: run the checks on every candidate, not only up to the cheapest
     feasible one (same winner; more complete reports; slower).
     """
@@ -80,23 +114,29 @@ class PlannerConfig:
     gravity: float = 9.81
     min_thrust: float = 60.0
     max_thrust: float = 450.0
-    max_velocity: tuple = (3.0, 3.0, 1.5)
-    min_velocity: tuple = (-3.0, -3.0, -1.5)
-    max_acceleration: tuple = (5.0, 5.0, 3.0)
-    min_acceleration: tuple = (-5.0, -5.0, -4.0)
-    max_jerk: tuple = (6.0, 6.0, 6.0)
-    max_body_rate: float = 1.5
-    ride_height: float = 0.35
-    approach_speeds: tuple = (0.3, 0.5)
+    max_velocity: tuple = (6.0, 6.0, 1.5)
+    min_velocity: tuple = (-6.0, -6.0, -1.5)
+    max_acceleration: tuple = (7.0, 7.0, 3.0)
+    min_acceleration: tuple = (-7.0, -7.0, -4.0)
+    max_jerk: tuple = (12.0, 12.0, 8.0)
+    max_body_rate: float = 2.0
+    touchdown_height: float = 0.337
+    approach_speeds: tuple = (0.2, 0.3)
+    settle_times: tuple = (0.4,)
+    touchdown_modes: tuple = ('level', 'glide')
     velocity_scales: tuple = (1.0, 0.6)
     jerk_scales: tuple = (1.0, 0.5, 0.25)
     duration_scales: tuple = (1.0, 1.5)
     max_duration: float = 30.0
     clearance_tolerance: float = 0.02
+    contact_points: tuple = ((0.271, 0.2, -0.337), (0.271, -0.2, -0.337),
+                             (-0.289, 0.2, -0.337), (-0.289, -0.2, -0.337))
+    wheel_clearance: float = 0.03
+    clearance_step: float = 0.04
     check_all_candidates: bool = False
 
     def __post_init__(self):
-        for name in ('mass', 'gravity', 'max_thrust', 'max_body_rate', 'ride_height',
+        for name in ('mass', 'gravity', 'max_thrust', 'max_body_rate', 'touchdown_height',
                      'max_duration'):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0.0):
@@ -104,6 +144,19 @@ class PlannerConfig:
         if not (math.isfinite(self.min_thrust) and 0.0 <= self.min_thrust < self.max_thrust):
             raise PlannerConfigError(f'min_thrust must be in [0, max_thrust={self.max_thrust}), '
                                      f'got {self.min_thrust!r}')
+        pts = np.asarray(self.contact_points, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 3 or pts.shape[0] < 1 or not np.all(
+                np.isfinite(pts)):
+            raise PlannerConfigError(f'contact_points must be (K >= 1, 3) finite numbers (m), '
+                                     f'got {self.contact_points!r}')
+        object.__setattr__(self, 'contact_points', tuple(map(tuple, pts.tolist())))
+        for name in ('wheel_clearance',):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0.0):
+                raise PlannerConfigError(f'{name} must be finite and >= 0, got {v!r}')
+        if not (math.isfinite(self.clearance_step) and 0.0 < self.clearance_step <= 1.0):
+            raise PlannerConfigError(f'clearance_step must be in (0, 1] s, got '
+                                     f'{self.clearance_step!r}')
         if not (math.isfinite(self.clearance_tolerance) and self.clearance_tolerance >= 0.0):
             raise PlannerConfigError('clearance_tolerance must be finite and >= 0, got '
                                      f'{self.clearance_tolerance!r}')
@@ -116,6 +169,13 @@ class PlannerConfig:
             object.__setattr__(self, name, arr)
         object.__setattr__(self, 'approach_speeds',
                            _scales(self.approach_speeds, 'approach_speeds', 0.0, 3.0))
+        object.__setattr__(self, 'settle_times',
+                           _scales(self.settle_times, 'settle_times', 0.0, 5.0))
+        modes = tuple(self.touchdown_modes)
+        if not modes or any(m not in flatness.TOUCHDOWN_MODES for m in modes):
+            raise PlannerConfigError(f'touchdown_modes must be a non-empty list of '
+                                     f'{flatness.TOUCHDOWN_MODES}, got {self.touchdown_modes!r}')
+        object.__setattr__(self, 'touchdown_modes', modes)
         object.__setattr__(self, 'velocity_scales',
                            _scales(self.velocity_scales, 'velocity_scales', 0.05, 1.0))
         object.__setattr__(self, 'jerk_scales', _scales(self.jerk_scales, 'jerk_scales',
@@ -223,12 +283,13 @@ def phases_jerk_cost(axes, total):
     return sum(d * j * j for phases in axes for d, j in phases) / total
 
 
-def merge_phases(axes, total, start):
+def merge_phases(axes, total, start, tail=0.0):
     """Merge per-axis phases into common 3-axis constant-jerk segments.
 
     The union of all axes' breakpoints gives segments on which every axis has constant jerk;
-    neighbours whose jerk is equal on every axis are merged. Returns JerkSegments integrated from
-    the start state (KinematicState).
+    neighbours whose jerk is equal on every axis are merged. ``tail`` (s) appends a zero-jerk
+    segment after ``total``. Returns JerkSegments integrated from the start state
+    (KinematicState).
     """
     starts, jerks = [], []
     index = [0, 0, 0]
@@ -248,6 +309,13 @@ def merge_phases(axes, total, start):
                 ends[k] = (ends[k] + axes[k][index[k]][0] if index[k] < len(axes[k])
                            else math.inf)
     durations = [b - a for a, b in zip(starts, starts[1:] + [total])]
+    if tail > 0.0:
+        if jerks and jerks[-1] == (0.0, 0.0, 0.0):
+            durations[-1] += tail
+        else:
+            starts.append(total)
+            jerks.append((0.0, 0.0, 0.0))
+            durations.append(tail)
     pos, vel, acc = [], [], []
     p = list(start.position)
     v = list(start.velocity)
@@ -268,21 +336,37 @@ def segments_from_ruckig(trajectory, start):
     return merge_phases(ruckig_phases(trajectory), trajectory.duration, start)
 
 
-def check_segments(segments, mass, gravity, plane_point=None, plane_normal=None):
+def _cubic_min(s0, sv, sa, sj, d):
+    """Smallest value of s0 + sv t + sa t^2/2 + sj t^3/6 on [0, d] (ends and interior roots)."""
+    best = min(s0, s0 + d * (sv + d * (sa / 2.0 + d * sj / 6.0)))
+    roots = ()
+    if abs(sj) > 1e-12:
+        disc = sa * sa - 2.0 * sj * sv
+        if disc >= 0.0:
+            sq = math.sqrt(disc)
+            roots = ((-sa + sq) / sj, (-sa - sq) / sj)
+    elif abs(sa) > 1e-12:
+        roots = (-sv / sa,)
+    for t in roots:
+        if 0.0 < t < d:
+            best = min(best, s0 + t * (sv + t * (sa / 2.0 + t * sj / 6.0)))
+    return best
+
+
+def check_segments(segments, mass, gravity, planes=()):
     """Exact extrema along a trajectory (see the module docstring).
 
-    Returns (min_thrust N, max_thrust N, max_body_rate rad/s, min_clearance m). The clearance is
-    the smallest signed distance of the CoM to the plane through plane_point with unit normal
-    plane_normal (NaN without a plane). Plain floats: the arrays are a few dozen numbers, where
-    numpy's per-call overhead would dominate.
+    planes: sequence of (point (3,), unit normal (3,)) the CoM must stay above.
+    Returns (min_thrust N, max_thrust N, max_body_rate rad/s, min_clearance m), the clearance
+    being the smallest signed distance of the CoM to any of the planes (NaN without planes).
+    Plain floats: the arrays are a few dozen numbers, where numpy's per-call overhead would
+    dominate.
     """
     n_min_all = math.inf
     n_max_all = 0.0
     max_rate = 0.0
-    clearance = math.inf if plane_normal is not None else math.nan
-    if plane_normal is not None:
-        nx, ny, nz = (float(x) for x in plane_normal)
-        qx, qy, qz = (float(x) for x in plane_point)
+    planes = [(tuple(float(x) for x in q), tuple(float(x) for x in n)) for q, n in planes]
+    clearance = math.inf if planes else math.nan
     for d, (ax, ay, az), (jx, jy, jz), (px, py, pz), (vx, vy, vz) in zip(
             segments.duration.tolist(), segments.acceleration.tolist(),
             segments.jerk.tolist(), segments.position.tolist(), segments.velocity.tolist()):
@@ -304,29 +388,44 @@ def check_segments(segments, mass, gravity, plane_point=None, plane_normal=None)
             max_rate = max(max_rate, rate)
         n_min_all = min(n_min_all, n_lo)
         n_max_all = max(n_max_all, n0, n1)
-        if plane_normal is not None:
+        for (qx, qy, qz), (nx, ny, nz) in planes:
+            # Signed distance along the normal is a cubic in t on the segment.
             s0 = (px - qx) * nx + (py - qy) * ny + (pz - qz) * nz
-            sv = vx * nx + vy * ny + vz * nz
-            sa = ax * nx + ay * ny + az * nz
-            sj = jx * nx + jy * ny + jz * nz
-            clearance = min(clearance, s0)
-            # Interior extrema of s(t): roots of sv + sa t + sj t^2 / 2 = 0 inside (0, d).
-            roots = []
-            if abs(sj) > 1e-12:
-                disc = sa * sa - 2.0 * sj * sv
-                if disc >= 0.0:
-                    sq = math.sqrt(disc)
-                    roots = [(-sa + sq) / sj, (-sa - sq) / sj]
-            elif abs(sa) > 1e-12:
-                roots = [-sv / sa]
-            for tr in roots:
-                if 0.0 < tr < d:
-                    clearance = min(clearance, s0 + tr * (sv + tr * (sa / 2.0 + tr * sj / 6.0)))
-    if plane_normal is not None:
-        end_p = segments.final_state()[0]
-        clearance = min(clearance, float((end_p[0] - qx) * nx + (end_p[1] - qy) * ny
-                                         + (end_p[2] - qz) * nz))
+            clearance = min(clearance, _cubic_min(
+                s0, vx * nx + vy * ny + vz * nz, ax * nx + ay * ny + az * nz,
+                jx * nx + jy * ny + jz * nz, d))
     return (mass * math.sqrt(n_min_all), mass * math.sqrt(n_max_all), max_rate, clearance)
+
+
+def wheel_clearance(segments, planes, points, gravity, yaw, t_end, step):
+    """m, least signed distance of the body points (K, 3) to the planes for t in [0, t_end].
+
+    The attitude along the trajectory follows from the flat outputs (body z along a + g e_z,
+    heading ``yaw``). Sampled every ``step`` s and at every segment boundary (not exact: the
+    points move by at most speed * step / 2 between samples).
+    """
+    if t_end <= 0.0:
+        return math.inf
+    n = max(2, int(math.ceil(t_end / step)) + 1)
+    times = np.unique(np.concatenate([np.linspace(0.0, t_end, n),
+                                      segments.t_start[segments.t_start < t_end]]))
+    p, _, a, _ = sample_many(segments, times)
+    c = a.copy()
+    c[:, 2] += gravity
+    z = c / np.linalg.norm(c, axis=1)[:, None]
+    x_c = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+    y = np.cross(z, x_c)
+    y /= np.maximum(np.linalg.norm(y, axis=1), 1e-9)[:, None]
+    x = np.cross(y, z)
+    pts = np.asarray(points, dtype=float)
+    # World positions of every point at every sample: p + R b = p + x b_x + y b_y + z b_z.
+    world = (p[:, None, :] + x[:, None, :] * pts[None, :, 0:1] + y[:, None, :] * pts[None, :, 1:2]
+             + z[:, None, :] * pts[None, :, 2:3])
+    best = math.inf
+    for q, nrm in planes:
+        dist = (world - np.asarray(q, dtype=float)) @ np.asarray(nrm, dtype=float)
+        best = min(best, float(dist.min()))
+    return best
 
 
 class JltPlanner:
@@ -339,22 +438,28 @@ class JltPlanner:
         self._otg = Ruckig(3)
         self._input = InputParameter(3)
         self._trajectory = Trajectory(3)
+        self._yaw_now = 0.0
 
     # -- public API -------------------------------------------------------------------------
     def plan_to_point(self, start, target_position, yaw=0.0):
         """Rest-to-rest (at the target) trajectory from ``start`` to target_position (3,), m."""
         target = self._target_vec(target_position, 'target_position')
         zero = np.zeros(3)
-        candidates = [(f'v{vs:g}/j{js:g}/T{ds:g}', target, zero, zero, vs, js, ds)
+        candidates = [(f'v{vs:g}/j{js:g}/T{ds:g}', target, zero, zero, vs, js, ds, 0.0,
+                       (target, zero, zero))
                       for vs in self.config.velocity_scales
                       for js in self.config.jerk_scales
                       for ds in self.config.duration_scales]
-        return self._choose(start, candidates, np.full(3, math.nan), None, None,
-                            self._yaw(yaw))
+        return self._choose(start, candidates, np.full(3, math.nan), (), self._yaw(yaw))
 
     def plan_landing(self, start, touchdown_point, slope_angle=0.0, slope_heading=0.0,
-                     yaw=0.0):
-        """Landing trajectory to the touchdown point (3,) on a slope (angle, heading in rad)."""
+                     yaw=0.0, floor_height=None):
+        """Landing trajectory to the touchdown point (3,) on a slope (angle, heading in rad).
+
+        The terrain is taken as SPEC section 2 describes it, a flat area and a slope: the CoM
+        must stay ``touchdown_height`` above the landing plane and, if floor_height (m) is
+        given, above the horizontal ground at that height (the flat area the slope rises from).
+        """
         point = self._target_vec(touchdown_point, 'touchdown_point')
         if not (math.isfinite(slope_angle) and 0.0 <= slope_angle <= math.radians(45.0)):
             raise PlanningInputError(f'slope_angle must be in [0, {math.radians(45.0):.4f}] '
@@ -363,16 +468,30 @@ class JltPlanner:
             raise PlanningInputError(f'slope_heading must be finite, got {slope_heading!r}')
         cfg = self.config
         n = flatness.slope_normal(slope_angle, slope_heading)
-        target_p = point + cfg.ride_height * n
-        target_a = flatness.touchdown_acceleration(n, cfg.gravity)
+        target_p = point + cfg.touchdown_height * n
         candidates = []
-        for speed in cfg.approach_speeds:
-            for vs in cfg.velocity_scales:
-                for js in cfg.jerk_scales:
-                    for ds in cfg.duration_scales:
-                        candidates.append((f'approach{speed:g}/v{vs:g}/j{js:g}/T{ds:g}',
-                                           target_p, -speed * n, target_a, vs, js, ds))
-        return self._choose(start, candidates, point, point, n, self._yaw(yaw))
+        for mode in cfg.touchdown_modes:
+            target_a = flatness.touchdown_acceleration(n, cfg.gravity, mode)
+            for speed in cfg.approach_speeds:
+                v_t = -speed * n
+                for tau in cfg.settle_times:
+                    p_pre = target_p - v_t * tau + 0.5 * target_a * tau * tau
+                    v_pre = v_t - target_a * tau
+                    for vs in cfg.velocity_scales:
+                        for js in cfg.jerk_scales:
+                            for ds in cfg.duration_scales:
+                                candidates.append(
+                                    (f'{mode}/approach{speed:g}/settle{tau:g}/v{vs:g}/j{js:g}'
+                                     f'/T{ds:g}', p_pre, v_pre, target_a, vs, js, ds, tau,
+                                     (target_p, v_t, target_a)))
+        planes = [(point, n)]
+        if floor_height is not None:
+            if not math.isfinite(floor_height) or floor_height > point[2] + 1e-9:
+                raise PlanningInputError(f'floor_height must be finite and not above the '
+                                         f'touchdown point ({point[2]:.3f} m), got '
+                                         f'{floor_height!r}')
+            planes.append((np.array([0.0, 0.0, floor_height]), flatness.E_Z))
+        return self._choose(start, candidates, point, planes, self._yaw(yaw))
 
     # -- internals --------------------------------------------------------------------------
     @staticmethod
@@ -422,13 +541,17 @@ class JltPlanner:
         return ''
 
     def _generate(self, start, candidates):
-        """ruckig for every candidate; returns [(label, why, phases, duration, cost, target)]."""
+        """ruckig for every candidate.
+
+        Returns [(label, why, phases, ruckig duration, tail, cost, final target)], phases None
+        when ruckig gave no trajectory (why says so).
+        """
         out = []
         base = {}
-        for label, p, v, a, vs, js, ds in candidates:
+        for label, p, v, a, vs, js, ds, tail, final in candidates:
             why = self._target_within_limits(v, a, vs)
             if why:
-                out.append((label, why, None, math.nan, math.nan, (p, v, a)))
+                out.append((label, why, None, math.nan, tail, math.nan, final))
                 continue
             key = (p.tobytes(), v.tobytes(), vs, js)
             if key not in base:  # the time-optimal duration, shared by the stretched variants
@@ -443,16 +566,18 @@ class JltPlanner:
             if phases is not None and t_opt < _MERGE_TOL:
                 phases, why = None, 'already at the target state (zero-length trajectory)'
             if phases is None:
-                out.append((label, why, None, math.nan, math.nan, (p, v, a)))
+                out.append((label, why, None, math.nan, tail, math.nan, final))
                 continue
-            out.append((label, '', phases, t_opt, phases_jerk_cost(phases, t_opt), (p, v, a)))
+            # The zero-jerk tail adds time but no jerk to the cost.
+            cost = phases_jerk_cost(phases, t_opt + tail)
+            out.append((label, '', phases, t_opt, tail, cost, final))
         return out
 
-    def _check(self, start, label, phases, duration, cost, plane_point, normal):
+    def _check(self, start, label, phases, duration, tail, cost, planes):
         cfg = self.config
-        segments = merge_phases(phases, duration, start)
-        f_lo, f_hi, rate, clearance = check_segments(segments, cfg.mass, cfg.gravity,
-                                                     plane_point, normal)
+        segments = merge_phases(phases, duration, start, tail)
+        duration = segments.end_time
+        f_lo, f_hi, rate, clearance = check_segments(segments, cfg.mass, cfg.gravity, planes)
         failures = []
         if f_lo < cfg.min_thrust - 1e-9:
             failures.append(f'thrust {f_lo:.1f} N < f_min {cfg.min_thrust:.1f} N')
@@ -463,34 +588,42 @@ class JltPlanner:
         if duration > cfg.max_duration:
             failures.append(f'duration {duration:.1f} s > max_duration '
                             f'{cfg.max_duration:.1f} s')
-        if normal is not None and clearance < cfg.ride_height - cfg.clearance_tolerance:
+        if planes and clearance < cfg.touchdown_height - cfg.clearance_tolerance:
             failures.append(f'clearance {clearance:.3f} m below ride height '
-                            f'{cfg.ride_height:.3f} m')
+                            f'{cfg.touchdown_height:.3f} m')
+        if planes and not failures:
+            wheel = wheel_clearance(segments, planes, cfg.contact_points, cfg.gravity,
+                                    self._yaw_now, segments.end_time - tail,
+                                    cfg.clearance_step)
+            if wheel < cfg.wheel_clearance:
+                failures.append(f'wheel clearance {wheel:.3f} m < {cfg.wheel_clearance:.3f} m '
+                                'before the settle segment')
         report = CandidateReport(label, not failures, '; '.join(failures) or 'ok',
                                  duration, cost, f_lo, f_hi, rate, clearance, True)
         return report, segments
 
-    def _choose(self, start, candidates, touchdown, plane_point, normal, yaw):
+    def _choose(self, start, candidates, touchdown, planes, yaw):
         if not isinstance(start, KinematicState):
             raise PlanningInputError(f'start must be a KinematicState, got {type(start)!r}')
         cfg = self.config
+        self._yaw_now = yaw
         generated = self._generate(start, candidates)
         # Check in order of increasing cost: the first feasible one is the cheapest feasible.
         order = sorted(range(len(generated)), key=lambda i: (
-            generated[i][2] is None, generated[i][4] if generated[i][2] is not None else 0.0))
+            generated[i][2] is None, generated[i][5] if generated[i][2] is not None else 0.0))
         reports = [None] * len(generated)
         best = None
         for i in order:
-            label, why, phases, duration, cost, target = generated[i]
+            label, why, phases, duration, tail, cost, target = generated[i]
             if phases is None:
                 reports[i] = CandidateReport(label, False, why, checked=True)
                 continue
             if best is not None and not cfg.check_all_candidates:
                 reports[i] = CandidateReport(label, False, 'not checked: a cheaper candidate '
-                                             'is feasible', duration, cost, checked=False)
+                                             'is feasible', duration + tail, cost,
+                                             checked=False)
                 continue
-            report, segments = self._check(start, label, phases, duration, cost,
-                                           plane_point, normal)
+            report, segments = self._check(start, label, phases, duration, tail, cost, planes)
             reports[i] = report
             if report.feasible and best is None:
                 best = (report, segments, target)
@@ -501,7 +634,7 @@ class JltPlanner:
                 not math.isfinite(r.jerk_cost), r.reason.count(';'),
                 r.jerk_cost if math.isfinite(r.jerk_cost) else 0.0))
             first = ranked[0]
-            p, v, a = generated[0][5]
+            p, v, a = generated[0][6]
             return Plan(False, f'no feasible candidate of {len(reports)}; closest '
                         f'{first.label}: {first.reason}', None, math.nan, math.nan,
                         False, False, first.min_thrust, first.max_thrust, first.max_body_rate,

@@ -147,7 +147,7 @@ def test_thrust_and_body_rate_extrema_are_exact():
     segs = from_phases(np.zeros(3), rng.normal(size=3), rng.normal(size=3),
                        [0.7, 0.3, 1.1], rng.normal(scale=3.0, size=(3, 3)))
     mass = 20.0
-    f_lo, f_hi, rate, _ = check_segments(segs, mass, G)
+    f_lo, f_hi, rate, clear = check_segments(segs, mass, G, [(np.zeros(3), [0.0, 0.6, 0.8])])
     t = np.linspace(0.0, segs.end_time, 200001)
     _, _, a, j = sample_many(segs, t[:-1])
     f = flatness.collective_thrust(a, mass, G)
@@ -155,6 +155,8 @@ def test_thrust_and_body_rate_extrema_are_exact():
     assert f_lo == pytest.approx(f.min(), rel=1e-6)
     assert f_hi == pytest.approx(f.max(), rel=1e-6)
     assert rate == pytest.approx(w.max(), rel=1e-5)
+    p_all, _, _, _ = sample_many(segs, t)
+    assert clear == pytest.approx(float(np.min(p_all @ [0.0, 0.6, 0.8])), abs=1e-9)
     # |omega| from the analytic formula equals |dz_b/dt| by finite differences.
     _, _, a1, _ = sample_many(segs, [0.5])
     _, _, a2, _ = sample_many(segs, [0.5 + 1e-6])
@@ -177,7 +179,7 @@ def test_landing_target_touches_down_on_slope_with_matching_attitude(slope_deg, 
     assert plan.feasible, plan.reason
     n = flatness.slope_normal(angle, heading)
     p, v, a = plan.segments.final_state()
-    np.testing.assert_allclose(p, point + cfg.ride_height * n, atol=1e-6)
+    np.testing.assert_allclose(p, point + cfg.touchdown_height * n, atol=1e-6)
     # Velocity along the normal, into the slope, at one of the approach speeds.
     speed = -float(v @ n)
     assert any(abs(speed - s) < 1e-6 for s in cfg.approach_speeds)
@@ -185,6 +187,14 @@ def test_landing_target_touches_down_on_slope_with_matching_attitude(slope_deg, 
     # Thrust direction parallel to the slope normal: body z matches the slope.
     c = flatness.thrust_vector(a, G)
     assert np.linalg.norm(np.cross(c / np.linalg.norm(c), n)) < 1e-6
+    # It is settled before touchdown: the last segment (>= settle time) has zero jerk, so the
+    # body rate is zero there, and the normal approach speed is constant on it.
+    assert np.all(plan.segments.jerk[-1] == 0.0)
+    assert plan.segments.duration[-1] >= min(cfg.settle_times) - 1e-9
+    t_settle = plan.segments.t_start[-1]
+    _, v_s, a_s, j_s = sample(plan.segments, t_settle + 1e-3)
+    assert flatness.body_rate_norm(a_s, j_s, G) == 0.0
+    assert -float(v_s @ n) == pytest.approx(speed, abs=1e-9)
     # Facing up the slope, the body pitch is minus the slope angle (nose up).
     assert plan.touchdown_pitch == pytest.approx(-angle, abs=1e-6)
     # Every reported figure respects the configured bounds.

@@ -1,0 +1,515 @@
+"""The controller core used by the controller node and by pure-Python closed loops. Pure: no rclpy.
+
+``Controller.step(now, dt, state, mode, setpoint, trajectory) -> ActuatorInput`` for one control
+period. ``state`` is PlantOutput-like (attributes of landair_sim.plant.PlantOutput), ``mode`` a
+landair_fsm.modes.Mode, ``setpoint`` a Setpoint (the Mode message's setpoint fields), trajectory
+a TrajectoryRef or None. Time and step size are arguments; nothing reads a clock.
+
+Laws by mode (kind 'fusion' or 'pid'):
+
+- Safety rule first: the rotors stay at idle unless the mode is airborne (landair_fsm.modes.
+  AIRBORNE_MODES) and all arms are unfolded (|fold| <= arm_tolerance) with their pins engaged.
+- STATIC, TRANSFORM: rotors idle, wheels stopped, brake on. DRIVE: pure pursuit along the straight
+  path from where the goal started to its target, then brake.
+- TAKEOFF, FLYING, HOVERING: cascade PID to the setpoint (both kinds; fusion adds the
+  ground-effect compensation of the rotor speeds).
+- TRAJECTORY_PLANNING, LANDING, fusion: the cascade's position/velocity loops track the JLT
+  trajectory with its velocity and acceleration as feedforward; in LANDING below ``lqr_height``
+  the LQR (lqr.py) takes over height and attitude: the horizontal loops give the thrust direction,
+  the trajectory the height reference, the flat outputs the body-rate reference, the planned
+  thrust divided by each rotor's ground-effect ratio the feedforward. Past the trajectory's end
+  (no contact yet, e.g. a tracking lag) the reference moves on along the final velocity, the
+  approach along the slope normal at the touchdown speed, for at most ``overrun_time``, and the
+  final acceleration fades out over ``overrun_fade`` (kept, it would accelerate the robot down
+  the slope, since with the thrust along the normal nothing balances g sin(angle) in the air).
+  Without a trajectory (none received yet, or a fault landing) fusion descends like the baseline.
+- TRAJECTORY_PLANNING, LANDING, pid: the cascade flies to the touchdown point (setpoint + ride
+  height straight up), descending only when nearly above it, at a descent speed reduced near the
+  ground (height-scheduled, no ground-effect model, level attitude: no slope alignment).
+- Contact: from the first wheel contact the integrators hold and the collective ramps to zero.
+  fusion (its plan puts all four wheels down together with the attitude of the slope): the LQR
+  with the gain of the wheels in contact goes on, the ramp is short (``fusion_contact_ramp_time``):
+  with the thrust along the slope normal nothing balances g sin(angle) down the slope, so the
+  ground must take over at once. pid (level, so on a slope the uphill axle touches first): the
+  position loops stop, the collective ramps over ``pid_contact_ramp_time`` down to
+  ``pid_contact_collective`` of hover and the rate loop lowers the wheels still in the air at
+  ``pid_lowering_rate`` about the wheels that touch (from the contact flags alone: no slope
+  knowledge). Letting the downhill axle drop instead makes the robot hit it rotating, and on a
+  30 deg slope a robot with this centre-of-mass height then tips over that axle. At touchdown
+  (the first instant all four wheels are in contact) the rotors go to idle and the brake is
+  applied, latched until the goal or the mode changes.
+"""
+from dataclasses import dataclass, field
+import math
+
+import numpy as np
+
+from landair_control import flatness
+from landair_control.drive import DriveConfig, PurePursuit
+from landair_control.lqr import LqrConfig, LqrController, LqrModelParams
+from landair_control.mixer import Mixer
+from landair_control.pid import Cascade, CascadeConfig
+from landair_control.segments import JerkSegments, sample
+from landair_fsm.modes import AIRBORNE_MODES, Mode
+from landair_sim import aero, geometry
+from landair_sim.plant import DRIVE_WHEEL_SPEED, ActuatorInput
+
+KINDS = ('fusion', 'pid')
+
+
+class ControllerConfigError(ValueError):
+    """A controller parameter is outside its allowed range (the message names it)."""
+
+
+class ControllerInputError(ValueError):
+    """A step input (state, mode, setpoint, trajectory, dt) is malformed or non-finite."""
+
+
+@dataclass(frozen=True)
+class Setpoint:
+    """Active setpoint (landair_msgs/Mode fields): position (3,) m odom (for LAND the touchdown
+    point on the terrain), yaw rad, speed m/s (0 = default), slope_angle rad, slope_heading rad,
+    goal_id (0 = none)."""
+
+    position: tuple = (0.0, 0.0, 0.0)
+    yaw: float = 0.0
+    speed: float = 0.0
+    slope_angle: float = 0.0
+    slope_heading: float = 0.0
+    goal_id: int = 0
+
+    def __post_init__(self):
+        pos = tuple(float(v) for v in self.position)
+        if len(pos) != 3 or not all(math.isfinite(v) for v in pos):
+            raise ControllerInputError(f'setpoint.position must be 3 finite numbers, got '
+                                       f'{self.position!r}')
+        object.__setattr__(self, 'position', pos)
+        for name in ('yaw', 'speed', 'slope_angle', 'slope_heading'):
+            v = getattr(self, name)
+            if not math.isfinite(v):
+                raise ControllerInputError(f'setpoint.{name} must be finite, got {v!r}')
+
+
+@dataclass(frozen=True)
+class TrajectoryRef:
+    """A trajectory in force: segments (JerkSegments), start_time s (simulation time of t = 0),
+    revision, goal_id, yaw rad (heading along it)."""
+
+    segments: JerkSegments
+    start_time: float
+    revision: int = 1
+    goal_id: int = 0
+    yaw: float = 0.0
+
+    def __post_init__(self):
+        if not isinstance(self.segments, JerkSegments):
+            raise ControllerInputError('trajectory.segments must be JerkSegments')
+        if not math.isfinite(self.start_time):
+            raise ControllerInputError(f'trajectory.start_time must be finite, got '
+                                       f'{self.start_time!r}')
+
+
+def _positive_fields(obj, names):
+    for name in names:
+        v = getattr(obj, name)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
+                math.isfinite(v) and v > 0.0):
+            raise ControllerConfigError(f'{name} must be a finite number > 0, got {v!r}')
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """kind 'fusion' | 'pid'; idle_rotor_speed rad/s; arm_tolerance rad; pin_engaged_min 1;
+    lqr_height m (fusion uses the LQR below it in LANDING); ride_height m (CoM above ground on
+    the wheels; None = from the plant geometry); landing_speed m/s and landing_final_speed m/s
+    (pid descent, fast and near the ground), landing_slow_height m (above the touchdown height,
+    where the descent slows down), landing_align_radius m (pid descends only within it of the
+    target, full speed within a fifth of it); fusion_contact_ramp_time s and pid_contact_ramp_time
+    s (collective ramp-down after the first contact); pid_contact_collective (fraction of the
+    hover collective the pid keeps while wheels are still in the air); pid_lowering_rate rad/s
+    (rate at which it lowers them); overrun_time s and
+    overrun_fade s (behaviour past the trajectory's end); feedforward_lead s (the acceleration
+    and jerk feedforward are taken this far ahead on the trajectory, for the motor and attitude
+    lag)."""
+
+    kind: str = 'fusion'
+    cascade: CascadeConfig = field(default_factory=CascadeConfig)
+    lqr: LqrConfig = field(default_factory=LqrConfig)
+    drive: DriveConfig = None
+    idle_rotor_speed: float = 0.0
+    arm_tolerance: float = 0.02
+    pin_engaged_min: float = 0.99
+    lqr_height: float = 1.0
+    ride_height: float = None
+    landing_speed: float = 0.8
+    landing_final_speed: float = 0.3
+    landing_slow_height: float = 1.0
+    landing_align_radius: float = 1.0
+    fusion_contact_ramp_time: float = 0.05
+    pid_contact_ramp_time: float = 0.5
+    pid_contact_collective: float = 0.4
+    pid_lowering_rate: float = 0.3
+    overrun_time: float = 1.0
+    overrun_fade: float = 0.3
+    feedforward_lead: float = 0.08
+
+    def __post_init__(self):
+        if self.kind not in KINDS:
+            raise ControllerConfigError(f"kind must be one of {KINDS}, got {self.kind!r}")
+        _positive_fields(self, ('arm_tolerance', 'pin_engaged_min', 'lqr_height',
+                                'landing_speed', 'landing_final_speed', 'landing_slow_height',
+                                'landing_align_radius', 'fusion_contact_ramp_time',
+                                'pid_contact_ramp_time', 'pid_lowering_rate', 'overrun_time',
+                                'overrun_fade'))
+        if not (math.isfinite(self.pid_contact_collective)
+                and 0.0 <= self.pid_contact_collective <= 1.0):
+            raise ControllerConfigError(f'pid_contact_collective must be in [0, 1], got '
+                                        f'{self.pid_contact_collective!r}')
+        if not (math.isfinite(self.feedforward_lead) and 0.0 <= self.feedforward_lead <= 0.5):
+            raise ControllerConfigError(f'feedforward_lead must be in [0, 0.5] s, got '
+                                        f'{self.feedforward_lead!r}')
+        if not (math.isfinite(self.idle_rotor_speed) and self.idle_rotor_speed >= 0.0):
+            raise ControllerConfigError(f'idle_rotor_speed must be finite and >= 0, got '
+                                        f'{self.idle_rotor_speed!r}')
+        if self.ride_height is not None:
+            _positive_fields(self, ('ride_height',))
+
+
+@dataclass(frozen=True)
+class ControllerStatus:
+    """What the last step did: law ('idle', 'drive', 'cascade', 'track', 'lqr', 'lqr-contact',
+    'ramp', 'touchdown'); touchdown_time / first_contact_time s (NaN before); reason text."""
+
+    law: str
+    touchdown_time: float
+    first_contact_time: float
+    reason: str
+
+
+def static_ride_height(params):
+    """m, CoM height above flat ground with the robot resting on its wheels (unfolded arms).
+
+    Spring balance per corner as the plant places the robot (landair_sim.plant.Plant.reset): the
+    sprung weight split front/rear by the lever arms compresses each strut, the tire deflects
+    under the whole corner load.
+    """
+    wa = geometry.wheel_positions_body(params, np.zeros(4))
+    xf = 0.5 * (wa[0, 0] + wa[1, 0])
+    xr = 0.5 * (wa[2, 0] + wa[3, 0])
+    w_s = params.sprung_mass * params.gravity
+    share = [-xr / (xf - xr) / 2.0] * 2 + [xf / (xf - xr) / 2.0] * 2
+    sp = params.suspension
+    heights = []
+    for i in range(4):
+        fs = w_s * share[i]
+        s = min(max(fs / sp.stiffness, 0.0), sp.stroke_max)
+        delta = (fs + sp.unsprung_mass * params.gravity) / params.tires.vertical_stiffness
+        heights.append(params.chassis.wheel_radius - delta + sp.strut_length - s - wa[i, 2])
+    return float(np.mean(heights))
+
+
+def contact_height(params):
+    """m, CoM height above flat ground at the instant the wheels touch (struts fully extended,
+    tires undeflected, unfolded arms): what a landing trajectory aims at."""
+    wa = geometry.wheel_positions_body(params, np.zeros(4))
+    return float(np.mean(params.suspension.strut_length + params.chassis.wheel_radius
+                         - wa[:, 2]))
+
+
+def contact_points(params):
+    """(4, 3) m, the wheel bottoms relative to the CoM, body axes, struts fully extended."""
+    wa = geometry.wheel_positions_body(params, np.zeros(4)).copy()
+    wa[:, 2] -= params.suspension.strut_length + params.chassis.wheel_radius
+    return wa
+
+
+class Controller:
+    """Flight, landing and drive control in one object (see the module docstring)."""
+
+    def __init__(self, config, params):
+        if not isinstance(config, ControllerConfig):
+            raise ControllerConfigError(f'config must be a ControllerConfig, got '
+                                        f'{type(config)!r}')
+        self.config = config
+        self.params = params
+        zero = np.zeros(4)
+        self.mixer = Mixer.from_plant(params, zero)
+        self.inertia = geometry.inertia_tensor(params, zero)
+        self.cascade = Cascade(config.cascade, params.mass, params.gravity, self.inertia)
+        self.lqr = None
+        if config.kind == 'fusion':
+            self.lqr = LqrController(config.lqr, LqrModelParams.from_plant(params, zero))
+        drive_cfg = config.drive if config.drive is not None else DriveConfig.from_plant(params)
+        self.drive = PurePursuit(drive_cfg)
+        self.ride_height = (config.ride_height if config.ride_height is not None
+                            else static_ride_height(params))
+        self._wheels = geometry.wheel_positions_body(params, zero)
+        self.max_rotor_speed = params.max_rotor_speed
+        self._ge_args = (params.rotor_radius, params.hover_induced_velocity,
+                         params.rotors.ground_effect_z_min)
+        self._mass = params.mass
+        self._g = params.gravity
+        self._c_t = params.c_T
+        self.status = ControllerStatus('idle', math.nan, math.nan, 'not started')
+        self._reset_episode()
+        self._last_mode = None
+        self._last_goal = None
+        self._drive_path = None
+        self._law = None
+
+    # ------------------------------------------------------------------ bookkeeping
+    def _reset_episode(self):
+        self._touchdown = math.nan
+        self._first_contact = math.nan
+        self._contact_time = 0.0
+        self._lqr_active = False
+        self._ramp_start = None
+
+    def _idle(self, brake=1.0):
+        w = self.config.idle_rotor_speed
+        return ActuatorInput(rotor_speed=(w, w, w, w), drive_mode=DRIVE_WHEEL_SPEED,
+                             wheel_speed=0.0, steering_angle=0.0, brake=brake)
+
+    def _set_status(self, law, reason):
+        if law != self._law:
+            self._law = law
+        self.status = ControllerStatus(law, self._touchdown, self._first_contact, reason)
+
+    @staticmethod
+    def _read_state(state):
+        try:
+            p = np.asarray(state.position, dtype=float)
+            q = np.asarray(state.quaternion, dtype=float)
+            v = np.asarray(state.velocity_world, dtype=float)
+            w = np.asarray(state.angular_velocity_body, dtype=float)
+            arms = np.asarray(state.arm_fold_angle, dtype=float)
+            pins = np.asarray(state.lock_pin, dtype=float)
+            rotor = np.asarray(state.rotor_speed, dtype=float)
+            rotor_h = np.asarray(state.rotor_height, dtype=float)
+            contact = np.asarray(state.wheel_contact, dtype=bool)
+            h = float(state.height_above_ground)
+        except (AttributeError, TypeError, ValueError) as exc:
+            raise ControllerInputError(f'state is not PlantOutput-like: {exc}') from exc
+        for name, arr, n in (('position', p, 3), ('quaternion', q, 4),
+                             ('velocity_world', v, 3), ('angular_velocity_body', w, 3),
+                             ('arm_fold_angle', arms, 4), ('lock_pin', pins, 4),
+                             ('rotor_speed', rotor, 4), ('rotor_height', rotor_h, 4),
+                             ('wheel_contact', contact, 4)):
+            if arr.shape != (n,):
+                raise ControllerInputError(f'state.{name} must have shape ({n},), got '
+                                           f'{arr.shape}')
+            if arr.dtype != bool and not np.all(np.isfinite(arr)):
+                raise ControllerInputError(f'state.{name} must be finite, got {arr.tolist()}')
+        if not math.isfinite(h):
+            raise ControllerInputError(f'state.height_above_ground must be finite, got {h}')
+        norm = float(np.linalg.norm(q))
+        if not 0.9 < norm < 1.1:
+            raise ControllerInputError(f'state.quaternion must be a unit quaternion, |q| = '
+                                       f'{norm:.3f}')
+        return p, q / norm, v, w, arms, pins, rotor, rotor_h, contact, h
+
+    # ------------------------------------------------------------------ the step
+    def step(self, now, dt, state, mode, setpoint, trajectory=None):
+        """ActuatorInput for the control period [now, now + dt) (s). See the module docstring."""
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0.0):
+            raise ControllerInputError(f'dt must be finite and > 0 s, got {dt!r}')
+        if not math.isfinite(now):
+            raise ControllerInputError(f'now must be finite, got {now!r}')
+        try:
+            mode = Mode(mode)
+        except ValueError as exc:
+            raise ControllerInputError(f'mode {mode!r} is not a landair_fsm Mode') from exc
+        if not isinstance(setpoint, Setpoint):
+            raise ControllerInputError('setpoint must be a Setpoint')
+        if trajectory is not None and not isinstance(trajectory, TrajectoryRef):
+            raise ControllerInputError('trajectory must be a TrajectoryRef or None')
+        p, q, v, w, arms, pins, rotor, rotor_h, contact, h = self._read_state(state)
+        if mode != self._last_mode or setpoint.goal_id != self._last_goal:
+            airborne_before = self._last_mode in AIRBORNE_MODES
+            if not (airborne_before and mode in AIRBORNE_MODES):
+                self.cascade.reset()
+            if setpoint.goal_id != self._last_goal or mode not in (Mode.TRAJECTORY_PLANNING,
+                                                                   Mode.LANDING):
+                self._reset_episode()
+            if mode == Mode.DRIVE:
+                self._drive_path = np.array([p[:2], setpoint.position[:2]])
+            self._last_mode, self._last_goal = mode, setpoint.goal_id
+        if mode == Mode.DRIVE:
+            return self._drive_step(p, q, v, setpoint)
+        arms_ok = bool(np.all(np.abs(arms) <= self.config.arm_tolerance)
+                       and np.all(pins >= self.config.pin_engaged_min))
+        if mode not in AIRBORNE_MODES:
+            self._set_status('idle', f'{mode.name}: rotors idle, brake on')
+            return self._idle()
+        if not arms_ok:
+            self._set_status('idle', f'{mode.name}: arms not unfolded and locked: rotors idle')
+            return self._idle()
+        rot = flatness.quat_to_matrix(q)
+        if mode in (Mode.TRAJECTORY_PLANNING, Mode.LANDING):
+            return self._landing_step(now, dt, p, rot, v, w, rotor, rotor_h, contact, h, mode,
+                                      setpoint, trajectory)
+        wrench = self.cascade.step(dt, p, v, rot, w, np.asarray(setpoint.position), setpoint.yaw)
+        self._set_status('cascade', f'{mode.name}: cascade to the setpoint')
+        return self._rotors_from_wrench(wrench.collective, wrench.torque, rotor_h, v)
+
+    # ------------------------------------------------------------------ helpers
+    def _ground_effect(self, rotor_h, v):
+        speed = math.hypot(v[0], v[1])
+        return np.array([aero.ground_effect_ratio(float(z), speed, *self._ge_args)
+                         for z in rotor_h])
+
+    def _command(self, thrust_oge):
+        speeds = np.sqrt(np.clip(thrust_oge, 0.0, None) / self._c_t)
+        speeds = np.minimum(speeds, self.max_rotor_speed)
+        return ActuatorInput(rotor_speed=tuple(float(s) for s in speeds),
+                             drive_mode=DRIVE_WHEEL_SPEED, wheel_speed=0.0,
+                             steering_angle=0.0, brake=1.0)
+
+    def _rotors_from_wrench(self, collective, torque, rotor_h, v, scale=1.0):
+        mix = self.mixer.allocate(collective * scale, torque)
+        thrust = mix.thrust
+        if self.config.kind == 'fusion':
+            thrust = thrust / self._ground_effect(rotor_h, v)
+        return self._command(thrust)
+
+    def _drive_step(self, p, q, v, setpoint):
+        rot = flatness.quat_to_matrix(q)
+        yaw = math.atan2(rot[1, 0], rot[0, 0])
+        speed = float(v @ rot[:, 0])
+        cmd = self.drive.step(p[:2], yaw, speed, self._drive_path, setpoint.speed)
+        done = ' (arrived, brake)' if cmd.done else ''
+        self._set_status('drive', 'DRIVE: pure pursuit' + done)
+        w = self.config.idle_rotor_speed
+        return ActuatorInput(rotor_speed=(w, w, w, w), drive_mode=DRIVE_WHEEL_SPEED,
+                             wheel_speed=float(cmd.wheel_speed),
+                             steering_angle=float(cmd.steering_angle), brake=float(cmd.brake))
+
+    def _reference(self, now, trajectory):
+        """(p, v, a, j) of the trajectory at ``now``; past its end (see the module docstring)
+        the approach goes on along the final velocity (the normal into the slope) for at most
+        overrun_time while the final acceleration fades out over overrun_fade."""
+        segs = trajectory.segments
+        t = now - trajectory.start_time
+        end = segs.end_time
+        if t <= end:
+            return sample(segs, t)
+        cfg = self.config
+        p, v, a = segs.final_state()
+        tau = min(t - end, cfg.overrun_time)
+        v_ref = v.copy() if tau < cfg.overrun_time else np.zeros(3)
+        fade = max(0.0, 1.0 - (t - end) / cfg.overrun_fade)
+        return p + v * tau, v_ref, a * fade, np.zeros(3)
+
+    # ------------------------------------------------------------------ landing
+    def _landing_step(self, now, dt, p, rot, v, w, rotor, rotor_h, contact, h, mode, setpoint,
+                      trajectory):
+        cfg = self.config
+        if math.isfinite(self._touchdown):
+            self._set_status('touchdown', 'touchdown: rotors idle, brake on')
+            return self._idle()
+        if np.any(contact) and not math.isfinite(self._first_contact):
+            self._first_contact = now
+        if np.all(contact):
+            self._touchdown = now
+            self._set_status('touchdown', 'touchdown (all four wheels): rotors idle, brake on')
+            return self._idle()
+        use_traj = (cfg.kind == 'fusion' and trajectory is not None
+                    and (setpoint.goal_id == 0 or trajectory.goal_id in (0, setpoint.goal_id)))
+        ramp = 1.0
+        in_contact = bool(np.any(contact))
+        if in_contact:
+            self._contact_time += dt
+        if math.isfinite(self._first_contact):
+            # The ground starts to carry the robot: integrators hold, the collective ramps down
+            # with the time spent in contact (a bounce does not advance it).
+            duration = cfg.fusion_contact_ramp_time if use_traj else cfg.pid_contact_ramp_time
+            ramp = max(0.0, 1.0 - self._contact_time / duration)
+        # pid keeps its body-rate integrators: it lowers the wheels still in the air against the
+        # gravity moment about the wheels on the ground.
+        self.cascade.hold_integrators(math.isfinite(self._first_contact), rates=use_traj)
+        if not use_traj:
+            return self._baseline_landing(dt, p, rot, v, w, rotor_h, contact, h, setpoint, ramp)
+        p_ref, v_ref, _, _ = self._reference(now, trajectory)
+        # Acceleration and jerk feedforward a little ahead: the motors and the attitude loop
+        # realise a commanded tilt only after a lag.
+        _, _, a_ref, j_ref = self._reference(now + cfg.feedforward_lead, trajectory)
+        yaw = trajectory.yaw
+        v_cmd = self.cascade.velocity_command(dt, p, p_ref, v_ref)
+        a_cmd = self.cascade.acceleration_command(dt, v, v_cmd, a_ref)
+        if not (mode == Mode.LANDING and h < cfg.lqr_height):
+            self._lqr_active = False
+            w_ff = rot.T @ flatness.body_rate_vector(a_ref, j_ref, self._g)
+            wrench = self.cascade.attitude_wrench(dt, rot, w, a_cmd, yaw, w_ff)
+            self._set_status('track', f'{mode.name}: tracking the JLT trajectory')
+            return self._rotors_from_wrench(wrench.collective, wrench.torque, rotor_h, v, ramp)
+        return self._lqr_step(dt, p, rot, v, w, rotor, rotor_h, h, p_ref, v_ref, a_ref, j_ref,
+                              a_cmd, yaw, ramp, in_contact, contact)
+
+    def _lqr_step(self, dt, p, rot, v, w, rotor, rotor_h, h, p_ref, v_ref, a_ref, j_ref,
+                  a_cmd, yaw, ramp, in_contact, contact):
+        thrust_state = self._c_t * rotor * rotor
+        if not self._lqr_active:
+            # Bumpless entry: the rate limiter starts from the present rotor thrusts.
+            self.lqr.reset(thrust_state)
+            self._lqr_active = True
+        # Thrust direction from the horizontal loops, vertical acceleration from the plan.
+        accel = np.array([a_cmd[0], a_cmd[1], a_ref[2]])
+        c = flatness.thrust_vector(accel, self._g)
+        c_norm = float(np.linalg.norm(c))
+        z_ref = c / c_norm
+        r_ref = flatness.rotation_from_thrust(z_ref, yaw)
+        e = r_ref.T @ rot - rot.T @ r_ref
+        e_r = 0.5 * np.array([e[2, 1], e[0, 2], e[1, 0]])
+        w_ref = r_ref.T @ flatness.body_rate_vector(a_ref, j_ref, self._g)
+        error = np.array([p[2] - p_ref[2], v[2] - v_ref[2], e_r[0], e_r[1], e_r[2],
+                          w[0] - w_ref[0], w[1] - w_ref[1], w[2] - w_ref[2]])
+        kappa = self._ground_effect(rotor_h, v)
+        # Planned collective (along the present body z), allocated, per-rotor ground effect out.
+        collective = self._mass * float(c @ rot[:, 2]) * ramp
+        thrust_ff = self.mixer.allocate(collective, np.zeros(3)).thrust / kappa
+        out = self.lqr.step(dt, h, error, thrust_state, thrust_ff, vz_ref=float(v_ref[2]),
+                            contact=tuple(bool(c) for c in contact) if in_contact else False)
+        law = 'lqr-contact' if in_contact else 'lqr'
+        self._set_status(law, f'LANDING: LQR at {h:.2f} m'
+                         + (' after first contact, thrust ramp-down' if in_contact else '')
+                         + (f' (soft limits: {", ".join(out.active_constraints)})'
+                            if out.active_constraints else ''))
+        return self._command(out.thrust)
+
+    def _baseline_landing(self, dt, p, rot, v, w, rotor_h, contact, h, setpoint, ramp):
+        cfg = self.config
+        target = np.asarray(setpoint.position, dtype=float).copy()
+        target[2] += self.ride_height
+        e_xy = math.hypot(target[0] - p[0], target[1] - p[1])
+        # Descend only when nearly above the target; slow down near the ground.
+        align = min(1.0, max(0.0, (cfg.landing_align_radius - e_xy)
+                             / (0.8 * cfg.landing_align_radius)))
+        above = max(0.0, p[2] - target[2])
+        slow = min(1.0, above / cfg.landing_slow_height)
+        descent = cfg.landing_final_speed + (cfg.landing_speed - cfg.landing_final_speed) * slow
+        descent = max(descent * align, 0.05)
+        pos_ref = target.copy()
+        if align <= 0.0:
+            pos_ref[2] = max(p[2], target[2])  # hold altitude until nearly above the target
+        # Aim below the touchdown height so that the descent does not stall short of contact.
+        pos_ref[2] -= 0.2
+        if np.any(contact):
+            # Ground contact: lower the wheels still in the air at a limited body rate about the
+            # wheels that touch, the collective reduced so the ground takes the weight.
+            airborne = ~np.asarray(contact, dtype=bool)
+            lever = np.column_stack((-self._wheels[:, 1], self._wheels[:, 0]))
+            direction = lever[airborne].sum(axis=0) - lever[~airborne].sum(axis=0)
+            norm = float(np.linalg.norm(direction))
+            w_ref = np.zeros(3)
+            if norm > 1e-9:
+                w_ref[:2] = cfg.pid_lowering_rate * direction / norm
+            wrench = self.cascade.yield_wrench(dt, rot, w, w_ref)
+            level = cfg.pid_contact_collective + (1.0 - cfg.pid_contact_collective) * ramp
+            self._set_status('ramp', 'landing: ground contact, lowering the wheels in the air')
+            return self._rotors_from_wrench(wrench.collective, wrench.torque, rotor_h, v, level)
+        v_cmd = self.cascade.velocity_command(dt, p, pos_ref)
+        v_cmd[2] = max(v_cmd[2], -descent)
+        a_cmd = self.cascade.acceleration_command(dt, v, v_cmd)
+        wrench = self.cascade.attitude_wrench(dt, rot, w, a_cmd, setpoint.yaw)
+        self._set_status('cascade', 'landing: cascade descent to the touchdown point')
+        return self._rotors_from_wrench(wrench.collective, wrench.torque, rotor_h, v)
