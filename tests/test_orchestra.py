@@ -104,33 +104,41 @@ def test_killed_by_pid_mid_run_named_and_no_orphan_left(make_orchestra):
     assert orch.orphans() == []
 
 
-def test_a_silent_node_is_reported_as_stalled(make_orchestra):
-    orch, _ = make_orchestra([standin('viz', '--clock', '--stop-at', '100', beat=CLOCK_BEAT)],
+def test_a_silent_node_is_reported_as_stalled(make_orchestra, tmp_path):
+    cue = tmp_path / 'stop-viz'
+    orch, _ = make_orchestra([standin('viz', '--clock', '--stop-file', str(cue), beat=CLOCK_BEAT)],
                              stall_timeout=1.0)
     orch.start(['viz'])
     orch.wait_heartbeats(['viz'], 30.0)
+    cue.write_text('')
     with pytest.raises(NodeStalled) as err:
         orch.spin_until(lambda: False, 60.0, 'never')
     assert err.value.node == 'viz'
-    assert "node 'viz' stopped" in str(err.value)
+    assert "node 'viz' stopped publishing /clock" in str(err.value)
     assert orch.procs['viz'].running(), 'a stall is not an exit'
 
 
-def test_lockstep_stall_is_blamed_on_the_participant_behind_the_plant(make_orchestra):
-    # The plant published steps 0..30; the controller answered 0..29, then both went silent:
-    # the controller is the one that stopped answering.
+def test_lockstep_stall_is_blamed_on_the_participant_behind_the_plant(make_orchestra, tmp_path):
+    # On cue the controller stops answering; the plant publishes 5 more steps and then waits
+    # (as a lockstep plant does): the controller is the one behind.
+    cue = tmp_path / 'stop'
     step_beat = Heartbeat(topics.ACTUATOR_COMMAND, ActuatorCommand, qos.COMMAND, step=True)
-    orch, _ = make_orchestra(
-        [standin('plant', '--clock', '--stop-at', '100', beat=CLOCK_BEAT),
-         standin('controller', '--steps', topics.ACTUATOR_COMMAND, '--stop-at', '99',
+    orch, mon = make_orchestra(
+        [standin('plant', '--clock', '--stop-file', str(cue), '--extra', '5', beat=CLOCK_BEAT),
+         standin('controller', '--steps', topics.ACTUATOR_COMMAND, '--stop-file', str(cue),
                  beat=step_beat)],
         stall_timeout=1.0, chain=('plant', 'controller'))
     orch.start(['plant', 'controller'])
     orch.wait_heartbeats(['plant', 'controller'], 30.0)
+    cue.write_text('')
     with pytest.raises(NodeStalled) as err:
         orch.spin_until(lambda: False, 60.0, 'never')
+    plant_step = mon.beats['plant']['last_step']
+    ctrl_step = mon.beats['controller']['last_step']
+    assert ctrl_step < plant_step
     assert err.value.node == 'controller', str(err.value)
-    assert 'plant is at step 100' in str(err.value) and 'answered step 99' in str(err.value)
+    assert (f'the plant is at step {plant_step}, the last /landair/actuator_command answered '
+            f'step {ctrl_step}') in str(err.value)
 
 
 def test_stop_escalates_sigint_sigterm_sigkill(make_orchestra):

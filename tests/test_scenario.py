@@ -61,8 +61,8 @@ def test_shipped_scenarios_load_and_expand(name):
 
 def test_full_mission_is_the_spec_sequence_on_a_30_deg_slope():
     scenario = find_scenario('full_mission')
-    assert [g.goal for g in scenario.mission] == ['DRIVE_TO', 'TAKEOFF', 'FLY_TO', 'HOVER',
-                                                   'LAND', 'DRIVE_TO']
+    goals = [g.goal for g in scenario.mission]
+    assert goals == ['DRIVE_TO', 'TAKEOFF', 'FLY_TO', 'HOVER', 'LAND', 'DRIVE_TO']
     assert scenario.terrain['slope_deg'] == 30.0
     assert scenario.controllers == ('fusion', 'pid')
 
@@ -77,7 +77,10 @@ def test_disturbance_sweep_expands_to_the_spec_matrix():
         plant = r.node_params('plant')
         assert plant['disturbance_force'] == r.disturbance_n
         land = [g for g in r.goals if g.type == 'LAND'][0]
-        assert plant['disturbance_start'] == land.at_s, 'onset must be the LAND goal start'
+        # The onset is mid-period in the LAND goal's tick: the force and the goal start at the
+        # same control step (the client sends the goal with the same mid-period start_time).
+        dt = 1.0 / plant['control_rate_hz']
+        assert plant['disturbance_start'] == pytest.approx(land.at_s + dt / 2, abs=1e-12)
     seeds = {r.seed for r in runs if r.disturbance_n == 60.0 and r.controller == 'pid'
              and r.slope_deg == 30.0}
     assert seeds == set(range(10))

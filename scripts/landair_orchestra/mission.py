@@ -22,6 +22,7 @@ import enum
 import json
 import math
 import os
+import signal
 import time
 
 from geometry_msgs.msg import Point
@@ -32,7 +33,6 @@ from landair_orchestra.orchestra import (MODE_NAMES, Heartbeat, NodeExited, Node
                                          Orchestra, RunOutcome, StackError, StackMonitor,
                                          TOPIC_TYPES, ros_node, write_params_file)
 from landair_sim import qos, topics
-from landair_sim.conversions import time_of
 from landair_sim.testing import DomainLease
 
 GOAL_TYPES = {'DRIVE_TO': Mission.Goal.DRIVE_TO, 'TAKEOFF': Mission.Goal.TAKEOFF,
@@ -153,20 +153,6 @@ class MissionClient:
         return bool(future.result().goals_canceling)
 
 
-class GoalStarts:
-    """Watches /landair/mode for goal ids: the simulation time each goal id first appears."""
-
-    def __init__(self, monitor):
-        self.first_seen = {}
-
-        def on_mode(msg):
-            if msg.goal_id and msg.goal_id not in self.first_seen:
-                self.first_seen[msg.goal_id] = time_of(msg.header.stamp)
-        monitor.node.create_subscription(type(monitor.mode) if monitor.mode else
-                                         TOPIC_TYPES[topics.MODE][0], topics.MODE, on_mode,
-                                         qos.STATE)
-
-
 @dataclasses.dataclass
 class RunResult:
     """What one run produced. outcome RunOutcome; error: the message of a failure; goals: list
@@ -187,6 +173,7 @@ class RunResult:
     late_starts: list = dataclasses.field(default_factory=list)
     modes_seen: list = dataclasses.field(default_factory=list)
     domain_id: int = None
+    attempts: int = 1
 
     @property
     def succeeded(self):
@@ -220,53 +207,105 @@ def node_params(run):
     return params
 
 
-def stack_specs(run, params_file, bag_path, with_viz=True):
-    """NodeSpecs of the stack for one run, in start order (recorder first)."""
+_NODE_TABLES = {
+    'plant': ('landair_sim.plant_node', 'PARAMS'),
+    'fsm': ('landair_fsm.fsm_node', 'PARAMS'),
+    'planner': ('landair_control.planner_node', 'PARAMS'),
+    'controller': ('landair_control.controller_node', 'PARAMS'),
+    'viz': ('landair_sim.viz_node', 'PARAMS'),
+    'record': ('landair_sim.record_node', 'PARAMETERS'),
+}
+
+
+def known_parameters():
+    """{node: {parameter: default}} from the nodes' own parameter tables (nodes whose module
+    cannot be imported are left out: their parameters are then checked by the node itself)."""
+    import importlib
+    out = {}
+    for node, (module, attr) in _NODE_TABLES.items():
+        try:
+            table = getattr(importlib.import_module(module), attr)
+        except (ImportError, AttributeError):
+            continue
+        if isinstance(table, dict):
+            out[node] = {k: v[0] for k, v in table.items()}
+        else:
+            out[node] = {p.name: p.default for p in table}
+        out[node]['use_sim_time'] = False
+    return out
+
+
+def check_parameters(scenario):
+    """Refuse (ScenarioError naming the key) node_parameters the nodes do not declare."""
+    from landair_orchestra.scenario import check_node_parameters
+    check_node_parameters(scenario, known_parameters())
+
+
+def stack_heartbeats():
+    """{node: Heartbeat} of the lockstep participants: the plant's /clock, the FSM's Mode, the
+    planner's PlannerStatus and the controller's ActuatorCommand (each tagged with its step)."""
+    return {
+        'plant': Heartbeat(topics.CLOCK, *TOPIC_TYPES[topics.CLOCK], clock=True),
+        'fsm': Heartbeat(topics.MODE, TOPIC_TYPES[topics.MODE][0], qos.STATE, step=True),
+        'planner': Heartbeat(topics.PLANNER_STATUS, *TOPIC_TYPES[topics.PLANNER_STATUS],
+                             step=True),
+        'controller': Heartbeat(topics.ACTUATOR_COMMAND, *TOPIC_TYPES[topics.ACTUATOR_COMMAND],
+                                step=True),
+    }
+
+
+def stack_specs(run, params_file, bag_path, with_viz=True, stats_path=None):
+    """NodeSpecs of the stack for one run, in start order (recorder first). stats_path: the
+    recorder's live stats file (refreshed every 0.2 s; the orchestra reads its counts)."""
+    beats = stack_heartbeats()
     specs = []
     if run.record['enabled']:
-        specs.append(ros_node('record', 'landair_sim', 'record', params_file,
-                              extra_args=('--output', bag_path, '--compression',
-                                          run.record['compression']),
+        args = ('--output', bag_path, '--compression', run.record['compression'])
+        if stats_path:
+            args += ('--stats', stats_path, '--stats-interval', '0.2')
+        specs.append(ros_node('record', 'landair_sim', 'record', params_file, extra_args=args,
                               stop_timeouts=(60.0, 10.0)))
-    specs += [
-        ros_node('plant', 'landair_sim', 'plant', params_file,
-                 heartbeat=Heartbeat(topics.CLOCK, *TOPIC_TYPES[topics.CLOCK], clock=True)),
-        ros_node('fsm', 'landair_fsm', 'fsm', params_file,
-                 heartbeat=Heartbeat(topics.MODE, TOPIC_TYPES[topics.MODE][0], qos.STATE,
-                                     step=True)),
-        ros_node('planner', 'landair_control', 'planner', params_file,
-                 heartbeat=Heartbeat(topics.PLANNER_STATUS,
-                                     *TOPIC_TYPES[topics.PLANNER_STATUS], step=True)),
-    ]
+    for name, package in (('plant', 'landair_sim'), ('fsm', 'landair_fsm'),
+                          ('planner', 'landair_control')):
+        specs.append(ros_node(name, package, name, params_file, heartbeat=beats[name]))
     if with_viz:
-        specs.append(ros_node('viz', 'landair_sim', 'viz', params_file, critical=True))
+        specs.append(ros_node('viz', 'landair_sim', 'viz', params_file))
     specs.append(ros_node('controller', 'landair_control', 'controller', params_file,
-                          heartbeat=Heartbeat(topics.ACTUATOR_COMMAND,
-                                              *TOPIC_TYPES[topics.ACTUATOR_COMMAND], step=True)))
+                          heartbeat=beats['controller']))
     return specs
 
 
-def goal_start_time(index, goal, prev_goal, prev_result, prev_start, now):
-    """start_time (s) of goal ``index`` (see module docstring). prev_result: GoalResult of the
-    previous goal or None when it is still running (a HOVER held until replaced)."""
+def mid_period(t, dt):
+    """The middle of the control period holding time ``t`` (s): a goal with this start_time
+    starts at the next tick whatever the last bits of the arithmetic that produced ``t``."""
+    return (math.floor(t / dt + 1e-6) + 0.5) * dt
+
+
+def goal_start_time(index, goal, prev_result, prev_start, dt):
+    """start_time (s) of goal ``index`` (see module docstring): at_s; or after_s after the
+    previous goal's end (start + elapsed, rounded to its tick); or after_s after the start of a
+    previous HOVER that holds until replaced (prev_result None); the first goal: after_s."""
     if goal.at_s is not None:
-        return goal.at_s
+        return mid_period(goal.at_s, dt)
     if index == 0:
-        return goal.after_s
-    if prev_result is None:
-        return prev_start + goal.after_s
-    return prev_result.end_s + goal.after_s
+        base = 0.0
+    elif prev_result is None:
+        base = prev_start
+    else:
+        base = prev_result.end_s
+    return (round(base / dt) + round(goal.after_s / dt) + 0.5) * dt
 
 
 def _holds_until_replaced(goal):
     return goal.type == 'HOVER' and goal.hover_time == 0.0
 
 
-def run_goals(run, orchestra, client, starts, say=print, start_rest=None):
+def run_goals(run, orchestra, client, say=print, start_rest=None):
     """Send the run's goals in order; returns (list of GoalResult, late start indices).
 
     start_rest: callable started after the first goal is accepted (starts the controller)."""
     mon = orchestra.monitor
+    starts = mon.goal_starts
     results, late = [], []
     dt = 1.0 / run.node_params('plant').get('control_rate_hz', 250.0)
     max_sim = run.limits['max_sim_time_s']
@@ -278,8 +317,7 @@ def run_goals(run, orchestra, client, starts, say=print, start_rest=None):
             ticket, start_time = pre_sent, pre_sent.start_time
             pre_sent = None
         else:
-            start_time = goal_start_time(i, goal, goals[i - 1] if i else None, prev_result,
-                                         prev_start, mon.sim_time)
+            start_time = goal_start_time(i, goal, prev_result, prev_start, dt)
             if mon.sim_time is not None and mon.sim_time > start_time and i > 0:
                 late.append(i)
             ticket = client.send(i, goal, start_time)
@@ -293,20 +331,20 @@ def run_goals(run, orchestra, client, starts, say=print, start_rest=None):
 
         def started():
             # The goal's id: the first id seen with a start at or after this goal's start_time.
-            for gid, t in sorted(starts.first_seen.items()):
+            for gid, t in sorted(starts.items()):
                 if gid > (results[-1].goal_id if results else 0) and t >= start_time - 1e-9:
                     goal_id[0] = gid
                     return True
             return client.is_complete(ticket)
         budget_wall = run.limits['wall_timeout_s']
         orchestra.spin_until(started, budget_wall, f'goal {i} {goal.type} to start')
-        start_s = starts.first_seen.get(goal_id[0]) if goal_id[0] else None
+        start_s = starts.get(goal_id[0]) if goal_id[0] else None
         if start_s is not None and start_s > start_time + dt + 1e-9:
             late.append(i)
         nxt = goals[i + 1] if i + 1 < len(goals) else None
         if _holds_until_replaced(goal) and nxt is not None and start_s is not None:
             # Queue the next goal now: it replaces the HOVER at its start_time.
-            nst = nxt.at_s if nxt.at_s is not None else start_s + nxt.after_s
+            nst = goal_start_time(i + 1, nxt, None, start_s, dt)
             pre_sent = client.send(i + 1, nxt, nst)
             say(f'goal {i + 1} {nxt.type} sent, start_time {nst:.3f} s (replaces the hover)')
             orchestra.spin_until(lambda: client.is_complete(ticket), budget_wall,
@@ -336,25 +374,61 @@ def run_goals(run, orchestra, client, starts, say=print, start_rest=None):
     return results, late
 
 
-def run_stack(run, out_dir, say=print, with_viz=True, kill=None):
-    """Run one RunSpec with the real nodes as separate processes. Returns a RunResult.
+class RecordingStartMissed(RuntimeError):
+    """The recorder missed the first steps of a topic (its DDS discovery of a node was slower
+    than that node's first messages); the run is restarted (it is deterministic)."""
 
-    kill: optional (node name, simulated time s) — test hook that SIGKILLs that node by its PID
-    once the simulation passes that time (the failure path must then name it)."""
+
+def process_orchestra(run, out_dir, lease, mon, params, params_file, bag, say, with_viz):
+    """The Orchestra of separate processes for one run (run_stack's default)."""
+    stats_path = os.path.join(out_dir, 'record_stats.json')
+    specs = stack_specs(run, params_file, bag, with_viz, stats_path=stats_path)
+    return Orchestra(specs, lease.env(), os.path.join(out_dir, 'logs'), monitor=mon,
+                     chain=LOCKSTEP_CHAIN, stall_timeout=run.limits['stall_timeout_s'], say=say,
+                     stats_path=stats_path)
+
+
+def run_stack(run, out_dir, say=print, with_viz=True, kill=None, make_orchestra=None,
+              attempts=3):
+    """Run one RunSpec with the real nodes (separate processes by default). Returns a RunResult.
+
+    kill: optional (node name, simulated time s), fault injection: SIGKILL that node by its PID
+    once the simulation passes that time (the run must then fail naming it).
+    make_orchestra: factory with process_orchestra's signature (compose.py passes its own).
+    attempts: a run whose recorder missed the first steps of a topic is started again from
+    scratch, at most this many times in all (see RecordingStartMissed)."""
     os.makedirs(out_dir, exist_ok=True)
+    for attempt in range(1, attempts + 1):
+        result = _attempt(run, out_dir, say, with_viz, kill, make_orchestra)
+        if result.outcome != RunOutcome.TIMEOUT or 'recorder missed' not in result.error or (
+                attempt == attempts):
+            break
+        say(f'{result.error}; starting the run again (attempt {attempt + 1} of {attempts})')
+        keep = os.path.join(out_dir, f'attempt{attempt}')
+        os.makedirs(keep, exist_ok=True)
+        for name in os.listdir(out_dir):
+            if not name.startswith('attempt'):
+                os.replace(os.path.join(out_dir, name), os.path.join(keep, name))
+    result.attempts = attempt
+    with open(os.path.join(out_dir, 'run_result.json'), 'w', encoding='utf-8') as f:
+        json.dump(result.to_dict(), f, indent=1, default=str)
+    return result
+
+
+def _attempt(run, out_dir, say, with_viz, kill, make_orchestra):
     bag = os.path.join(out_dir, f'{run.run_id}.mcap')
     params = node_params(run)
     params_file = write_params_file(os.path.join(out_dir, 'params.yaml'), params)
     result = RunResult(run.run_id, RunOutcome.SUCCEEDED, out_dir=out_dir)
     wall0 = time.monotonic()
+    make_orchestra = make_orchestra or process_orchestra
     with DomainLease() as lease:
         result.domain_id = lease.domain_id
         mon = StackMonitor(lease.domain_id, params['plant'].get('control_rate_hz', 250.0),
                            say=say)
-        specs = stack_specs(run, params_file, bag, with_viz)
-        orch = Orchestra(specs, lease.env(), os.path.join(out_dir, 'logs'), monitor=mon,
-                         chain=LOCKSTEP_CHAIN, stall_timeout=run.limits['stall_timeout_s'],
-                         say=say)
+        orch = make_orchestra(run, out_dir, lease, mon, params, params_file, bag, say,
+                              with_viz)
+        specs = list(orch.specs.values())
         try:
             _run(run, orch, mon, specs, result, say, kill)
         except KeyboardInterrupt:
@@ -362,45 +436,77 @@ def run_stack(run, out_dir, say=print, with_viz=True, kill=None):
         except StackError as exc:
             result.outcome, result.error, result.failed_node = (RunOutcome.NODE_FAILED, str(exc),
                                                                 exc.node)
-        except TimeoutError as exc:
+        except (TimeoutError, RecordingStartMissed) as exc:
             result.outcome, result.error = RunOutcome.TIMEOUT, str(exc)
         finally:
             result.pids = orch.pids()
             result.sim_time_s = mon.sim_time if mon.sim_time is not None else float('nan')
             result.modes_seen = list(mon.modes_seen)
-            mon.close()
             say('stopping the stack (recorder last)')
-            result.exit_status = orch.shutdown()
+            try:
+                result.exit_status = orch.shutdown()
+            finally:
+                mon.close()
             result.orphans = list(orch.orphans_killed)
     result.wall_time_s = time.monotonic() - wall0
     if run.record['enabled']:
         result.bag = _finished_bag(bag, say)
-    with open(os.path.join(out_dir, 'run_result.json'), 'w', encoding='utf-8') as f:
-        json.dump(result.to_dict(), f, indent=1, default=str)
     return result
+
+
+# Topics the waiting stack re-publishes while the plant waits for the controller at step 0
+# (the plant re-sends state 0, the FSM and the planner their answers): the recorder must have
+# received each before the controller starts.
+PRE_START_TOPICS = (topics.CLOCK, topics.PLANT_STATE, topics.MODE, topics.SERVO_COMMAND,
+                    topics.PLANNER_STATUS)
+STEP_TOPICS = (topics.PLANT_STATE, topics.MODE, topics.SERVO_COMMAND, topics.PLANNER_STATUS,
+               topics.ACTUATOR_COMMAND)
+
+
+def _receiving(orch, topic_list):
+    stats = orch.recording_stats()
+    return [t for t in topic_list if stats.get(t, {}).get('received', 0) == 0]
+
+
+def _check_recording_start(orch):
+    """Raise RecordingStartMissed if the recorder's first step of a lockstep topic is not 0."""
+    stats = orch.recording_stats()
+    late = {t: stats[t]['first_step'] for t in STEP_TOPICS
+            if t in stats and stats[t].get('first_step') not in (None, 0)}
+    if late:
+        raise RecordingStartMissed(
+            'the recorder missed the first steps of ' + ', '.join(
+                f'{t} (first recorded step {k})' for t, k in sorted(late.items())))
 
 
 def _run(run, orch, mon, specs, result, say, kill):
     limits = run.limits
     names = [s.name for s in specs]
-    if 'record' in names:
+    recording = 'record' in names
+    if recording:
         orch.prime_recorder(limits['ready_timeout_s'])
     first = [n for n in names if n not in ('record', 'controller')]
     orch.start(first)
     client = MissionClient(orch)
-    starts = GoalStarts(mon)
     client.wait_until_ready(limits['ready_timeout_s'])
     orch.spin_until(lambda: mon.mode is not None, limits['ready_timeout_s'],
                     f'the latched {topics.MODE}')
+    if recording:
+        orch.spin_until(lambda: not _receiving(orch, PRE_START_TOPICS), limits['ready_timeout_s'],
+                        'the recorder to receive ' + ', '.join(PRE_START_TOPICS))
     say(f'stack ready, mode {mon.mode.name}; starting the controller and the mission')
 
     def start_controller():
         orch.start(['controller'])
         orch.spin_until(lambda: mon.sim_time is not None and mon.sim_time > 0.0,
                         limits['ready_timeout_s'], 'the lockstep to start stepping')
+        if recording:
+            orch.spin_until(lambda: not _receiving(orch, STEP_TOPICS), limits['ready_timeout_s'],
+                            'the recorder to receive every lockstep topic')
+            _check_recording_start(orch)
     if kill is not None:
         _arm_kill(orch, mon, kill)
-    goals, late = run_goals(run, orch, client, starts, say, start_rest=start_controller)
+    goals, late = run_goals(run, orch, client, say, start_rest=start_controller)
     result.goals = goals
     result.late_starts = late
     if late:
@@ -422,38 +528,41 @@ def _run(run, orch, mon, specs, result, say, kill):
 
 
 def _arm_kill(orch, mon, kill):
-    """Install a spin-loop check that SIGKILLs ``kill[0]`` after simulated time ``kill[1]``."""
+    """Fault injection: SIGKILL ``kill[0]`` by its PID once simulated time reaches ``kill[1]``."""
     name, at = kill
-    check = orch.check
 
-    def check_and_kill():
+    def maybe_kill():
         proc = orch.procs.get(name)
         if proc is not None and proc.running() and mon.sim_time is not None and (
                 mon.sim_time >= at):
-            import signal as _signal
-            proc.signal(_signal.SIGKILL)
-            orch.say and orch.say(f'test hook: SIGKILL to {name} (pid {proc.pid})')
-        check()
-    orch.check = check_and_kill
+            proc.signal(signal.SIGKILL)
+            if orch.say:
+                orch.say(f'fault injection: SIGKILL to {name} (pid {proc.pid}) at '
+                         f'{mon.sim_time:.3f} s')
+    orch.on_spin.append(maybe_kill)
 
 
 def _finished_bag(bag, say):
-    """The bag path if finished, else recover the .part (landair_sim recover) and return it."""
+    """The bag path if finished, else rebuild it from the .part file (landair_sim.recover)."""
     if os.path.exists(bag):
         return bag
     part = bag + '.part'
     if os.path.exists(part):
-        from landair_sim.recover import recover
-        report = recover(part)
-        say(f'recorder did not finish the bag; recovered: {report.summary() if hasattr(report, "summary") else report.output}')
+        from landair_sim.recover import RecoverError, recover
+        try:
+            report = recover(part)
+        except RecoverError as exc:
+            say(f'the recorder did not finish the bag and recover failed: {exc}')
+            return None
+        say('the recorder did not finish the bag; ' + report.lines()[0])
         return report.output
     return None
 
 
 def describe(result):
     """One line per goal and the outcome, for the console."""
-    lines = [f'{result.run_id}: {result.outcome.value}' + (f' - {result.error}'
-                                                            if result.error else '')]
+    error = f' - {result.error}' if result.error else ''
+    lines = [f'{result.run_id}: {result.outcome.value}{error}']
     for g in result.goals:
         start = f'{g.start_s:.2f}' if g.start_s is not None else '-'
         lines.append(f'  goal {g.index} {g.type:<8} {g.outcome.name:<9} start {start} s, '

@@ -24,6 +24,7 @@ and reported.
 """
 import dataclasses
 import enum
+import json
 import os
 import signal
 import time
@@ -259,16 +260,18 @@ class StackMonitor:
         if not stale:
             return None
         in_chain = [n for n in chain if n in self.beats]
-        if in_chain and any(n in stale for n in in_chain):
-            plant = self.beats[in_chain[0]]
+        plant = self.beats[in_chain[0]] if in_chain else None
+        if plant is not None and plant['last_step'] is not None and any(
+                n in stale for n in in_chain):
             k = plant['last_step']
             for n in in_chain[1:]:
                 b = self.beats[n]
-                if b['last_step'] is None or (k is not None and b['last_step'] < k):
+                if b['last_step'] is None or b['last_step'] < k:
                     last = 'none' if b['last_step'] is None else b['last_step']
+                    ago = '' if b['last_wall'] is None else (
+                        f' ({now - b["last_wall"]:.1f} s ago)')
                     return n, (f"node '{n}' stopped answering the lockstep: the plant is at step "
-                               f"{k}, the last {b['topic']} answered step {last} "
-                               f'({now - (b["last_wall"] or now):.1f} s ago)')
+                               f"{k}, the last {b['topic']} answered step {last}{ago}")
             n = in_chain[0]
             return n, (f"node '{n}' stopped stepping: every participant answered step {k} but "
                        f'no new state for {now - plant["last_wall"]:.1f} s')
@@ -331,7 +334,7 @@ class Orchestra:
     """
 
     def __init__(self, specs, env, log_dir, monitor=None, chain=(), stall_timeout=20.0,
-                 say=None):
+                 say=None, stats_path=None):
         names = [s.name for s in specs]
         if len(set(names)) != len(names):
             raise ValueError(f'node names must be unique, got {names}')
@@ -346,6 +349,8 @@ class Orchestra:
         self.exit_status = {}      # name -> status at shutdown
         self.sessions = []         # session ids (= child PIDs) ever started
         self.orphans_killed = []
+        self.on_spin = []          # callables run on every spin_until pass (fault injection)
+        self.stats_path = stats_path   # the recorder's live stats file (record --stats)
         os.makedirs(log_dir, exist_ok=True)
         if monitor is not None:
             for s in specs:
@@ -390,6 +395,8 @@ class Orchestra:
         Returns the value; TimeoutError('timed out after Xs waiting for <what>')."""
         deadline = time.monotonic() + timeout
         while True:
+            for hook in self.on_spin:
+                hook()
             value = predicate()
             if value:
                 return value
@@ -462,3 +469,13 @@ class Orchestra:
     def read_log(self, name):
         proc = self.procs.get(name)
         return proc.read_log() if proc else ''
+
+    def recording_stats(self):
+        """{topic: counters} of the recorder's live stats file ({} before its first write)."""
+        if not self.stats_path:
+            return {}
+        try:
+            with open(self.stats_path, encoding='utf-8') as f:
+                return json.load(f).get('topics', {})
+        except (OSError, ValueError):
+            return {}

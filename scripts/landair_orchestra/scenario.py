@@ -361,7 +361,10 @@ class Scenario:
         dist = self.disturbance
         start = dist['start_s']
         if dist['start_at']:
-            start = labels[dist['start_at']].at_s
+            # The plant applies the force from the first period starting at or after this
+            # time: the same tick as the goal (the client sends it mid-period, see mission).
+            dt = 1.0 / self.rates['control_hz']
+            start = (math.floor(labels[dist['start_at']].at_s / dt + 1e-6) + 0.5) * dt
         plant = {
             'physics_rate_hz': self.rates['physics_hz'],
             'control_rate_hz': self.rates['control_hz'],

@@ -1,19 +1,21 @@
 """A small stand-in child process for the orchestra tests (test support, not part of the stack).
 
     standin_node.py NAME [--clock] [--steps TOPIC] [--mode] [--rate HZ] [--stop-at N]
-                         [--exit-at N --status S] [--spawn-child] [--ignore-sigint]
-                         [--ignore-sigterm]
+                         [--stop-file PATH [--extra N]] [--exit-at N --status S]
+                         [--spawn-child] [--ignore-sigint] [--ignore-sigterm]
 
 --clock publishes rosgraph_msgs/Clock t = k / 250 s for k = 0, 1, ... at --rate Hz (a plant's
 heartbeat); --steps TOPIC publishes landair_msgs/ActuatorCommand with step = k on TOPIC (a
 lockstep participant's answers); --mode publishes one latched landair_msgs/Mode at start.
---stop-at N stops publishing after message N but stays alive (a stall); --exit-at N exits with
---status after message N. --spawn-child starts a grandchild (``sleep``) that outlives this
+--stop-at N stops publishing after message N but stays alive (a stall), as does --stop-file
+PATH once PATH exists (after --extra more messages); --exit-at N exits with --status after
+message N. --spawn-child starts a grandchild (``sleep``) that outlives this
 process if it is killed (the orchestra must find and end it). --ignore-sigint / --ignore-sigterm
 make the stop escalate. Exits 0 on SIGINT otherwise. Every run is on the ROS_DOMAIN_ID and
 loopback-only discovery it inherits.
 """
 import argparse
+import os
 import signal
 import subprocess
 import sys
@@ -37,6 +39,9 @@ def main(argv):
     parser.add_argument('--mode', action='store_true')
     parser.add_argument('--rate', type=float, default=50.0)
     parser.add_argument('--stop-at', type=int)
+    parser.add_argument('--stop-file', help='stop publishing --extra messages after this '
+                        'file appears (a stall on cue)')
+    parser.add_argument('--extra', type=int, default=0)
     parser.add_argument('--exit-at', type=int)
     parser.add_argument('--status', type=int, default=3)
     parser.add_argument('--spawn-child', action='store_true')
@@ -66,6 +71,7 @@ def main(argv):
         pub_m = node.create_publisher(Mode, topics.MODE, qos.LATCHED)
         pub_m.publish(Mode(mode=Mode.STATIC, name='STATIC'))
     count = [0]
+    stop_after = [None]
 
     def tick():
         k = count[0]
@@ -74,7 +80,10 @@ def main(argv):
             node.destroy_node()
             rclpy.try_shutdown()
             sys.exit(opts.status)
-        if opts.stop_at is not None and k > opts.stop_at:
+        if opts.stop_file and stop_after[0] is None and os.path.exists(opts.stop_file):
+            stop_after[0] = k + opts.extra
+        if opts.stop_at is not None and k > opts.stop_at or (
+                stop_after[0] is not None and k >= stop_after[0]):
             return
         for publish in pubs:
             publish(k)

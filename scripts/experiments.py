@@ -1,0 +1,228 @@
+"""``make experiments``: the paper's experiments (SPEC 5.1-5.3) in parallel workers, with reports.
+
+    python scripts/experiments.py [--scenarios NAME ...] [--controllers fusion pid]
+                                  [--seeds N | --seed-list S ...] [--workers N]
+                                  [--backend processes|compose|pure] [--viz] [--out runs]
+                                  [--dry-run]
+
+Default scenarios: slope_landing_10, slope_landing_30 (5.1), disturbance_sweep (5.2: 0, 40, 60
+and 80 N on both slopes, 10 seeds per level), driving_vibration (5.3: folded vs unfolded, flat
+and 28 deg). Every run is a separate worker process (``--worker``, running one run by id) with
+its own leased ROS domain, loopback only; ``--workers`` of them run at a time. ``--backend pure``
+(alias ``--pure``) runs the pure-core loop in the workers instead of the ROS nodes: the same core
+objects without middleware, for fast sweeps; a test shows it reproduces the lockstep ROS run.
+
+Output: runs/<timestamp>-experiments/<scenario>/<run id>/ (bag, logs, row.json) and per
+scenario summary.json, report.md and plots; at the top, summary.json with every run and the
+aggregate tables (mean and standard deviation per scenario, controller, slope, disturbance level
+and arm configuration) and report.md.
+
+Exit status: 0 all runs succeeded, 1 some failed, 2 refused options or scenarios, 130
+interrupted (running workers are stopped by PID, each finishing its bag).
+"""
+import argparse
+import concurrent.futures
+import datetime
+import json
+import os
+import signal
+import sys
+import threading
+
+from landair_orchestra.scenario import ScenarioError, find_scenario
+
+DEFAULT_SCENARIOS = ('slope_landing_10', 'slope_landing_30', 'disturbance_sweep',
+                     'driving_vibration')
+HERE = os.path.abspath(__file__)
+
+
+def parse_args(argv):
+    p = argparse.ArgumentParser(prog='experiments.py', description=__doc__.split('\n\n')[0])
+    p.add_argument('--scenarios', nargs='+', default=list(DEFAULT_SCENARIOS))
+    p.add_argument('--controllers', nargs='+', choices=('fusion', 'pid'))
+    g = p.add_mutually_exclusive_group()
+    g.add_argument('--seeds', type=int, metavar='N', help='seeds 0..N-1 for random runs')
+    g.add_argument('--seed-list', type=int, nargs='+', metavar='S')
+    p.add_argument('--workers', type=int, default=None,
+                   help='parallel runs (default: 1 for ROS backends, CPU count for pure)')
+    p.add_argument('--backend', default='processes', choices=('processes', 'compose', 'pure'))
+    p.add_argument('--pure', action='store_const', const='pure', dest='backend',
+                   help='same as --backend pure')
+    p.add_argument('--viz', action='store_true', help='also start the viz node in every run')
+    p.add_argument('--out', default='runs')
+    p.add_argument('--dry-run', action='store_true', help='list the runs and exit')
+    p.add_argument('--worker', nargs=3, metavar=('SCENARIO', 'RUN_ID', 'DIR'),
+                   help=argparse.SUPPRESS)
+    return p.parse_args(argv)
+
+
+def select_runs(opts):
+    """[(scenario, [RunSpec])] for the options; ScenarioError for a bad one."""
+    seeds = opts.seed_list if opts.seed_list else (opts.seeds if opts.seeds else None)
+    out = []
+    for name in opts.scenarios:
+        scenario = find_scenario(name)
+        out.append((scenario, scenario.runs(controllers=opts.controllers, seeds=seeds)))
+    return out
+
+
+def worker(opts):
+    """Run one run by id (in its own process and ROS domain); write row.json."""
+    from landair_orchestra.execute import execute_run
+    name, run_id, out_dir = opts.worker
+    scenario = find_scenario(name)
+    seeds = opts.seed_list if opts.seed_list else (opts.seeds if opts.seeds else None)
+    runs = {r.run_id: r for r in scenario.runs(controllers=opts.controllers, seeds=seeds)}
+    run = runs[run_id]
+    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+
+    def say(text):
+        print(f'[{run_id}] {text}', flush=True)
+    row, _, result = execute_run(run, out_dir, opts.backend, say=say, with_viz=opts.viz)
+    with open(os.path.join(out_dir, 'row.json'), 'w', encoding='utf-8') as f:
+        json.dump(row, f, indent=1)
+    return 0 if row['success'] else (130 if result.outcome.value == 'interrupted' else 1)
+
+
+def _worker_argv(opts, scenario, run, run_dir):
+    argv = [sys.executable, HERE, '--worker', scenario.name, run.run_id, run_dir,
+            '--backend', opts.backend]
+    if opts.controllers:
+        argv += ['--controllers', *opts.controllers]
+    if opts.seed_list:
+        argv += ['--seed-list', *map(str, opts.seed_list)]
+    elif opts.seeds:
+        argv += ['--seeds', str(opts.seeds)]
+    if opts.viz:
+        argv.append('--viz')
+    return argv
+
+
+def main(argv=None):
+    opts = parse_args(sys.argv[1:] if argv is None else argv)
+    if opts.worker:
+        return worker(opts)
+    try:
+        selected = select_runs(opts)
+        if opts.backend == 'processes':
+            from landair_orchestra.mission import check_parameters
+            for scenario, _ in selected:
+                check_parameters(scenario)
+    except ScenarioError as exc:
+        print(f'experiments.py: refused: {exc}', file=sys.stderr)
+        return 2
+    total = sum(len(r) for _, r in selected)
+    workers = opts.workers or (os.cpu_count() or 1 if opts.backend == 'pure' else 1)
+    if workers < 1:
+        print('experiments.py: refused: --workers must be >= 1', file=sys.stderr)
+        return 2
+    if opts.dry_run:
+        for scenario, runs in selected:
+            print(f'{scenario.name}: {len(runs)} runs')
+            for r in runs:
+                print(f'  {r.run_id}')
+        return 0
+    from landair_sim.process import ManagedProcess
+    stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
+    root = os.path.abspath(os.path.join(opts.out, f'{stamp}-experiments'))
+    os.makedirs(root, exist_ok=True)
+    print(f'experiments.py: {total} runs in {len(selected)} scenario(s), {workers} worker(s), '
+          f'backend {opts.backend}, output {root}', flush=True)
+    lock = threading.Lock()
+    live = {}
+    stopping = threading.Event()
+    done = [0]
+
+    def one(scenario, run):
+        if stopping.is_set():
+            return None
+        run_dir = os.path.join(root, scenario.name, run.run_id)
+        os.makedirs(run_dir, exist_ok=True)
+        proc = ManagedProcess(run.run_id, _worker_argv(opts, scenario, run, run_dir),
+                              log_path=os.path.join(run_dir, 'worker.log'))
+        with lock:
+            proc.start()
+            live[run.run_id] = proc
+        try:
+            status = proc.proc.wait()
+        finally:
+            with lock:
+                live.pop(run.run_id, None)
+        row = None
+        path = os.path.join(run_dir, 'row.json')
+        if os.path.exists(path):
+            with open(path, encoding='utf-8') as f:
+                row = json.load(f)
+        with lock:
+            done[0] += 1
+            ok = 'ok' if row and row.get('success') else f'FAILED (status {status})'
+            print(f'[{done[0]}/{total}] {run.run_id}: {ok}', flush=True)
+        return row
+
+    rows_by = {s.name: [] for s, _ in selected}
+    interrupted = False
+    pool = concurrent.futures.ThreadPoolExecutor(max_workers=workers)
+    futures = {pool.submit(one, s, r): s.name for s, runs in selected for r in runs}
+    try:
+        for fut in concurrent.futures.as_completed(futures):
+            row = fut.result()
+            if row is not None:
+                rows_by[futures[fut]].append(row)
+    except KeyboardInterrupt:
+        interrupted = True
+        stopping.set()
+        with lock:
+            procs = list(live.values())
+        for proc in procs:          # each worker stops its stack in order and finishes its bag
+            proc.stop(sigint_timeout=90.0, sigterm_timeout=30.0)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+    write_all(root, selected, rows_by, opts)
+    if interrupted:
+        return 130
+    rows = [r for rs in rows_by.values() for r in rs]
+    return 0 if len(rows) == total and all(r['success'] for r in rows) else 1
+
+
+def write_all(root, selected, rows_by, opts):
+    """Per-scenario reports and the top-level summary.json / report.md."""
+    from landair_orchestra import metrics as bagmetrics
+    from landair_orchestra.report import aggregate, aggregate_table, write_report, write_summary
+    from landair_orchestra.scenario import terrain_of
+    command = 'python scripts/experiments.py ' + ' '.join(sys.argv[1:])
+    sections = []
+    for scenario, runs in selected:
+        rows = sorted(rows_by[scenario.name], key=lambda r: r['run_id'])
+        if not rows:
+            continue
+        # Time series for the first seed of each group (reading every bag of a sweep is slow).
+        bags, seen = {}, set()
+        for r in rows:
+            key = (r['controller'], r['slope_deg'], r['disturbance_n'], r['arms'])
+            if key in seen or not r.get('bag') or not os.path.exists(r['bag']):
+                continue
+            seen.add(key)
+            try:
+                bags[r['run_id']] = bagmetrics.read_bag(r['bag'])
+            except bagmetrics.MetricsError as exc:
+                print(f'{r["run_id"]}: {exc}', file=sys.stderr)
+        terrains = {run.slope_deg: terrain_of(dict(scenario.terrain, slope_deg=run.slope_deg),
+                                              run.seed).height for run in runs}
+        out = os.path.join(root, scenario.name)
+        report, _ = write_report(out, f'{scenario.name}: {scenario.description}', rows, bags,
+                                 terrains, command=command)
+        sections.append((scenario.name, len(runs), rows, os.path.relpath(report, root)))
+    all_rows = [r for _, _, rows, _ in sections for r in rows]
+    write_summary(root, all_rows, {'command': command, 'backend': opts.backend})
+    lines = ['# Experiments (SPEC 5.1-5.3)', '', f'Command: `{command}`', '']
+    for name, n, rows, rel in sections:
+        ok = sum(1 for r in rows if r['success'])
+        lines += [f'## {name}', '', f'{ok} of {n} runs succeeded; details: [{rel}]({rel})', '',
+                  aggregate_table(aggregate(rows)), '']
+    with open(os.path.join(root, 'report.md'), 'w', encoding='utf-8') as f:
+        f.write('\n'.join(lines))
+    print(f'report: {os.path.join(root, "report.md")}')
+
+
+if __name__ == '__main__':
+    sys.exit(main())
