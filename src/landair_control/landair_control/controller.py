@@ -91,6 +91,31 @@ class Setpoint:
 
 
 @dataclass(frozen=True)
+class StateView:
+    """The part of a plant state the controller and planner read (PlantOutput-like), built by
+    the nodes from landair_msgs/PlantState. Arrays as in landair_sim.plant.PlantOutput: t s,
+    step, position (3,) m, quaternion (4,) xyzw, velocity_world (3,) m/s,
+    angular_velocity_body (3,) rad/s, arm_fold_angle (4,) rad, lock_pin (4,), rotor_speed (4,)
+    rad/s, rotor_height (4,) m, wheel_contact (4,) bool, height_above_ground m, terrain_height m,
+    terrain_normal (3,)."""
+
+    t: float
+    step: int
+    position: np.ndarray
+    quaternion: np.ndarray
+    velocity_world: np.ndarray
+    angular_velocity_body: np.ndarray
+    arm_fold_angle: np.ndarray
+    lock_pin: np.ndarray
+    rotor_speed: np.ndarray
+    rotor_height: np.ndarray
+    wheel_contact: np.ndarray
+    height_above_ground: float
+    terrain_height: float
+    terrain_normal: np.ndarray
+
+
+@dataclass(frozen=True)
 class TrajectoryRef:
     """A trajectory in force: segments (JerkSegments), start_time s (simulation time of t = 0),
     revision, goal_id, yaw rad (heading along it)."""
@@ -265,6 +290,10 @@ class Controller:
         self._lqr_active = False
         self._ramp_start = None
 
+    def safe_command(self):
+        """The safe command: rotors idle, wheels stopped, full brake."""
+        return self._idle()
+
     def _idle(self, brake=1.0):
         w = self.config.idle_rotor_speed
         return ActuatorInput(rotor_speed=(w, w, w, w), drive_mode=DRIVE_WHEEL_SPEED,
@@ -290,19 +319,25 @@ class Controller:
             h = float(state.height_above_ground)
         except (AttributeError, TypeError, ValueError) as exc:
             raise ControllerInputError(f'state is not PlantOutput-like: {exc}') from exc
-        for name, arr, n in (('position', p, 3), ('quaternion', q, 4),
-                             ('velocity_world', v, 3), ('angular_velocity_body', w, 3),
-                             ('arm_fold_angle', arms, 4), ('lock_pin', pins, 4),
-                             ('rotor_speed', rotor, 4), ('rotor_height', rotor_h, 4),
-                             ('wheel_contact', contact, 4)):
-            if arr.shape != (n,):
-                raise ControllerInputError(f'state.{name} must have shape ({n},), got '
-                                           f'{arr.shape}')
-            if arr.dtype != bool and not np.all(np.isfinite(arr)):
-                raise ControllerInputError(f'state.{name} must be finite, got {arr.tolist()}')
-        if not math.isfinite(h):
+        fields = (('position', p, 3), ('quaternion', q, 4), ('velocity_world', v, 3),
+                  ('angular_velocity_body', w, 3), ('arm_fold_angle', arms, 4),
+                  ('lock_pin', pins, 4), ('rotor_speed', rotor, 4), ('rotor_height', rotor_h, 4))
+        shapes_ok = contact.shape == (4,) and all(arr.shape == (n,) for _, arr, n in fields)
+        # One finiteness test for everything (the common case); name the culprit only on failure.
+        if not shapes_ok or not (math.isfinite(h) and np.isfinite(
+                np.concatenate([arr for _, arr, _ in fields])).all()):
+            if contact.shape != (4,):
+                raise ControllerInputError(f'state.wheel_contact must have shape (4,), got '
+                                           f'{contact.shape}')
+            for name, arr, n in fields:
+                if arr.shape != (n,):
+                    raise ControllerInputError(f'state.{name} must have shape ({n},), got '
+                                               f'{arr.shape}')
+                if not np.all(np.isfinite(arr)):
+                    raise ControllerInputError(f'state.{name} must be finite, got '
+                                               f'{arr.tolist()}')
             raise ControllerInputError(f'state.height_above_ground must be finite, got {h}')
-        norm = float(np.linalg.norm(q))
+        norm = math.sqrt(float(q @ q))
         if not 0.9 < norm < 1.1:
             raise ControllerInputError(f'state.quaternion must be a unit quaternion, |q| = '
                                        f'{norm:.3f}')
@@ -336,8 +371,8 @@ class Controller:
             self._last_mode, self._last_goal = mode, setpoint.goal_id
         if mode == Mode.DRIVE:
             return self._drive_step(p, q, v, setpoint)
-        arms_ok = bool(np.all(np.abs(arms) <= self.config.arm_tolerance)
-                       and np.all(pins >= self.config.pin_engaged_min))
+        arms_ok = bool(float(np.max(np.abs(arms))) <= self.config.arm_tolerance
+                       and float(np.min(pins)) >= self.config.pin_engaged_min)
         if mode not in AIRBORNE_MODES:
             self._set_status('idle', f'{mode.name}: rotors idle, brake on')
             return self._idle()

@@ -16,6 +16,14 @@ import numpy as np
 E_Z = np.array([0.0, 0.0, 1.0])
 
 
+def cross3(a, b):
+    """a x b for two 3-vectors, (3,) array. np.cross costs ~25 us per call on small vectors
+    (axis handling); the control step needs a handful of these."""
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def thrust_vector(acceleration, gravity):
     """c = a + g e_z, m/s^2, shape of ``acceleration`` (..., 3)."""
     c = np.array(acceleration, dtype=float)
@@ -38,10 +46,11 @@ def body_rate_norm(acceleration, jerk, gravity):
 def body_rate_vector(acceleration, jerk, gravity):
     """omega_perp = z_b x dz_b/dt in the world frame, rad/s, (3,)."""
     c = thrust_vector(acceleration, gravity)
-    n = np.linalg.norm(c)
+    n = math.sqrt(float(c @ c))
     z_b = c / n
-    z_dot = (np.asarray(jerk, dtype=float) - np.dot(z_b, jerk) * z_b) / n
-    return np.cross(z_b, z_dot)
+    j = np.asarray(jerk, dtype=float)
+    z_dot = (j - float(z_b @ j) * z_b) / n
+    return cross3(z_b, z_dot)
 
 
 def rotation_from_thrust(z_b, yaw):
@@ -50,16 +59,17 @@ def rotation_from_thrust(z_b, yaw):
     The body x axis is the projection of (cos yaw, sin yaw, 0) onto the plane normal to z_b; near
     a singular case (z_b horizontal along the heading) the heading's normal is used instead.
     """
-    z_b = np.asarray(z_b, dtype=float)
-    x_c = np.array([math.cos(yaw), math.sin(yaw), 0.0])
-    y_b = np.cross(z_b, x_c)
-    norm = np.linalg.norm(y_b)
+    z0, z1, z2 = float(z_b[0]), float(z_b[1]), float(z_b[2])
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    # y_b = z_b x x_c with x_c = (cos yaw, sin yaw, 0), normalised.
+    y0, y1, y2 = -z2 * sy, z2 * cy, z0 * sy - z1 * cy
+    norm = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
     if norm < 1e-6:
-        y_b = np.array([-math.sin(yaw), math.cos(yaw), 0.0])
+        y0, y1, y2 = -sy, cy, 0.0
     else:
-        y_b /= norm
-    x_b = np.cross(y_b, z_b)
-    return np.column_stack((x_b, y_b, z_b))
+        y0, y1, y2 = y0 / norm, y1 / norm, y2 / norm
+    x0, x1, x2 = y1 * z2 - y2 * z1, y2 * z0 - y0 * z2, y0 * z1 - y1 * z0
+    return np.array([[x0, y0, z0], [x1, y1, z1], [x2, y2, z2]])
 
 
 def quat_to_matrix(q):

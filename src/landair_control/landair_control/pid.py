@@ -220,7 +220,7 @@ class Cascade:
             w_cmd = w_cmd + omega_ff
         alpha = np.array([self._rate[k].update(w_cmd[k], omega[k], dt, rate=None)
                           for k in range(3)])
-        torque = self.inertia @ alpha + np.cross(omega, self.inertia @ omega)
+        torque = self.inertia @ alpha + flatness.cross3(omega, self.inertia @ omega)
         collective = self.mass * float(thrust @ rotation[:, 2])
         return Wrench(max(collective, 0.0), torque, r_ref, accel_cmd)
 
@@ -230,7 +230,7 @@ class Cascade:
         For ground contact."""
         w_ref = np.zeros(3) if omega_ref is None else omega_ref
         alpha = np.array([self._rate[k].update(w_ref[k], omega[k], dt) for k in range(3)])
-        torque = self.inertia @ alpha + np.cross(omega, self.inertia @ omega)
+        torque = self.inertia @ alpha + flatness.cross3(omega, self.inertia @ omega)
         collective = self.mass * self.gravity * float(rotation[2, 2])
         return Wrench(max(collective, 0.0), torque, rotation, np.zeros(3))
 

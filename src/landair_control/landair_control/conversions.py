@@ -1,0 +1,125 @@
+"""Messages <-> core objects of landair_control (a ROS adapter: it imports message types).
+
+No logic beyond copying fields: PlantState -> StateView, Mode -> Setpoint, Plan -> Trajectory,
+Trajectory -> TrajectoryRef, ActuatorInput -> ActuatorCommand.
+"""
+import math
+
+import numpy as np
+from geometry_msgs.msg import Point, Vector3
+from landair_msgs.msg import ActuatorCommand, JerkSegment, PlannerStatus, Trajectory
+
+from landair_control.controller import Setpoint, StateView, TrajectoryRef
+from landair_control.segments import JerkSegments
+from landair_sim.conversions import time_msg, time_of
+
+
+def _xyz(v):
+    return np.array([v.x, v.y, v.z], dtype=float)
+
+
+def state_from_msg(msg):
+    """landair_msgs/PlantState -> StateView (no validation: the cores check finiteness)."""
+    o = msg.pose.orientation
+    return StateView(
+        t=time_of(msg.header.stamp), step=int(msg.step),
+        position=_xyz(msg.pose.position),
+        quaternion=np.array([o.x, o.y, o.z, o.w], dtype=float),
+        velocity_world=_xyz(msg.velocity_world),
+        angular_velocity_body=_xyz(msg.twist.angular),
+        arm_fold_angle=np.array(msg.arm_fold_angle, dtype=float),
+        lock_pin=np.array(msg.lock_pin, dtype=float),
+        rotor_speed=np.array(msg.rotor_speed, dtype=float),
+        rotor_height=np.array(msg.rotor_height, dtype=float),
+        wheel_contact=np.array([bool(c) for c in msg.wheel_contact]),
+        height_above_ground=float(msg.height_above_ground),
+        terrain_height=float(msg.terrain_height),
+        terrain_normal=_xyz(msg.terrain_normal))
+
+
+def setpoint_from_mode(msg):
+    """landair_msgs/Mode -> Setpoint (raises ControllerInputError for non-finite fields)."""
+    p = msg.target_position
+    return Setpoint(position=(p.x, p.y, p.z), yaw=float(msg.target_yaw),
+                    speed=float(msg.target_speed), slope_angle=float(msg.slope_angle),
+                    slope_heading=float(msg.slope_heading), goal_id=int(msg.goal_id))
+
+
+def _vec(a):
+    return Vector3(x=float(a[0]), y=float(a[1]), z=float(a[2]))
+
+
+def trajectory_msg(plan, revision, goal_id, step, stamp, start_time):
+    """A planner Plan -> landair_msgs/Trajectory (empty segments when infeasible).
+
+    stamp: builtin_interfaces/Time of planning; start_time: s, simulation time of t = 0.
+    """
+    msg = Trajectory()
+    msg.header.stamp = stamp
+    msg.header.frame_id = 'odom'
+    msg.step = int(step)
+    msg.revision = int(revision)
+    msg.goal_id = int(goal_id)
+    msg.start_time = time_msg(start_time)
+    msg.feasible = bool(plan.feasible)
+    msg.thrust_ok = bool(plan.thrust_ok)
+    msg.body_rate_ok = bool(plan.body_rate_ok)
+    msg.candidates = int(plan.candidates)
+    msg.reason = plan.reason
+    for name in ('duration', 'jerk_cost', 'min_thrust', 'max_thrust', 'max_body_rate',
+                 'touchdown_pitch'):
+        value = float(getattr(plan, name))
+        setattr(msg, name, value if math.isfinite(value) else 0.0)
+    td = plan.touchdown_point
+    if np.all(np.isfinite(td)):
+        msg.touchdown_point = Point(x=float(td[0]), y=float(td[1]), z=float(td[2]))
+    if plan.segments is not None:
+        s = plan.segments
+        msg.segments = [JerkSegment(t_start=float(s.t_start[i]), duration=float(s.duration[i]),
+                                    position=_vec(s.position[i]), velocity=_vec(s.velocity[i]),
+                                    acceleration=_vec(s.acceleration[i]), jerk=_vec(s.jerk[i]))
+                        for i in range(len(s))]
+    return msg
+
+
+def segments_from_msg(msg):
+    """landair_msgs/Trajectory -> JerkSegments (raises SegmentError if malformed or empty)."""
+    segs = msg.segments
+    return JerkSegments(
+        [s.t_start for s in segs], [s.duration for s in segs],
+        [_xyz(s.position) for s in segs] or np.zeros((0, 3)),
+        [_xyz(s.velocity) for s in segs] or np.zeros((0, 3)),
+        [_xyz(s.acceleration) for s in segs] or np.zeros((0, 3)),
+        [_xyz(s.jerk) for s in segs] or np.zeros((0, 3)))
+
+
+def trajectory_ref_from_msg(msg, yaw):
+    """landair_msgs/Trajectory -> TrajectoryRef, or None when it is not feasible."""
+    if not msg.feasible or not msg.segments:
+        return None
+    return TrajectoryRef(segments_from_msg(msg), time_of(msg.start_time), int(msg.revision),
+                         int(msg.goal_id), float(yaw))
+
+
+def planner_status_msg(step, stamp, revision, planning, reason):
+    msg = PlannerStatus()
+    msg.header.stamp = stamp
+    msg.step = int(step)
+    msg.revision = int(revision)
+    msg.planning = bool(planning)
+    msg.reason = reason
+    return msg
+
+
+def actuator_msg(command, step, stamp):
+    """landair_sim.plant.ActuatorInput -> landair_msgs/ActuatorCommand for step k."""
+    msg = ActuatorCommand()
+    msg.header.stamp = stamp
+    msg.step = int(step)
+    msg.rotor_speed = [float(w) for w in command.rotor_speed]
+    msg.drive_mode = int(command.drive_mode)
+    msg.drive_torque = float(command.drive_torque)
+    msg.wheel_speed = float(command.wheel_speed)
+    msg.steering_angle = float(command.steering_angle)
+    msg.brake = float(command.brake)
+    return msg
