@@ -275,12 +275,11 @@ class Controller:
         self._mass = params.mass
         self._g = params.gravity
         self._c_t = params.c_T
-        self.status = ControllerStatus('idle', math.nan, math.nan, 'not started')
+        self._law, self._reason = 'idle', 'not started'
         self._reset_episode()
         self._last_mode = None
         self._last_goal = None
         self._drive_path = None
-        self._law = None
 
     # ------------------------------------------------------------------ bookkeeping
     def _reset_episode(self):
@@ -300,9 +299,15 @@ class Controller:
                              wheel_speed=0.0, steering_angle=0.0, brake=brake)
 
     def _set_status(self, law, reason):
-        if law != self._law:
-            self._law = law
-        self.status = ControllerStatus(law, self._touchdown, self._first_contact, reason)
+        # Kept as plain fields; the ControllerStatus is built when someone asks (per tick it
+        # would cost more than some control laws).
+        self._law = law
+        self._reason = reason
+
+    @property
+    def status(self):
+        """ControllerStatus of the last step."""
+        return ControllerStatus(self._law, self._touchdown, self._first_contact, self._reason)
 
     @staticmethod
     def _read_state(state):
@@ -371,8 +376,9 @@ class Controller:
             self._last_mode, self._last_goal = mode, setpoint.goal_id
         if mode == Mode.DRIVE:
             return self._drive_step(p, q, v, setpoint)
-        arms_ok = bool(float(np.max(np.abs(arms))) <= self.config.arm_tolerance
-                       and float(np.min(pins)) >= self.config.pin_engaged_min)
+        cfg = self.config
+        arms_ok = (max(abs(a) for a in arms.tolist()) <= cfg.arm_tolerance
+                   and min(pins.tolist()) >= cfg.pin_engaged_min)
         if mode not in AIRBORNE_MODES:
             self._set_status('idle', f'{mode.name}: rotors idle, brake on')
             return self._idle()
@@ -394,10 +400,10 @@ class Controller:
                          for z in rotor_h])
 
     def _command(self, thrust_oge):
-        speeds = np.sqrt(np.clip(thrust_oge, 0.0, None) / self._c_t)
-        speeds = np.minimum(speeds, self.max_rotor_speed)
-        return ActuatorInput(rotor_speed=tuple(float(s) for s in speeds),
-                             drive_mode=DRIVE_WHEEL_SPEED, wheel_speed=0.0,
+        c_t, w_max = self._c_t, self.max_rotor_speed
+        speeds = tuple(min(math.sqrt(t / c_t), w_max) if t > 0.0 else 0.0
+                       for t in thrust_oge.tolist())
+        return ActuatorInput(rotor_speed=speeds, drive_mode=DRIVE_WHEEL_SPEED, wheel_speed=0.0,
                              steering_angle=0.0, brake=1.0)
 
     def _rotors_from_wrench(self, collective, torque, rotor_h, v, scale=1.0):

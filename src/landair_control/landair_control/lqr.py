@@ -306,8 +306,11 @@ class LqrController:
             gammas.append(gamma)
         self.heights = heights
         self.gains = np.array(gains)
-        self._phis = np.array(phis)
-        self._gammas = np.array(gammas)
+        rows = self._constraint_rows()
+        # Prediction of the constrained quantities only (G Phi, G Gamma), precomputed per grid
+        # point: the step interpolates these small matrices instead of multiplying per tick.
+        self._g_phis = np.array([rows @ phi for phi in phis])
+        self._g_gammas = np.array([rows @ gamma for gamma in gammas])
         # One gain per set of wheels in contact (15 non-empty subsets of FL, FR, RL, RR): a
         # spring that is not touching the ground must not be assumed to hold the robot.
         self.contact_gains = {}
@@ -316,18 +319,23 @@ class LqrController:
             mask = tuple(bool(code >> i & 1) for i in range(4))
             a, b, _ = linear_model(model, config.contact_height, contact=mask)
             self.contact_gains[mask] = lqr_gain(a, b, q, r)
-            self._contact_pred[mask] = prediction(a, b, config.horizon)
+            phi, gamma = prediction(a, b, config.horizon)
+            self._contact_pred[mask] = (rows @ phi, rows @ gamma)
         self.contact_gain = self.contact_gains[(True, True, True, True)]
+        self._limits = np.array([config.tilt_error_limit] * 4 + [config.rate_limit] * 4
+                                + [config.descent_speed_limit])
+        self.u_max = model.max_rotor_thrust
+        self.reset()
+
+    @staticmethod
+    def _constraint_rows():
+        """G (9, 13): the quantities with soft limits, in CONSTRAINT_NAMES order."""
         rows = np.zeros((len(CONSTRAINT_NAMES), N_STATE))
         for i, idx in enumerate((IROLL, IPITCH, IP, IQ)):
             rows[2 * i, idx] = 1.0
             rows[2 * i + 1, idx] = -1.0
         rows[8, IVZ] = -1.0
-        self._g = rows
-        self._limits = np.array([config.tilt_error_limit] * 4 + [config.rate_limit] * 4
-                                + [config.descent_speed_limit])
-        self.u_max = model.max_rotor_thrust
-        self.reset()
+        return rows
 
     def reset(self, thrust=None):
         """Clear the integrator; the rate limiter starts from ``thrust`` (4,) N (or none)."""
@@ -373,18 +381,17 @@ class LqrController:
         if wheels:
             mask = tuple(i in wheels for i in range(4))
             k = self.contact_gains[mask]
-            phi, gamma = self._contact_pred[mask]
+            g_phi, m_all = self._contact_pred[mask]
         else:
             k = self._interp(self.gains, height)
-            phi = self._interp(self._phis, height)
-            gamma = self._interp(self._gammas, height)
+            g_phi = self._interp(self._g_phis, height)
+            m_all = self._interp(self._g_gammas, height)
         du = -(k @ x)
         u_lqr = thrust_ff + du
         # Soft state constraints on the prediction (see the module docstring).
         limits = self._limits.copy()
         limits[8] += vz_ref
-        m_all = self._g @ gamma
-        base = self._g @ (phi @ x) - m_all @ thrust_ff  # G x+ with U = 0 in deviation coords
+        base = g_phi @ x - m_all @ thrust_ff  # G x+ with U = 0 in deviation coords
         active = ()
         max_slack = 0.0
         correction = np.zeros(4)

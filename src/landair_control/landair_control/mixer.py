@@ -100,10 +100,11 @@ class Mixer:
         v = self._v
         lo, hi = self.t_min, self.t_max
         inv = self.inverse
-        full = inv @ np.array([collective, torque[0], torque[1], torque[2]], dtype=float)
-        if np.all(full >= lo) and np.all(full <= hi):
+        wrench = np.array([collective, torque[0], torque[1], torque[2]], dtype=float)
+        full = inv @ wrench
+        if lo <= float(full.min()) and float(full.max()) <= hi:
             # Feasible as asked: the exact inverse (the usual case).
-            return MixResult(full, self.matrix @ full, 1.0, 1.0, False)
+            return MixResult(full, wrench, 1.0, 1.0, False)
         # 1. Collective alone, clipped so that every rotor is within its bounds.
         f_lo = float(np.max(lo / v))
         f_hi = float(np.min(hi / v))

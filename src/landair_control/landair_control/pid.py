@@ -141,8 +141,8 @@ class Wrench:
 
 def attitude_error(r, r_ref):
     """e_R = vee(R_ref^T R - R^T R_ref) / 2, (3,) rad (body frame), for (3,3) rotations."""
-    e = r_ref.T @ r - r.T @ r_ref
-    return 0.5 * np.array([e[2, 1], e[0, 2], e[1, 0]])
+    m = r_ref.T @ r  # R^T R_ref is its transpose: one product suffices
+    return 0.5 * np.array([m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]])
 
 
 class Cascade:
@@ -212,14 +212,15 @@ class Cascade:
         norm = float(np.linalg.norm(thrust))
         z_ref = thrust / norm if norm > 1e-6 else flatness.E_Z
         r_ref = flatness.rotation_from_thrust(z_ref, yaw_ref)
-        e_r = attitude_error(rotation, r_ref)
-        w_cmd = np.array([-c.att_gain * e_r[0], -c.att_gain * e_r[1], -c.yaw_gain * e_r[2]])
-        w_cmd[:2] = np.clip(w_cmd[:2], -c.max_rate, c.max_rate)
-        w_cmd[2] = min(max(w_cmd[2], -c.max_yaw_rate), c.max_yaw_rate)
+        e_r = attitude_error(rotation, r_ref).tolist()
+        lim, ylim = c.max_rate, c.max_yaw_rate
+        w_cmd = [min(max(-c.att_gain * e_r[0], -lim), lim),
+                 min(max(-c.att_gain * e_r[1], -lim), lim),
+                 min(max(-c.yaw_gain * e_r[2], -ylim), ylim)]
         if omega_ff is not None:
-            w_cmd = w_cmd + omega_ff
-        alpha = np.array([self._rate[k].update(w_cmd[k], omega[k], dt, rate=None)
-                          for k in range(3)])
+            w_cmd = [w_cmd[k] + float(omega_ff[k]) for k in range(3)]
+        om = omega.tolist() if isinstance(omega, np.ndarray) else list(omega)
+        alpha = np.array([self._rate[k].update(w_cmd[k], om[k], dt) for k in range(3)])
         torque = self.inertia @ alpha + flatness.cross3(omega, self.inertia @ omega)
         collective = self.mass * float(thrust @ rotation[:, 2])
         return Wrench(max(collective, 0.0), torque, r_ref, accel_cmd)

@@ -132,7 +132,7 @@ class PlannerConfig:
     contact_points: tuple = ((0.271, 0.2, -0.337), (0.271, -0.2, -0.337),
                              (-0.289, 0.2, -0.337), (-0.289, -0.2, -0.337))
     wheel_clearance: float = 0.03
-    clearance_step: float = 0.04
+    clearance_step: float = 0.05
     check_all_candidates: bool = False
 
     def __post_init__(self):
@@ -264,13 +264,12 @@ def ruckig_phases(trajectory):
     total = trajectory.duration
     axes = []
     for profile in trajectory.profiles[0]:
-        phases = []
-        for part in (profile.brake, profile, profile.accel):
-            if part is not profile and part.duration <= 0.0:
-                continue
-            for d, j in zip(part.t, part.j):
-                if d > 0.0:
-                    phases.append((d, j))
+        brake, accel = profile.brake, profile.accel
+        if brake.duration > 0.0 or accel.duration > 0.0:
+            parts = ((brake.t, brake.j), (profile.t, profile.j), (accel.t, accel.j))
+        else:  # the usual case: only the main profile (nanobind attribute access is costly)
+            parts = ((profile.t, profile.j),)
+        phases = [(d, j) for ts, js in parts for d, j in zip(ts, js) if d > 0.0]
         pad = total - math.fsum(d for d, _ in phases)
         if pad > _MERGE_TOL:
             phases.append((pad, 0.0))
@@ -402,30 +401,42 @@ def wheel_clearance(segments, planes, points, gravity, yaw, t_end, step):
 
     The attitude along the trajectory follows from the flat outputs (body z along a + g e_z,
     heading ``yaw``). Sampled every ``step`` s and at every segment boundary (not exact: the
-    points move by at most speed * step / 2 between samples).
+    points move by at most speed * step / 2 between samples). Samples whose CoM is farther from
+    every plane than the points reach (max |point|) are not expanded: for them the CoM distance
+    minus that reach, a lower bound, stands in.
     """
     if t_end <= 0.0:
         return math.inf
     n = max(2, int(math.ceil(t_end / step)) + 1)
-    times = np.unique(np.concatenate([np.linspace(0.0, t_end, n),
-                                      segments.t_start[segments.t_start < t_end]]))
+    times = np.concatenate([np.linspace(0.0, t_end, n),
+                            segments.t_start[segments.t_start < t_end]])
     p, _, a, _ = sample_many(segments, times)
+    pts = np.asarray(points, dtype=float)
+    reach = float(np.max(np.linalg.norm(pts, axis=1)))
+    qs = np.array([q for q, _ in planes], dtype=float)
+    ns = np.array([nrm for _, nrm in planes], dtype=float)
+    com = np.einsum('mk,pk->mp', p, ns) - np.sum(qs * ns, axis=1)   # (M, planes)
+    near = np.min(com, axis=1) < reach + 0.5
+    best = float(np.min(com[~near])) - reach if np.any(~near) else math.inf
+    if not np.any(near):
+        return best
+    p, a = p[near], a[near]
     c = a.copy()
     c[:, 2] += gravity
     z = c / np.linalg.norm(c, axis=1)[:, None]
-    x_c = np.array([math.cos(yaw), math.sin(yaw), 0.0])
-    y = np.cross(z, x_c)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    # y = z x (cos yaw, sin yaw, 0), normalised; x = y x z.
+    y = np.column_stack((-z[:, 2] * sy, z[:, 2] * cy, z[:, 0] * sy - z[:, 1] * cy))
     y /= np.maximum(np.linalg.norm(y, axis=1), 1e-9)[:, None]
-    x = np.cross(y, z)
-    pts = np.asarray(points, dtype=float)
-    # World positions of every point at every sample: p + R b = p + x b_x + y b_y + z b_z.
-    world = (p[:, None, :] + x[:, None, :] * pts[None, :, 0:1] + y[:, None, :] * pts[None, :, 1:2]
-             + z[:, None, :] * pts[None, :, 2:3])
-    best = math.inf
-    for q, nrm in planes:
-        dist = (world - np.asarray(q, dtype=float)) @ np.asarray(nrm, dtype=float)
-        best = min(best, float(dist.min()))
-    return best
+    x = np.column_stack((y[:, 1] * z[:, 2] - y[:, 2] * z[:, 1],
+                         y[:, 2] * z[:, 0] - y[:, 0] * z[:, 2],
+                         y[:, 0] * z[:, 1] - y[:, 1] * z[:, 0]))
+    # Distance of point k to plane j: (p + x b_x + y b_y + z b_z - q_j) . n_j.
+    dist = (np.einsum('mk,pk->mp', p, ns)[:, None, :] - np.sum(qs * ns, axis=1)
+            + pts[None, :, 0:1] * (x @ ns.T)[:, None, :]
+            + pts[None, :, 1:2] * (y @ ns.T)[:, None, :]
+            + pts[None, :, 2:3] * (z @ ns.T)[:, None, :])
+    return min(best, float(dist.min()))
 
 
 class JltPlanner:
@@ -439,6 +450,7 @@ class JltPlanner:
         self._input = InputParameter(3)
         self._trajectory = Trajectory(3)
         self._yaw_now = 0.0
+        self._limits_key = None
 
     # -- public API -------------------------------------------------------------------------
     def plan_to_point(self, start, target_position, yaw=0.0):
@@ -469,7 +481,7 @@ class JltPlanner:
         cfg = self.config
         n = flatness.slope_normal(slope_angle, slope_heading)
         target_p = point + cfg.touchdown_height * n
-        candidates = []
+        targets = []
         for mode in cfg.touchdown_modes:
             target_a = flatness.touchdown_acceleration(n, cfg.gravity, mode)
             for speed in cfg.approach_speeds:
@@ -477,13 +489,14 @@ class JltPlanner:
                 for tau in cfg.settle_times:
                     p_pre = target_p - v_t * tau + 0.5 * target_a * tau * tau
                     v_pre = v_t - target_a * tau
-                    for vs in cfg.velocity_scales:
-                        for js in cfg.jerk_scales:
-                            for ds in cfg.duration_scales:
-                                candidates.append(
-                                    (f'{mode}/approach{speed:g}/settle{tau:g}/v{vs:g}/j{js:g}'
-                                     f'/T{ds:g}', p_pre, v_pre, target_a, vs, js, ds, tau,
-                                     (target_p, v_t, target_a)))
+                    targets.append((f'{mode}/approach{speed:g}/settle{tau:g}', p_pre, v_pre,
+                                    target_a, tau, (target_p, v_t, target_a)))
+        # Grouped by limit scalings: ruckig's limits are set once per group.
+        candidates = [(f'{label}/v{vs:g}/j{js:g}/T{ds:g}', p_pre, v_pre, a_t, vs, js, ds, tau,
+                       final)
+                      for vs in cfg.velocity_scales for js in cfg.jerk_scales
+                      for label, p_pre, v_pre, a_t, tau, final in targets
+                      for ds in cfg.duration_scales]
         planes = [(point, n)]
         if floor_height is not None:
             if not math.isfinite(floor_height) or floor_height > point[2] + 1e-9:
@@ -507,20 +520,27 @@ class JltPlanner:
             raise PlanningInputError(f'yaw must be finite, got {yaw!r}')
         return float(yaw)
 
-    def _calculate(self, start, p, v, a, vs, js, min_duration):
-        cfg = self.config
+    def _set_start(self, start):
         inp = self._input
         inp.current_position = start.position.tolist()
         inp.current_velocity = start.velocity.tolist()
         inp.current_acceleration = start.acceleration.tolist()
+        inp.max_acceleration = list(self.config.max_acceleration)
+        inp.min_acceleration = list(self.config.min_acceleration)
+        self._limits_key = None
+
+    def _calculate(self, p, v, a, vs, js, min_duration):
+        """ruckig from the start set by _set_start; (trajectory, '') or (None, reason)."""
+        cfg = self.config
+        inp = self._input
         inp.target_position = p.tolist()
         inp.target_velocity = v.tolist()
         inp.target_acceleration = a.tolist()
-        inp.max_velocity = [vs * x for x in cfg.max_velocity]
-        inp.min_velocity = [vs * x for x in cfg.min_velocity]
-        inp.max_acceleration = list(cfg.max_acceleration)
-        inp.min_acceleration = list(cfg.min_acceleration)
-        inp.max_jerk = [js * x for x in cfg.max_jerk]
+        if self._limits_key != (vs, js):  # candidates come grouped by their limit scalings
+            inp.max_velocity = [vs * x for x in cfg.max_velocity]
+            inp.min_velocity = [vs * x for x in cfg.min_velocity]
+            inp.max_jerk = [js * x for x in cfg.max_jerk]
+            self._limits_key = (vs, js)
         inp.minimum_duration = min_duration
         try:
             result = self._otg.calculate(inp, self._trajectory)
@@ -533,10 +553,11 @@ class JltPlanner:
     def _target_within_limits(self, v, a, vs):
         cfg = self.config
         for axis in range(3):
-            if not (vs * cfg.min_velocity[axis] <= v[axis] <= vs * cfg.max_velocity[axis]):
-                return f'target velocity {v[axis]:.3f} m/s on axis {"xyz"[axis]} outside limits'
-            if not (cfg.min_acceleration[axis] <= a[axis] <= cfg.max_acceleration[axis]):
-                return (f'target acceleration {a[axis]:.3f} m/s^2 on axis {"xyz"[axis]} outside '
+            va, aa = float(v[axis]), float(a[axis])
+            if not (vs * cfg.min_velocity[axis] <= va <= vs * cfg.max_velocity[axis]):
+                return f'target velocity {va:.3f} m/s on axis {"xyz"[axis]} outside limits'
+            if not (cfg.min_acceleration[axis] <= aa <= cfg.max_acceleration[axis]):
+                return (f'target acceleration {aa:.3f} m/s^2 on axis {"xyz"[axis]} outside '
                         'limits')
         return ''
 
@@ -548,6 +569,7 @@ class JltPlanner:
         """
         out = []
         base = {}
+        self._set_start(start)
         for label, p, v, a, vs, js, ds, tail, final in candidates:
             why = self._target_within_limits(v, a, vs)
             if why:
@@ -555,12 +577,12 @@ class JltPlanner:
                 continue
             key = (p.tobytes(), v.tobytes(), vs, js)
             if key not in base:  # the time-optimal duration, shared by the stretched variants
-                traj, why = self._calculate(start, p, v, a, vs, js, None)
+                traj, why = self._calculate(p, v, a, vs, js, None)
                 base[key] = (why, None if traj is None else traj.duration,
                              None if traj is None else ruckig_phases(traj))
             why, t_opt, phases = base[key]
             if phases is not None and ds > 1.0:
-                traj, why = self._calculate(start, p, v, a, vs, js, ds * t_opt)
+                traj, why = self._calculate(p, v, a, vs, js, ds * t_opt)
                 phases = None if traj is None else ruckig_phases(traj)
                 t_opt = None if traj is None else traj.duration
             if phases is not None and t_opt < _MERGE_TOL:
