@@ -224,8 +224,11 @@ class RecordNode(Node):
                          depth=max(1, self.config.queue_depth),
                          reliability=_RELIABILITY[reliability],
                          durability=_DURABILITY[durability])
+        # Only the loss event: every event handler is one more entity the executor walks on
+        # every wake-up, which is most of the recorder's CPU (the QoS already matches).
         events = SubscriptionEventCallbacks(
-            message_lost=lambda info, t=topic, c=channel.id: self._on_lost(t, c, info))
+            message_lost=lambda info, t=topic, c=channel.id: self._on_lost(t, c, info),
+            use_default_callbacks=False)
         holder = []
         sub = self.create_subscription(msg_type, topic,
                                        self._callback(topic, channel, msg_type, holder), qos,

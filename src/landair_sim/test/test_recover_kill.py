@@ -9,7 +9,7 @@ its publishers are still up and its file is open. Then:
   with the hint to run recover;
 - ``recover`` (installed entry point) turns it into a complete, indexed MCAP and reports the
   per-topic counts it kept;
-- the kept PlantStates are exactly the first m published ones (steps 0..m-1, bytes unchanged),
+- the kept PlantStates are exactly the first m published ones (steps 0..m-1, content unchanged),
   at least as many as the recorder had reported flushed in complete chunks, and what is lost
   fits in the one chunk that was open: its MCAP records total less than the chunk size.
 """
@@ -22,7 +22,7 @@ import pytest
 import rclpy
 from landair_msgs.msg import PlantState
 from mcap.reader import make_reader
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 
 from landair_sim import qos, topics
@@ -104,7 +104,10 @@ def test_kill_9_then_recover_keeps_all_but_the_open_chunk(tmp_path, ros_domain):
         kept = [m.data for _, _, m in reader.iter_messages(
             topics=[topics.PLANT_STATE], log_time_order=False)]
         total = reader.get_summary().statistics.message_count
-    assert kept == sent[:len(kept)]                         # a prefix, bytes unchanged
+    # A prefix, content unchanged. (Compared decoded: CDR padding bytes are not initialized by
+    # the serializer, so two serializations of one message may differ in them.)
+    assert [deserialize_message(d, PlantState) for d in kept] == [
+        deserialize_message(d, PlantState) for d in sent[:len(kept)]]
     assert f'{topics.PLANT_STATE}: {len(kept)}' in done.stdout
     assert total >= flushed_before_kill
     lost_bytes = sum(len(d) + MESSAGE_RECORD_OVERHEAD for d in sent[len(kept):])
