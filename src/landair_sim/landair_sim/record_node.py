@@ -328,7 +328,6 @@ class RecordNode(Node):
         """Stop receiving, drain the writer, close the file; returns the final document."""
         for sub in list(self._subscriptions_by_topic.values()):
             self.destroy_subscription(sub)
-        self.writer.recorder.flush()
         doc = self.writer.close(lambda snap: self.document(snap, complete=True))
         if self.config.stats:
             write_text_atomic(self.config.stats, json.dumps(doc, indent=1, sort_keys=True))

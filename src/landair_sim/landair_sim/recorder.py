@@ -654,4 +654,8 @@ class QueuedRecorder:
             raise RecorderError(f'writer thread did not drain its queue within {timeout:g} s')
         if self.error is not None:
             raise RecorderError(f'writer failed: {self.error}') from self.error
-        return self.recorder.close(document_fn(self.snapshot()))
+        try:
+            self.recorder.flush()        # so that the document counts every message as flushed
+            return self.recorder.close(document_fn(self.snapshot()))
+        except OSError as exc:
+            raise RecorderError(f'cannot finish {self.recorder.paths.part}: {exc}') from exc
