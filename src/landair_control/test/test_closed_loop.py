@@ -11,8 +11,10 @@ import numpy as np
 import pytest
 
 from landair_control import flatness
-from landair_control.closed_loop import LandingScenario, run_hover, run_landing
+from landair_control.closed_loop import LandingScenario, make_plant, run_hover, run_landing
+from landair_control.controller import contact_height, static_ride_height
 from landair_sim.params import load_plant_params
+from landair_sim.plant import ActuatorInput, Disturbance, ServoInput
 
 
 @pytest.mark.parametrize('kind', ['fusion', 'pid'])
@@ -72,3 +74,16 @@ def test_landing_on_slope_ends_at_rest_on_four_wheels(kind, slope_deg):
         assert abs(math.degrees(result.pitch_at_touchdown) + slope_deg) < 2.0
         assert math.degrees(result.tilt_error_at_touchdown) < 2.0
         assert result.offset < 0.1
+
+
+def test_ride_and_contact_heights_match_the_plant():
+    params = load_plant_params()
+    plant, _ = make_plant(params, LandingScenario())
+    rest = plant.reset(position=(0.0, 0.0, None), on_ground=True)
+    assert static_ride_height(params) == pytest.approx(rest.height_above_ground, abs=1e-9)
+    # Struts extended: the wheels touch when the CoM is lower than the contact height, not above.
+    h = contact_height(params)
+    for dz, touching in ((+0.002, False), (-0.002, True)):
+        plant.reset(position=(0.0, 0.0, h + dz), on_ground=False)
+        out = plant.step(ActuatorInput(), ServoInput(), Disturbance())
+        assert bool(np.any(out.wheel_contact)) == touching
