@@ -291,7 +291,6 @@ def test_folder_output_and_sigterm(ros, tmp_path, ros_domain):
         assert pub.wait_for_all_acked(Duration(seconds=20))
         wait_until(lambda: stats_written(stats).get(topics.PLANT_STATE) == 30, 30.0,
                    'the recorder to write 30 states')
-        assert other.get_subscription_count() == 0      # /landair/odom was not selected
         proc.signal(signal.SIGTERM)
         wait_until(lambda: proc.poll() is not None, 30.0, 'record to exit on SIGTERM')
         assert proc.poll() == 0, proc.read_log()
@@ -299,6 +298,7 @@ def test_folder_output_and_sigterm(ros, tmp_path, ros_domain):
         proc.stop()
     assert sorted(os.listdir(folder)) == ['bag_0.mcap', 'metadata.yaml']
     with AnyReader([pathlib.Path(folder)]) as reader:   # checks the RIHS01 hashes, too
+        # /landair/odom had a publisher all along but was not selected.
         assert [c.topic for c in reader.connections] == [topics.PLANT_STATE]
         steps = [reader.deserialize(raw, c.msgtype).step for c, _, raw in reader.messages()]
     assert steps == list(range(30))
