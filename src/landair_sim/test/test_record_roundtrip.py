@@ -178,6 +178,11 @@ def publish_all(node, proc, stats_path, rng):
     wait_until(lambda: all(p.get_subscription_count() > 0 for p in everything)
                or not proc.running(), 60.0, 'the recorder to subscribe to every topic')
     assert proc.running(), proc.read_log()
+    mode_written = (lambda: stats_written(stats_path).get(topics.MODE, 0)
+                    == len(sent[topics.MODE]))
+    # The latched topic keeps one sample (depth 1): the next may only be published once the
+    # recorder has this one, or the publisher drops it (and the recorder reports it lost).
+    wait_until(mode_written, 30.0, 'the recorder to write the latched mode', interval=0.02)
     for k in range(PER_TOPIC):
         c = Clock()
         c.clock.sec = 100 + k
@@ -189,6 +194,7 @@ def publish_all(node, proc, stats_path, rng):
             msg = stamped(fill(cls(), rng), 100 + k)
             pubs[topic].publish(msg)
             sent[topic].append(msg)
+        wait_until(mode_written, 30.0, 'the recorder to write the mode', interval=0.02)
     for pub in everything:
         assert pub.wait_for_all_acked(Duration(seconds=20))
     expected = {t: len(m) for t, m in sent.items()}
