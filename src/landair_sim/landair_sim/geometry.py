@@ -209,28 +209,25 @@ def span(params, arm_angles, arm_tilts=None):
 
 
 def convex_hull_area(points):
-    """m^2, area of the convex hull of (n,2) points (Andrew's monotone chain + shoelace)."""
-    pts = sorted(set((float(x), float(y)) for x, y in np.asarray(points)))
+    """m^2, area of the convex hull of (n,2) points (Andrew's monotone chain + shoelace).
+
+    points: (n,2) array or a sequence of (x, y) pairs (plain floats: the plant's fast path)."""
+    pts = sorted(set((float(x), float(y)) for x, y in points))
     if len(pts) < 3:
         return 0.0
-
-    def cross(o, a, b):
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
     lower, upper = [], []
-    for p in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0.0:
-            lower.pop()
-        lower.append(p)
-    for p in reversed(pts):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0.0:
-            upper.pop()
-        upper.append(p)
+    for chain, seq in ((lower, pts), (upper, reversed(pts))):
+        for p in seq:
+            px, py = p
+            while len(chain) >= 2:
+                (ox, oy), (ax, ay) = chain[-2], chain[-1]
+                if (ax - ox) * (py - oy) - (ay - oy) * (px - ox) > 0.0:
+                    break
+                chain.pop()
+            chain.append(p)
     hull = lower[:-1] + upper[:-1]
     area = 0.0
-    for i in range(len(hull)):
-        x1, y1 = hull[i]
-        x2, y2 = hull[(i + 1) % len(hull)]
+    for (x1, y1), (x2, y2) in zip(hull, hull[1:] + hull[:1]):
         area += x1 * y2 - x2 * y1
     return abs(area) / 2.0
 

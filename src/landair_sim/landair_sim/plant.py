@@ -331,18 +331,33 @@ class Plant:
         self._pivots = geometry.pivot_positions_chassis(p).tolist()
         self._attach = geometry.wheel_attach_chassis(p).tolist()
         mu = p.suspension.unsprung_mass
-        self._fixed_moment = tuple(
-            mu * sum(a[k] - (p.suspension.strut_length if k == 2 else 0.0)
-                     for a in self._attach) for k in range(3))
+        strut = p.suspension.strut_length
+        wheels = [(a[0], a[1], a[2] - strut) for a in self._attach]
+        self._fixed_moment = tuple(mu * sum(w[k] for w in wheels) for k in range(3))
+        # ... and its second moment sum(m p p^T), plus the body cuboid's own inertia (diagonal),
+        # for the inertia tensor in floats (same sums as geometry.inertia_tensor)
+        self._fixed_second = [[mu * sum(w[r] * w[c] for w in wheels) for c in range(3)]
+                              for r in range(3)]
+        mb = p.body_core_mass + p.body.flight_electronics_mass
+        lx, ly, lz = p.body.length, p.body.width, p.body.height
+        self._body_local = (mb / 12.0 * (ly * ly + lz * lz), mb / 12.0 * (lx * lx + lz * lz),
+                            mb / 12.0 * (lx * lx + ly * ly))
+        # arm cuboid's own principal inertia along (arm, across, rotor axis)
+        ma, L = p.arms.arm_mass, self._L
+        sw, sh = p.arms.section_width, p.arms.section_height
+        self._arm_local = (ma / 12.0 * (sw * sw + sh * sh), ma / 12.0 * (L * L + sh * sh),
+                           ma / 12.0 * (L * L + sw * sw))
 
     def _refresh_geometry(self, force=False):
         """Bring the arm-dependent geometry up to date after the arms moved.
 
         Kinematics (rotor hubs and axes, strut attachment points relative to the centre of mass,
-        span, projected area) are recomputed in plain floats whenever an arm moved, so every
-        output is consistent with its own arm angles. The inertia tensor and the mass-matrix
-        block (numpy, ~0.3 ms) are recomputed once an arm moved by GEOMETRY_TOLERANCE since
-        their last refresh, or when the arms have come to rest (a locked configuration is exact).
+        span, projected area) are recomputed whenever an arm moved, so every output is
+        consistent with its own arm angles. The inertia tensor and the mass-matrix block are
+        recomputed once an arm moved by GEOMETRY_TOLERANCE since their last refresh, or when the
+        arms have come to rest (a locked configuration is exact). All in plain floats (the
+        inertia as geometry.inertia_tensor computes it, to float rounding) except the 4x4
+        inverse.
         """
         if not (self._arms_dirty or force):
             return
@@ -351,19 +366,21 @@ class Plant:
         phi, beta = self._phi, self._beta
         L, m = self._L, self._m
         ma, mt = p.arms.arm_mass, p.arms.tip_mass
+        w_arm, lev = ma + mt, 0.5 * ma + mt
         cx, cy, cz = self._fixed_moment
-        tips, axes = [], []
+        cos, sin = math.cos, math.sin
+        tips, axes, frames = [], [], []
         for i in range(4):
             px_, py_, pz_ = self._pivots[i]
             psi = self._psi0[i] + geometry.FOLD_SIGN[i] * phi[i]
-            cp, sp_, cb, sb = math.cos(psi), math.sin(psi), math.cos(beta[i]), math.sin(beta[i])
+            cp, sp_, cb, sb = cos(psi), sin(psi), cos(beta[i]), sin(beta[i])
             dx, dy, dz = cb * cp, cb * sp_, sb
             tips.append((px_ + L * dx, py_ + L * dy, pz_ + L * dz))
             axes.append([-sb * cp, -sb * sp_, cb])
-            w = ma + mt
-            cx += w * px_ + (0.5 * ma + mt) * L * dx
-            cy += w * py_ + (0.5 * ma + mt) * L * dy
-            cz += w * pz_ + (0.5 * ma + mt) * L * dz
+            frames.append((dx, dy, dz, -sp_, cp))
+            cx += w_arm * px_ + lev * L * dx
+            cy += w_arm * py_ + lev * L * dy
+            cz += w_arm * pz_ + lev * L * dz
         com = (cx / m, cy / m, cz / m)
         self._rp = [[t[0] - com[0], t[1] - com[1], t[2] - com[2]] for t in tips]
         self._ra = axes
@@ -381,16 +398,57 @@ class Plant:
             if moved < GEOMETRY_TOLERANCE and not (resting and moved > 0.0):
                 return
         self._geom_key = key
-        inertia = geometry.inertia_tensor(p, np.array(phi), np.array(beta))
-        self._I = inertia.tolist()
-        # body-z translation + rotation block of the mass matrix with the strokes eliminated
+        # inertia about the CoM: own inertias + second moment about the chassis origin, shifted
+        # to the CoM (parallel-axis theorem), I = sum(local) + tr(S) E - S
+        (s00, s01, s02), (_, s11, s12), (_, _, s22) = self._fixed_second
+        l00, l11, l22 = self._body_local
+        l01 = l02 = l12 = 0.0
+        a1, a2, a3 = self._arm_local
+        for i in range(4):
+            px_, py_, pz_ = self._pivots[i]
+            dx, dy, dz, tx, ty = frames[i]
+            nx, ny, nz = axes[i]
+            for mass, f in ((ma, 0.5 * L), (mt, L)):
+                qx, qy, qz = px_ + f * dx, py_ + f * dy, pz_ + f * dz
+                s00 += mass * qx * qx
+                s01 += mass * qx * qy
+                s02 += mass * qx * qz
+                s11 += mass * qy * qy
+                s12 += mass * qy * qz
+                s22 += mass * qz * qz
+            # arm cuboid: R diag(a) R^T with R = [d, lat, n], lat = (tx, ty, 0)
+            l00 += a1 * dx * dx + a2 * tx * tx + a3 * nx * nx
+            l01 += a1 * dx * dy + a2 * tx * ty + a3 * nx * ny
+            l02 += a1 * dx * dz + a3 * nx * nz
+            l11 += a1 * dy * dy + a2 * ty * ty + a3 * ny * ny
+            l12 += a1 * dy * dz + a3 * ny * nz
+            l22 += a1 * dz * dz + a3 * nz * nz
+        c0, c1, c2 = com
+        s00 -= m * c0 * c0
+        s01 -= m * c0 * c1
+        s02 -= m * c0 * c2
+        s11 -= m * c1 * c1
+        s12 -= m * c1 * c2
+        s22 -= m * c2 * c2
+        tr = s00 + s11 + s22
+        i01, i02, i12 = l01 - s01, l02 - s02, l12 - s12
+        inertia = [[l00 + tr - s00, i01, i02], [i01, l11 + tr - s11, i12],
+                   [i02, i12, l22 + tr - s22]]
+        self._I = inertia
+        # body-z translation + rotation block of the mass matrix with the strokes eliminated:
+        # [[m - 4 m_u, -m_u sum(c_i)^T], [-m_u sum(c_i), I - m_u sum(c_i c_i^T)]],
+        # c_i = r_i x z = (y_i, -x_i, 0)
         mu = p.suspension.unsprung_mass
-        c = np.array([[w[1], -w[0], 0.0] for w in self._wa])
-        k = np.zeros((4, 4))
-        k[0, 0] = p.mass - 4.0 * mu
-        k[0, 1:] = k[1:, 0] = -mu * c.sum(axis=0)
-        k[1:, 1:] = inertia - mu * c.T @ c
-        self._Kinv = np.linalg.inv(k).tolist()
+        sy = sum(w[1] for w in self._wa)
+        sx = sum(w[0] for w in self._wa)
+        syy = sum(w[1] * w[1] for w in self._wa)
+        sxy = sum(w[0] * w[1] for w in self._wa)
+        sxx = sum(w[0] * w[0] for w in self._wa)
+        k = [[m - 4.0 * mu, -mu * sy, mu * sx, 0.0],
+             [-mu * sy, inertia[0][0] - mu * syy, inertia[0][1] + mu * sxy, inertia[0][2]],
+             [mu * sx, inertia[1][0] + mu * sxy, inertia[1][1] - mu * sxx, inertia[1][2]],
+             [0.0, inertia[2][0], inertia[2][1], inertia[2][2]]]
+        self._Kinv = np.linalg.inv(np.array(k)).tolist()
 
     def _lock_positions(self, i):
         return ((0.0, 0.0), (self._folded[i], self._folded_tilt[i]))
@@ -1006,16 +1064,28 @@ class Plant:
         return tau
 
     def _step_arms(self, dt, fold_target, lock_engage, gab):
-        """One physics step of the four arms and pins. gab: apparent gravity (3,) body m/s^2."""
+        """One physics step of the four arms and pins. gab: apparent gravity (3,) body m/s^2.
+
+        The servo loops (_servo_torque) are inlined and every parameter read into a local once:
+        this runs every physics step while an arm is free.
+        """
         sv = self.params.servos
         ar = self.params.arms
         pin_rate = dt / sv.pin_stroke_time
         pb = sv.pin_block_travel
         L, J = self._L, self._J_arm
         lump = ar.tip_mass + 0.5 * ar.arm_mass
+        kp, kv, r_max, t_max = sv.position_gain, sv.velocity_gain, sv.rate_max, sv.torque_max
+        k_stop, c_stop, c_joint = sv.stop_stiffness, sv.stop_damping, sv.joint_damping
+        tilt_min, tilt_max, tol = sv.tilt_min, sv.tilt_max, sv.lock_tolerance
+        c_q, j_r = self.params.rotors.c_Q, self.params.rotors.rotor_inertia
+        cos, sin = math.cos, math.sin
+        gx, gy, gz = gab
+        pins, phis, betas = self._pin, self._phi, self._beta
+        phids, betads = self._phid, self._betad
         for i in range(4):
-            pin = self._pin[i]
-            phi, beta = self._phi[i], self._beta[i]
+            pin = pins[i]
+            phi, beta = phis[i], betas[i]
             # lock pin travel
             if lock_engage[i]:
                 if pin < 1.0:
@@ -1023,54 +1093,58 @@ class Plant:
                     if pin <= pb < new:
                         lock = None
                         for a, b in self._lock_positions(i):
-                            if abs(phi - a) <= sv.lock_tolerance and \
-                                    abs(beta - b) <= sv.lock_tolerance:
+                            if abs(phi - a) <= tol and abs(beta - b) <= tol:
                                 lock = (a, b)
                         if lock is None:
                             new = pb          # pin stalls against the arm
                         else:                 # chamfer centres the arm, then it is rigid
-                            self._phi[i], self._beta[i] = lock
-                            self._phid[i] = self._betad[i] = 0.0
+                            phis[i], betas[i] = lock
+                            phids[i] = betads[i] = 0.0
                             self._arms_dirty = True
                     pin = new
             elif pin > 0.0:
                 pin = max(0.0, pin - pin_rate)
-            self._pin[i] = pin
+            pins[i] = pin
             if pin > pb:
-                self._phid[i] = self._betad[i] = 0.0
+                phids[i] = betads[i] = 0.0
                 continue
             self._arms_dirty = True
-            phi, beta = self._phi[i], self._beta[i]
-            phid, betad = self._phid[i], self._betad[i]
+            phi, beta = phis[i], betas[i]
+            phid, betad = phids[i], betads[i]
             f_end = self._folded[i]
             beta_t = self._folded_tilt[i] * min(max(phi / f_end, 0.0), 1.0)
-            tau_f = self._servo_torque(fold_target[i], phi, phid)
-            tau_t = self._servo_torque(beta_t, beta, betad)
-            psi = self._psi0[i] + geometry.FOLD_SIGN[i] * phi
-            cp, spn, cb, sb = math.cos(psi), math.sin(psi), math.cos(beta), math.sin(beta)
-            n = (-sb * cp, -sb * spn, cb)
-            lat = (-spn, cp, 0.0)
-            g_n = gab[0] * n[0] + gab[1] * n[1] + gab[2] * n[2]
-            g_l = gab[0] * lat[0] + gab[1] * lat[1]
-            sgn = self._spin[i]
-            react = -sgn * (self.params.rotors.c_Q * self._om[i] ** 2
-                            + self.params.rotors.rotor_inertia * self._omd[i])
+            # servo velocity loops inside the rate and torque limits (as _servo_torque)
+            wd = kp * (fold_target[i] - phi)
+            wd = r_max if wd > r_max else (-r_max if wd < -r_max else wd)
+            tau_f = kv * (wd - phid)
+            tau_f = t_max if tau_f > t_max else (-t_max if tau_f < -t_max else tau_f)
+            wd = kp * (beta_t - beta)
+            wd = r_max if wd > r_max else (-r_max if wd < -r_max else wd)
+            tau_t = kv * (wd - betad)
+            tau_t = t_max if tau_t > t_max else (-t_max if tau_t < -t_max else tau_t)
+            fsign = geometry.FOLD_SIGN[i]
+            psi = self._psi0[i] + fsign * phi
+            cp, spn, cb, sb = cos(psi), sin(psi), cos(beta), sin(beta)
+            g_n = gx * (-sb * cp) + gy * (-sb * spn) + gz * cb
+            g_l = gx * (-spn) + gy * cp
+            om = self._om[i]
+            react = -self._spin[i] * (c_q * om ** 2 + j_r * self._omd[i])
             q_tilt = L * self._thrust[i] + L * lump * g_n
-            q_fold = geometry.FOLD_SIGN[i] * (L * cb * lump * g_l + react * n[2])
+            q_fold = fsign * (L * cb * lump * g_l + react * cb)
             # end stops
             if phi < 0.0:
-                q_fold += -sv.stop_stiffness * phi - sv.stop_damping * phid
+                q_fold += -k_stop * phi - c_stop * phid
             elif phi > f_end:
-                q_fold += -sv.stop_stiffness * (phi - f_end) - sv.stop_damping * phid
-            if beta < sv.tilt_min:
-                q_tilt += -sv.stop_stiffness * (beta - sv.tilt_min) - sv.stop_damping * betad
-            elif beta > sv.tilt_max:
-                q_tilt += -sv.stop_stiffness * (beta - sv.tilt_max) - sv.stop_damping * betad
-            phid += dt * (tau_f + q_fold - sv.joint_damping * phid) / J
-            betad += dt * (tau_t + q_tilt - sv.joint_damping * betad) / J
-            self._phid[i], self._betad[i] = phid, betad
-            self._phi[i] = phi + dt * phid
-            self._beta[i] = beta + dt * betad
+                q_fold += -k_stop * (phi - f_end) - c_stop * phid
+            if beta < tilt_min:
+                q_tilt += -k_stop * (beta - tilt_min) - c_stop * betad
+            elif beta > tilt_max:
+                q_tilt += -k_stop * (beta - tilt_max) - c_stop * betad
+            phid += dt * (tau_f + q_fold - c_joint * phid) / J
+            betad += dt * (tau_t + q_tilt - c_joint * betad) / J
+            phids[i], betads[i] = phid, betad
+            phis[i] = phi + dt * phid
+            betas[i] = beta + dt * betad
             self._servo_tau[i] = tau_f
             self._tilt_tau[i] = tau_t
 
