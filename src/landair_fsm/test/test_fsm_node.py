@@ -173,10 +173,14 @@ def test_one_mode_and_servo_command_per_step_and_mode_is_latched(harness):
     h.spin_until(lambda: len(h.modes) > n_modes and len(h.servos) > n_servos, 10.0, 'resend')
     assert h.modes[-1].step == 19 and h.servos[-1].step == 19 and h.fsm._ticks == 20
 
+    # A late subscriber gets the latched history (qos.LATCHED keeps the last 100), newest last:
+    # the Mode in force is the last one it receives.
     late = []
     h.node.create_subscription(ModeMsg, topics.MODE, late.append, qos.LATCHED)
-    h.spin_until(lambda: late, 10.0, 'the latched Mode for a late subscriber')
-    assert late[0].step == 19 and late[0].name == 'STATIC'
+    h.spin_until(lambda: late and late[-1].step == 19, 10.0,
+                 'the latched Mode for a late subscriber')
+    assert late[-1].name == 'STATIC'
+    assert [m.step for m in late] == sorted(m.step for m in late)
 
 
 def test_refused_goals_through_the_action(harness):

@@ -5,8 +5,13 @@
   best-effort stream would lose data under load. Depth covers a few control periods of backlog.
 - ``COMMAND``: actuator and servo commands, reliable keep-last; nodes that consume them watch
   their age against a configured timeout (the plant's command timeout) and go to a safe idle.
-- ``LATCHED``: the FSM mode and other data a late subscriber needs now: transient local, depth 1.
-- ``CLOCK``: /clock, reliable keep-last, as rclpy's time source subscribes to it.
+- ``LATCHED``: the FSM mode, the trajectory and other data a late subscriber needs now: transient
+  local. Depth 100, not 1: the mode is published every lockstep step, and with depth 1 a busy
+  reliable subscriber (the recorder) loses a sample that the next one overwrote before it was
+  acknowledged. A late subscriber gets up to the last 100 samples, newest last; every consumer
+  keys them by step or revision, so the newest is the one in force.
+- ``CLOCK``: /clock, reliable keep-last, as rclpy's time source subscribes to it; depth 100 for
+  the same reason (the recorder's log time is the latest /clock).
 - ``EVENTS``: diagnostics and sporadic events, reliable, a small history.
 """
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
@@ -20,11 +25,11 @@ COMMAND = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 LATCHED = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=1,
+    history=HistoryPolicy.KEEP_LAST, depth=100,
     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 CLOCK = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=10,
+    history=HistoryPolicy.KEEP_LAST, depth=100,
     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 EVENTS = QoSProfile(
