@@ -44,9 +44,10 @@ ROSBAG2_METADATA_VERSION = 9
 COMPRESSIONS = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
                 'none': CompressionType.NONE}
 LOG_TIME_SOURCES = ('clock', 'stamp')
-# Sized from the measured stack byte rate (RECORDING.md): one control step of the stack's mix
-# (plant state, odom, imu, joint states, servo feedback, commands, mode, planner status, clock)
-# is about 3.3 kB of MCAP records, so 256 KiB hold ~80 steps: 0.3 s at 250 Hz, 0.08 s at 1 kHz.
+# Sized from the measured stack byte rate (package README, "Chunks and what a crash loses"): one
+# control step of the stack's mix (plant state, odom, imu, joint states, servo feedback, commands,
+# mode, planner status, clock) is about 3.3 kB of MCAP records, so 256 KiB hold ~80 steps: 0.3 s
+# at 250 Hz, 0.08 s at 1 kHz.
 DEFAULT_CHUNK_SIZE = 256 * 1024
 DEFAULT_MAX_CHUNK_INTERVAL = 1.0
 CHUNK_SIZE_RANGE = (1024, 1 << 30)
