@@ -153,3 +153,36 @@ def _rejections(diag):
             if kv.key.startswith('rejected.'):
                 out[kv.key[len('rejected.'):]] = int(kv.value)
     return out
+
+
+@pytest.mark.parametrize('override,expected', [
+    ('slope_deg:=50.0', 'slope_deg'),
+    ('stepping:=sometimes', 'stepping'),
+    ('control_rate_hz:=300.0', 'rate'),   # 1000 Hz physics is not an integer multiple of 300 Hz
+])
+def test_bad_node_parameter_stops_the_plant_naming_it(override, expected, tmp_path, ros_domain):
+    proc = ManagedProcess('plant', [executable_path('landair_sim', 'plant'), '--ros-args', '-p',
+                                    override], env=ros_domain.env(),
+                          log_path=str(tmp_path / 'plant.log')).start()
+    try:
+        status = proc.proc.wait(timeout=60)
+    finally:
+        proc.stop()
+    log = proc.read_log()
+    assert status == 2, log
+    assert expected in log and 'Traceback' not in log, log
+
+
+def test_bad_plant_parameter_file_stops_the_plant_naming_it(tmp_path, ros_domain):
+    bad = tmp_path / 'plant.yaml'
+    bad.write_text('plant:\n  ros__parameters:\n    rotors:\n      c_T: -1.0\n')
+    proc = ManagedProcess('plant', [executable_path('landair_sim', 'plant'), '--ros-args', '-p',
+                                    f'plant_config:={bad}'], env=ros_domain.env(),
+                          log_path=str(tmp_path / 'plant.log')).start()
+    try:
+        status = proc.proc.wait(timeout=60)
+    finally:
+        proc.stop()
+    log = proc.read_log()
+    assert status == 2, log
+    assert 'rotors.c_T' in log and 'Traceback' not in log, log

@@ -134,14 +134,18 @@ class PlantNode(Node):
             self.params = load_plant_params(cfg.plant_config or None)
         except (ParameterError, OSError) as exc:
             raise ConfigError(f"plant_config '{cfg.plant_config}': {exc}") from exc
-        terrain = Terrain(TerrainParams(
-            slope_deg=cfg.slope_deg, slope_heading=cfg.slope_heading, slope_start=cfg.slope_start,
-            roughness_class=None if cfg.roughness_class == 'none' else cfg.roughness_class,
-            friction_flat=cfg.friction_flat, friction_slope=cfg.friction_slope, seed=cfg.seed))
-        self.plant = Plant(self.params, terrain, physics_rate_hz=cfg.physics_rate_hz,
-                           control_rate_hz=cfg.control_rate_hz)
-        self.plant.reset(position=(cfg.initial_x, cfg.initial_y, None), yaw=cfg.initial_yaw,
-                         arms=cfg.initial_arms, on_ground=True)
+        try:
+            terrain = Terrain(TerrainParams(
+                slope_deg=cfg.slope_deg, slope_heading=cfg.slope_heading,
+                slope_start=cfg.slope_start,
+                roughness_class=None if cfg.roughness_class == 'none' else cfg.roughness_class,
+                friction_flat=cfg.friction_flat, friction_slope=cfg.friction_slope, seed=cfg.seed))
+            self.plant = Plant(self.params, terrain, physics_rate_hz=cfg.physics_rate_hz,
+                               control_rate_hz=cfg.control_rate_hz)
+            self.plant.reset(position=(cfg.initial_x, cfg.initial_y, None), yaw=cfg.initial_yaw,
+                             arms=cfg.initial_arms, on_ground=True)
+        except ValueError as exc:   # ParameterError too: rates, terrain, initial pose
+            raise ConfigError(str(exc)) from exc
         self.limits = Limits(
             max_rotor_speed=self.params.max_rotor_speed,
             max_drive_torque=self.params.chassis.drive_torque_max,
