@@ -1,0 +1,249 @@
+"""``make bench``: every benchmark, bounded, loopback only; writes bench/results.json and a table.
+
+    python bench/run_all.py [--quick] [--only NAME ...] [--output bench/results.json]
+
+Benchmarks (NAME): plant_core, plant_node, stack (full stack in lockstep, separate processes:
+record, plant, fsm, planner, controller; 250 Hz control, 1 kHz physics), compose (the same nodes
+in one process), pure (the pure-core loop), control (planner replan and controller step
+latencies), recorder (recorder throughput), scaling (the stack with 1, 2 and 4 parallel runs and
+at 500 Hz / 1 kHz / 2 kHz physics), sweep (SPEC 5.1-5.2 disturbance sweep with the pure loop,
+2 workers; not in the default set: ``--only sweep``). Each benchmark runs as its own
+subprocess (its own leased ROS domain, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST), writing JSON to
+a temporary file, with a wall-clock bound after which it is stopped by PID. Every figure is
+stored with the machine it ran on (platform, cores, load average before and after).
+"""
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+
+from landair_sim.process import ManagedProcess
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+SCRIPTS = os.path.join(ROOT, 'scripts')
+DEFAULT = ('plant_core', 'plant_node', 'stack', 'compose', 'pure', 'control', 'recorder',
+           'scaling')
+ALL = DEFAULT + ('sweep',)
+
+
+def machine():
+    return {'node': platform.node(), 'platform': platform.platform(),
+            'machine': platform.machine(), 'python': platform.python_version(),
+            'cores': os.cpu_count(), 'load_average': list(os.getloadavg())}
+
+
+def run_json(name, argv, timeout, workdir, env=None, stdout_json=False):
+    """Run ``argv`` (+ --json PATH unless stdout_json) bounded by ``timeout`` wall seconds."""
+    out = os.path.join(workdir, f'{name}.json')
+    log = os.path.join(workdir, f'{name}.log')
+    argv = list(argv) + ([] if stdout_json else ['--json', out])
+    t0 = time.monotonic()
+    proc = ManagedProcess(name, argv, env=env, log_path=log, cwd=ROOT).start()
+    try:
+        proc.proc.wait(timeout)
+        status = proc.poll()
+    except subprocess.TimeoutExpired:
+        status = 'timeout'
+    finally:
+        code = proc.stop()
+    wall = time.monotonic() - t0
+    text = proc.read_log()
+    if status == 'timeout':
+        return {'error': f'timed out after {timeout:g} s (stopped, exit {code})',
+                'log_tail': text[-2000:], 'wall_s': wall}
+    try:
+        if stdout_json:
+            doc = json.loads(text[text.index('{'):])
+        else:
+            with open(out, encoding='utf-8') as f:
+                doc = json.load(f)
+    except (OSError, ValueError) as exc:
+        return {'error': f'exit {status}, no JSON ({exc})', 'log_tail': text[-2000:],
+                'wall_s': wall}
+    doc['wall_s'] = wall
+    doc['exit_status'] = status
+    return doc
+
+
+def py(script, *args):
+    return [sys.executable, os.path.join(HERE, script), *map(str, args)]
+
+
+def with_scripts_env():
+    env = dict(os.environ)
+    env['PYTHONPATH'] = os.pathsep.join(p for p in (SCRIPTS, env.get('PYTHONPATH')) if p)
+    return env
+
+
+def bench_scaling(quick, workdir):
+    """The stack at 1, 2, 4 parallel runs (1 kHz) and at 500 Hz / 2 kHz physics (1 run)."""
+    sim = 4.0 if quick else 10.0
+    out = {'parallel': {}, 'physics_hz': {}}
+    for workers in (1, 2, 4):
+        procs = [ManagedProcess(f'stack{workers}-{i}',
+                                py('stack.py', '--seconds', sim, '--json',
+                                   os.path.join(workdir, f'par{workers}_{i}.json')),
+                                log_path=os.path.join(workdir, f'par{workers}_{i}.log'),
+                                cwd=ROOT).start() for i in range(workers)]
+        t0 = time.monotonic()
+        try:
+            for p in procs:
+                try:
+                    p.proc.wait(max(1.0, 120.0 + 12.0 * sim - (time.monotonic() - t0)))
+                except subprocess.TimeoutExpired:
+                    pass
+        finally:
+            for p in procs:
+                p.stop()
+        wall = time.monotonic() - t0
+        runs = []
+        for i in range(workers):
+            try:
+                with open(os.path.join(workdir, f'par{workers}_{i}.json')) as f:
+                    runs.append(json.load(f))
+            except (OSError, ValueError):
+                runs.append({'error': 'no result'})
+        rtfs = [r.get('rtf') for r in runs if r.get('rtf')]
+        out['parallel'][str(workers)] = {
+            'rtf_per_run': rtfs, 'rtf_sum': sum(rtfs) if len(rtfs) == workers else None,
+            'drops': [r.get('drops') for r in runs], 'wall_s': wall}
+    for hz in (500, 1000, 2000):
+        r = run_json(f'physics{hz}', py('stack.py', '--seconds', sim, '--physics-hz', hz),
+                     120 + 12 * sim, workdir)
+        out['physics_hz'][str(hz)] = {'rtf': r.get('rtf'), 'drops': r.get('drops'),
+                                      'error': r.get('error')}
+    return out
+
+
+def run_one(name, quick, workdir):
+    if name == 'plant_core':
+        return run_json(name, py('bench_plant_core.py', '--repeats', 1 if quick else 3,
+                                 '--seconds', 1 if quick else 2), 300, workdir)
+    if name == 'plant_node':
+        return run_json(name, py('bench_plant_node.py', '--seconds', 2 if quick else 6),
+                        180, workdir)
+    if name == 'stack':
+        return run_json(name, py('stack.py', '--seconds', 4 if quick else 20),
+                        200 if quick else 400, workdir)
+    if name == 'compose':
+        return run_json(name, py('bench_modes.py', 'compose', '--seconds', 4 if quick else 20),
+                        200 if quick else 400, workdir)
+    if name == 'pure':
+        return run_json(name, py('bench_modes.py', 'pure'), 300, workdir,
+                        env=with_scripts_env())
+    if name == 'control':
+        return run_json(name, py('bench_control.py', '--json', '--repeat',
+                                 50 if quick else 300), 300, workdir, stdout_json=True)
+    if name == 'recorder':
+        rates = ['250', '1000'] if quick else ['250', '1000', '2000', '3000']
+        return run_json(name, py('bench_recorder.py', '--seconds', 2 if quick else 3,
+                                 '--rates', *rates), 300, workdir)
+    if name == 'scaling':
+        return bench_scaling(quick, workdir)
+    if name == 'sweep':
+        argv = [sys.executable, os.path.join(SCRIPTS, 'experiments.py'), '--pure',
+                '--workers', '2', '--scenarios', 'slope_landing_10', 'slope_landing_30',
+                'disturbance_sweep', '--out', os.path.join(workdir, 'runs')]
+        if quick:
+            argv += ['--seeds', '1']
+        t0 = time.monotonic()
+        proc = ManagedProcess(name, argv, env=with_scripts_env(),
+                              log_path=os.path.join(workdir, 'sweep.log'), cwd=ROOT).start()
+        try:
+            proc.proc.wait(1800)
+        except subprocess.TimeoutExpired:
+            pass
+        finally:
+            status = proc.stop()
+        return {'wall_s': time.monotonic() - t0, 'exit_status': status,
+                'log_tail': proc.read_log()[-1500:]}
+    raise ValueError(name)
+
+
+def _fmt(v, spec='.2f'):
+    return 'n/a' if v is None else format(v, spec)
+
+
+def table(results):
+    rows = []
+    r = results.get('plant_core', {}).get('results', {})
+    for case, v in r.items():
+        rows.append((f'plant core physics steps/s ({case}, CPU)',
+                     _fmt(v.get('median_steps_per_s_cpu'), '.0f')))
+    r = results.get('plant_node', {})
+    for k in ('plant_node_rtf_free_run', 'plant_node_rtf_lockstep'):
+        if k in r:
+            rows.append((f'plant node RTF ({k.rsplit("_rtf_", 1)[1]})', _fmt(r[k]) + ' x'))
+    s = results.get('stack', {})
+    if s:
+        rows.append(('full stack lockstep RTF (5 processes, recorder on)',
+                     f"{_fmt(s.get('rtf'))} x, drops {s.get('drops')}"))
+    c = results.get('compose', {})
+    if c:
+        rows.append(('in-process composition RTF', f"{_fmt(c.get('rtf'))} x, "
+                     f"drops {c.get('drops')}"))
+    p = results.get('pure', {})
+    if p:
+        rows.append(('pure-core loop RTF (slope_landing_10 fusion)', _fmt(p.get('rtf')) + ' x'))
+    if s.get('rtf') and c.get('rtf'):
+        rows.append(('ratio compose / stack', _fmt(c['rtf'] / s['rtf'])))
+    if s.get('rtf') and p.get('rtf'):
+        rows.append(('ratio pure / stack', _fmt(p['rtf'] / s['rtf'])))
+    for k, v in results.get('control', {}).items():
+        if isinstance(v, dict) and 'median_us' in v:
+            rows.append((f'control {k} median / p99 us',
+                         f"{v['median_us']:.1f} / {v['p99_us']:.1f}"))
+    rec = results.get('recorder', {})
+    if rec.get('throughput_messages_per_s'):
+        rows.append(('recorder throughput, zero drops', f"{rec['throughput_messages_per_s']:.0f}"
+                     f" msg/s, {rec['throughput_MB_per_s']:.2f} MB/s"))
+    sc = results.get('scaling', {})
+    for w, v in sc.get('parallel', {}).items():
+        rows.append((f'stack RTF with {w} parallel runs (per run)',
+                     ', '.join(_fmt(x) for x in v['rtf_per_run'])
+                     + f" (sum {_fmt(v['rtf_sum'])})"))
+    for hz, v in sc.get('physics_hz', {}).items():
+        rows.append((f'stack RTF at {hz} Hz physics', _fmt(v['rtf'])))
+    sw = results.get('sweep', {})
+    if sw:
+        rows.append(('sweep SPEC 5.1-5.2, pure, 2 workers, wall s', _fmt(sw.get('wall_s'), '.0f')))
+    width = max((len(a) for a, _ in rows), default=10)
+    return '\n'.join(f'{a:<{width}}  {b}' for a, b in rows)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    ap.add_argument('--quick', action='store_true', help='short windows (smoke run)')
+    ap.add_argument('--only', nargs='+', choices=ALL, metavar='NAME',
+                    help=f'run only these ({", ".join(ALL)})')
+    ap.add_argument('--output', default=os.path.join(HERE, 'results.json'))
+    opts = ap.parse_args(argv)
+    names = opts.only or DEFAULT
+    results = {'started': time.strftime('%Y-%m-%dT%H:%M:%S'), 'quick': opts.quick,
+               'machine': machine()}
+    with tempfile.TemporaryDirectory(prefix='landair-bench-') as workdir:
+        for name in names:
+            print(f'[bench] {name} ...', flush=True)
+            before = os.getloadavg()
+            doc = run_one(name, opts.quick, workdir)
+            doc = dict(doc) if isinstance(doc, dict) else {'value': doc}
+            doc['machine'] = dict(machine(), load_average_before=list(before))
+            results[name] = doc
+            if doc.get('error'):
+                print(f'[bench] {name}: {doc["error"]}\n{doc.get("log_tail", "")}', flush=True)
+    text = table(results)
+    results['table'] = text
+    with open(opts.output, 'w', encoding='utf-8') as f:
+        json.dump(results, f, indent=1)
+    print(f'\n{text}\n\nmachine: {results["machine"]["platform"]}, '
+          f'{results["machine"]["cores"]} cores; written {opts.output}')
+    return 1 if any(isinstance(v, dict) and v.get('error') for v in results.values()) else 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
