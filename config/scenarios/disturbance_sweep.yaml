@@ -9,27 +9,27 @@ controllers: [fusion, pid]
 seed: 0
 terrain:
   slope_deg: 10.0
-  slope_start_m: 2.0
+  slope_start_m: 3.0
 initial:
   arms: unfolded
 disturbance:
   force_n: 40.0
   start_at: land
-mission:
+mission:                         # the geometry of slope_landing_10 / _30
   - goal: TAKEOFF
-    altitude: 2.0
+    altitude: 3.0
   - goal: FLY_TO
-    target: [4.0, 0.0]
-    altitude: 2.0
+    target: [2.0, 0.0]
+    altitude: 3.0
   - goal: HOVER
-    hover_time: 0.0
+    hover_time: 1.0
   - goal: LAND
     label: land
-    target: [4.0, 0.0]
-    at_s: 25.0
+    target: [5.0, 0.0]
+    at_s: 10.0                   # absolute: the disturbance starts at the same step
 sweep:
   slope_deg: [10.0, 30.0]
   disturbance_n: [0.0, 40.0, 60.0, 80.0]   # 0 = the undisturbed reference (one seed)
   seeds: 10
 limits:
-  max_sim_time_s: 120.0
+  max_sim_time_s: 60.0

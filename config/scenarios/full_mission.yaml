@@ -1,13 +1,14 @@
 # SPEC 5.4: drive -> transform -> take off -> fly -> hover -> plan -> land on a slope -> fold ->
 # drive on. The ground is flat up to x = 10 m and rises at 30 deg beyond it (heading 0 = +x).
-# The robot lands facing downhill (yaw 180 deg) so it can drive on, forwards, back down to the
-# flat: a rear-wheel-driven car cannot climb 30 deg on mu = 0.9 (the traction needed, m g
-# sin 30 = 0.5 m g, exceeds mu times the rear axle load, about 0.45 m g).
+# The robot drives 5 m, unfolds and takes off, flies to a hover point 3 m before the touchdown
+# point and 3 m above the flat (the approach the landing planner needs on a steep slope: straight
+# down onto 30 deg the uphill wheels would touch first), lands facing uphill, folds its arms
+# (unlock-fold-lock, rear pair first) and drives on up the slope.
 name: full_mission
 description: >-
-  Full land-air mission on a 30 deg slope: drive 5 m, unfold and take off, fly onto the slope,
-  hover, plan and land (jerk-limited trajectory, then the landing controller), fold and drive
-  back down to the flat.
+  Full land-air mission on a 30 deg slope: drive 5 m, unfold and take off, fly towards the
+  slope, hover, plan and land (jerk-limited trajectory, then the landing controller), fold and
+  drive on up the slope.
 kind: mission
 controllers: [fusion, pid]
 seed: 1
@@ -31,22 +32,20 @@ mission:
   - goal: TAKEOFF
     altitude: 2.0
   - goal: FLY_TO
-    target: [13.0, 0.0]          # z: the slope height there (1.73 m); altitude above it
-    altitude: 2.5
-    yaw_deg: 180.0
-  - goal: HOVER                  # hold until the LAND goal replaces it
-    hover_time: 0.0
+    target: [10.0, 0.0]          # z: the ground height there; altitude above it
+    altitude: 3.0
+  - goal: HOVER                  # hold 1 s (ends by itself; the LAND goal follows)
+    hover_time: 1.0
   - goal: LAND
     target: [13.0, 0.0]          # touchdown point on the slope (z and slope from the terrain)
-    yaw_deg: 180.0
-    after_s: 2.0
-  - goal: DRIVE_TO               # fold (unlock-fold-lock) and drive on, down to the flat
-    target: [7.0, 0.0]
-    yaw_deg: 180.0
-    speed: 1.0
+    after_s: 1.0
+  - goal: DRIVE_TO               # fold (unlock-fold-lock) and drive on up the slope
+    target: [14.5, 0.0]
+    speed: 0.5
 limits:
-  max_sim_time_s: 200.0
+  max_sim_time_s: 150.0
   wall_timeout_s: 1800.0
   stall_timeout_s: 30.0
+  tail_s: 2.0
 metrics:
   settle_window_s: 5.0

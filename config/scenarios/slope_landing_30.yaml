@@ -1,4 +1,8 @@
-# SPEC 5.1, 30 deg slope: take off on the flat, fly over the slope, hover, land on it.
+# SPEC 5.1, 30 deg slope: take off on the flat, hover 3 m above the ground 3 m before the
+# touchdown point (downhill of it, facing uphill), then land on the slope. The slope rises along
+# +x from x = 3 m; the touchdown point (5, 0) is 2 m up the slope. A vertical descent straight
+# down onto a 30 deg slope is infeasible for the planner (the uphill wheels would touch first),
+# hence the approach from the side.
 name: slope_landing_30
 description: Slope landing on 30 deg, fusion controller vs cascade PID, no disturbance.
 kind: landing
@@ -6,20 +10,21 @@ controllers: [fusion, pid]
 seed: 0
 terrain:
   slope_deg: 30.0
-  slope_start_m: 2.0
+  slope_start_m: 3.0
 initial:
   arms: unfolded
 mission:
   - goal: TAKEOFF
-    altitude: 2.0
+    altitude: 3.0
   - goal: FLY_TO
-    target: [4.0, 0.0]
-    altitude: 2.0
+    target: [2.0, 0.0]
+    altitude: 3.0
   - goal: HOVER
-    hover_time: 0.0
+    hover_time: 1.0
   - goal: LAND
     label: land
-    target: [4.0, 0.0]
-    after_s: 2.0
+    target: [5.0, 0.0]
+    after_s: 1.0
 limits:
-  max_sim_time_s: 120.0
+  max_sim_time_s: 60.0
+  tail_s: 5.0

@@ -7,8 +7,9 @@ Backends:
   messages are then serialized (rclpy's CDR serializer, no middleware) into an MCAP file with
   the recorder's own writer, so the metrics come from a bag in every case.
 
-``execute_run(run, out_dir, backend)`` returns ``(row, data)``: the summary row
-(report.summary_row) and the BagData read back from the bag (None without one).
+``execute_run(run, out_dir, backend)`` returns ``(row, data, result)``: the summary row
+(report.summary_row), the BagData read back from the bag (None without one) and the backend's
+result object (mission.RunResult or pure_loop.PureResult).
 """
 import os
 
@@ -29,7 +30,7 @@ def execute_run(run, out_dir, backend='processes', say=print, with_viz=True, kil
         from landair_orchestra.compose import run_composed
         result = run_composed(run, out_dir, say=say, with_viz=with_viz)
     else:
-        from landair_orchestra.pure_loop import run_pure, write_bag
+        from landair_orchestra.pure_loop import run_pure
         result = run_pure(run, say=say)
         result.bag = write_bag(result, os.path.join(out_dir, f'{run.run_id}.mcap'))
         result.out_dir = out_dir
@@ -44,3 +45,58 @@ def execute_run(run, out_dir, backend='processes', say=print, with_viz=True, kil
             m = {'problems': [str(exc)]}
     row = summary_row(run, result, m, result.bag)
     return row, data, result
+
+
+# Topic, message of a StepRecord, in the order the nodes publish them within one step.
+def _record_messages(rec):
+    from landair_sim import conversions as sconv
+    from landair_sim import topics
+    out = rec.output
+    stamp = rec.state.header.stamp
+    yield topics.CLOCK, _clock(stamp)
+    yield topics.SERVO_FEEDBACK, sconv.servo_feedback_msg(out, stamp)
+    yield topics.ODOM, sconv.odometry_msg(out, stamp)
+    yield topics.IMU, sconv.imu_msg(out, stamp)
+    yield topics.JOINT_STATES, sconv.joint_state_msg(out, stamp)
+    yield topics.PLANT_STATE, rec.state
+    yield topics.MODE, rec.mode
+    yield topics.SERVO_COMMAND, rec.servo
+    if rec.trajectory is not None:
+        yield topics.TRAJECTORY, rec.trajectory
+    yield topics.PLANNER_STATUS, rec.status
+    yield topics.ACTUATOR_COMMAND, rec.command
+
+
+def _clock(stamp):
+    from rosgraph_msgs.msg import Clock
+    return Clock(clock=stamp)
+
+
+def write_bag(result, path):
+    """Write a pure run's messages into an MCAP file with the recorder's writer: the same file
+    layout as a recorded run (complete definitions, CDR from rclpy's serializer, log time = the
+    step's simulation time, the recorder's stats document). Returns the path."""
+    from rclpy.serialization import serialize_message
+
+    from landair_orchestra.orchestra import TOPIC_TYPES
+    from landair_sim.msgdefs import DefinitionSource
+    from landair_sim.recorder import (McapRecorder, RecorderConfig, qos_dict, qos_yaml,
+                                      resolve_output)
+    rec = McapRecorder(resolve_output(path, overwrite=True), RecorderConfig())
+    defs = DefinitionSource()
+    channels = {}
+    for topic, (msg_type, profile) in TOPIC_TYPES.items():
+        name = msg_type.__module__.split('.')[0] + '/msg/' + msg_type.__name__
+        text = defs.full_text(name)
+        channels[topic] = rec.add_channel(topic, name, text, qos_yaml([qos_dict(profile)]),
+                                          defs.type_hash(name))
+    for r in result.records:
+        ns = r.state.header.stamp.sec * 1_000_000_000 + r.state.header.stamp.nanosec
+        for topic, msg in _record_messages(r):
+            ch = channels[topic]
+            data = serialize_message(msg)
+            rec.count_received(ch.id, ch.layout.step_of(data))
+            rec.write(ch.id, data, ns, ns)
+    rec.close({'format': 'landair_record_stats/1', 'complete': True, 'source': 'pure_loop',
+               'topics': rec.topic_stats()})
+    return rec.paths.final

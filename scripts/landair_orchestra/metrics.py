@@ -62,6 +62,7 @@ PLANNER_STATUS = '/landair/planner_status'
 STATS_METADATA = 'landair_record_stats'
 # Topics whose messages answer one lockstep step each (header followed by uint64 step).
 STEP_TOPICS = (PLANT_STATE, MODE, SERVO_COMMAND, PLANNER_STATUS, ACTUATOR_COMMAND)
+READ_TOPICS = STEP_TOPICS + (TRAJECTORY, JOINT_STATES)
 MODE_NAMES = ('STATIC', 'TRANSFORM', 'DRIVE', 'TAKEOFF', 'FLYING', 'HOVERING',
               'TRAJECTORY_PLANNING', 'LANDING')
 ARMS = ('fl', 'fr', 'rl', 'rr')
@@ -156,9 +157,16 @@ def read_bag(path):
             for meta in reader.iter_metadata():
                 if meta.name == STATS_METADATA and 'json' in meta.metadata:
                     stats = json.loads(meta.metadata['json'])
-            for _, channel, message, msg in reader.iter_decoded_messages(log_time_order=False):
+            summary = reader.get_summary()
+            if summary is not None and summary.statistics is not None:
+                names = {cid: ch.topic for cid, ch in summary.channels.items()}
+                counts = {names[cid]: n for cid, n in
+                          summary.statistics.channel_message_counts.items() if cid in names}
+            # Only the topics the metrics need are decoded (others may use definitions this
+            # decoder cannot parse, e.g. action feedback types named Mission_FeedbackMessage).
+            for _, channel, message, msg in reader.iter_decoded_messages(
+                    topics=list(READ_TOPICS), log_time_order=False):
                 topic = channel.topic
-                counts[topic] = counts.get(topic, 0) + 1
                 if topic in steps:
                     steps[topic].append(int(msg.step))
                 if topic == PLANT_STATE:
@@ -538,7 +546,7 @@ def drop_report(data):
             issues.append(f"lost {st['lost']}")
         if st.get('received', 0) != st.get('written', 0):
             issues.append(f"received {st.get('received')} != written {st.get('written')}")
-        if st.get('step_gaps', 0):
+        if topic in STEP_TOPICS and st.get('step_gaps', 0):
             issues.append(f"{st['step_gaps']} step gaps")
         if st.get('written') is not None and st.get('written') != data.counts.get(topic, 0):
             issues.append(f"written {st['written']} != {data.counts.get(topic, 0)} in the file")

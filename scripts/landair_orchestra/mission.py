@@ -188,7 +188,7 @@ class RunResult:
 
 
 # Controller node parameter that selects the controller ('fusion' | 'pid').
-CONTROLLER_PARAMETER = 'controller'
+CONTROLLER_PARAMETER = 'mode'
 LOCKSTEP_CHAIN = ('plant', 'fsm', 'planner', 'controller')
 
 
@@ -197,7 +197,9 @@ def node_params(run):
     params = {n: run.node_params(n) for n in ('plant', 'fsm', 'planner', 'controller', 'viz',
                                               'record')}
     plant = params['plant']
-    params['plant'] = dict({'stepping': 'lockstep'}, **plant)
+    # resend_period: the plant starts last and steps only after its first re-send of state 0
+    # has been answered; 1.5 s leaves DDS discovery time (the FSM's state_timeout is 2 s).
+    params['plant'] = dict({'stepping': 'lockstep', 'resend_period': 1.5}, **plant)
     params['controller'] = dict({CONTROLLER_PARAMETER: run.controller}, **params['controller'])
     viz = {k: plant[k] for k in ('slope_deg', 'slope_heading', 'slope_start',
                                  'roughness_class', 'seed') if k in plant}
@@ -303,7 +305,7 @@ def _holds_until_replaced(goal):
 def run_goals(run, orchestra, client, say=print, start_rest=None):
     """Send the run's goals in order; returns (list of GoalResult, late start indices).
 
-    start_rest: callable started after the first goal is accepted (starts the controller)."""
+    start_rest: callable run once the first goal is accepted (waits for the stepping)."""
     mon = orchestra.monitor
     starts = mon.goal_starts
     results, late = [], []
@@ -454,18 +456,20 @@ def _attempt(run, out_dir, say, with_viz, kill, make_orchestra):
     return result
 
 
-# Topics the waiting stack re-publishes while the plant waits for the controller at step 0
-# (the plant re-sends state 0, the FSM and the planner their answers): the recorder must have
-# received each before the controller starts.
-PRE_START_TOPICS = (topics.CLOCK, topics.PLANT_STATE, topics.MODE, topics.SERVO_COMMAND,
-                    topics.PLANNER_STATUS)
+# The plant's topics: the recorder is primed with them (the plant starts last, see _run).
+PLANT_TOPICS = (topics.CLOCK, topics.PLANT_STATE, topics.ODOM, topics.IMU, topics.JOINT_STATES,
+                topics.SERVO_FEEDBACK, topics.DIAGNOSTICS)
+# Topics the recorder must have subscribed to (having discovered their publishers) before the
+# plant starts: the other lockstep participants' and the viz node's.
+PARTICIPANT_TOPICS = (topics.MODE, topics.SERVO_COMMAND, topics.PLANNER_STATUS, topics.TRAJECTORY,
+                      topics.ACTUATOR_COMMAND)
 STEP_TOPICS = (topics.PLANT_STATE, topics.MODE, topics.SERVO_COMMAND, topics.PLANNER_STATUS,
                topics.ACTUATOR_COMMAND)
 
 
-def _receiving(orch, topic_list):
+def _not_subscribed(orch, topic_list):
     stats = orch.recording_stats()
-    return [t for t in topic_list if stats.get(t, {}).get('received', 0) == 0]
+    return [t for t in topic_list if t not in stats]
 
 
 def _check_recording_start(orch):
@@ -480,33 +484,42 @@ def _check_recording_start(orch):
 
 
 def _run(run, orch, mon, specs, result, say, kill):
+    """The start sequence (module docstring of orchestra and README): recorder primed with the
+    plant's topics; fsm, planner, viz and controller; wait until the recorder has subscribed to
+    their topics (it has discovered them) and the action server is up; then the plant, which
+    cannot step before its first re-send of state 0 (resend_period after it starts) has been
+    answered by all three participants, by which time the recorder has matched it too."""
     limits = run.limits
     names = [s.name for s in specs]
     recording = 'record' in names
     if recording:
-        orch.prime_recorder(limits['ready_timeout_s'])
-    first = [n for n in names if n not in ('record', 'controller')]
-    orch.start(first)
+        orch.prime_recorder(limits['ready_timeout_s'],
+                            {t: TOPIC_TYPES[t] for t in PLANT_TOPICS})
+    orch.start([n for n in names if n not in ('record', 'plant')])
     client = MissionClient(orch)
     client.wait_until_ready(limits['ready_timeout_s'])
-    orch.spin_until(lambda: mon.mode is not None, limits['ready_timeout_s'],
-                    f'the latched {topics.MODE}')
     if recording:
-        orch.spin_until(lambda: not _receiving(orch, PRE_START_TOPICS), limits['ready_timeout_s'],
-                        'the recorder to receive ' + ', '.join(PRE_START_TOPICS))
-    say(f'stack ready, mode {mon.mode.name}; starting the controller and the mission')
+        wanted = [t for t in PARTICIPANT_TOPICS] + ([topics.MARKERS] if 'viz' in names else [])
+        orch.spin_until(lambda: not _not_subscribed(orch, wanted), limits['ready_timeout_s'],
+                        'the recorder to subscribe to ' + ', '.join(wanted))
+    orch.start(['plant'])
+    # The FSM answers state 0 (re-sent every resend_period until everyone has answered): from
+    # then on the FSM sees the plant, and a goal sent now is waiting before step 0 is integrated.
+    orch.spin_until(lambda: mon.mode is not None, limits['ready_timeout_s'],
+                    f'the FSM to answer the first plant state (the latched {topics.MODE})')
+    say(f'stack ready, mode {mon.mode.name}; starting the mission')
 
-    def start_controller():
-        orch.start(['controller'])
+    def started():
         orch.spin_until(lambda: mon.sim_time is not None and mon.sim_time > 0.0,
                         limits['ready_timeout_s'], 'the lockstep to start stepping')
         if recording:
-            orch.spin_until(lambda: not _receiving(orch, STEP_TOPICS), limits['ready_timeout_s'],
+            orch.spin_until(lambda: all(orch.recording_stats().get(t, {}).get('received', 0)
+                                        for t in STEP_TOPICS), limits['ready_timeout_s'],
                             'the recorder to receive every lockstep topic')
             _check_recording_start(orch)
     if kill is not None:
         _arm_kill(orch, mon, kill)
-    goals, late = run_goals(run, orch, client, say, start_rest=start_controller)
+    goals, late = run_goals(run, orch, client, say, start_rest=started)
     result.goals = goals
     result.late_starts = late
     if late:
@@ -522,9 +535,11 @@ def _run(run, orch, mon, specs, result, say, kill):
         # A node that died explains a failed goal better than the goal's reason.
         orch.check()
         return
-    # Settle: let the recording cover the end of the last goal.
-    end = mon.sim_time + 0.5
-    orch.spin_until(lambda: mon.sim_time >= end, limits['stall_timeout_s'], 'the final steps')
+    # The tail: record limits.tail_s simulated seconds after the last goal ended.
+    last = goals[-1]
+    end = (last.end_s if last.end_s is not None else mon.sim_time) + limits['tail_s']
+    orch.spin_until(lambda: mon.sim_time >= end - 1e-9, limits['wall_timeout_s'],
+                    f'the tail of {limits["tail_s"]:g} s after the last goal')
 
 
 def _arm_kill(orch, mon, kill):

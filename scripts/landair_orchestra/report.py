@@ -26,7 +26,8 @@ SUMMARY_KEYS = ('scenario', 'controller', 'slope_deg', 'disturbance_n', 'seed', 
                 'success', 'outcome', 'error', 'landing_time_s', 'landing_offset_m',
                 'landing_offset_horizontal_m', 'max_pitch_osc_deg', 'pitch_settle_s',
                 'max_suspension_stroke_m', 'suspension_settle_s', 'touchdown_vz_mps',
-                'touchdown_vn_mps', 'final_pitch_deg', 'final_tilt_deg',
+                'touchdown_vn_mps', 'final_pitch_deg', 'final_tilt_deg', 't_plan_s',
+                't_touchdown_s', 't_window_end_s', 'planned_touchdown',
                 'motor_vertical_disp_mm', 'motor_vertical_disp_each_mm',
                 'centre_pitch_std_deg', 'centre_roll_std_deg', 'drive_mean_speed_mps', 'bag',
                 'run_id', 'mode_sequence', 'dropped', 'late_starts', 'goals', 'sim_time_s',
@@ -165,7 +166,8 @@ def _landing_series(data, row):
         if not entries:
             return None
         t_plan = entries[-1]
-    sel = data.t >= t_plan
+    t_end = _num(row.get('t_window_end_s'))
+    sel = (data.t >= t_plan) & (data.t <= (t_end if math.isfinite(t_end) else math.inf))
     if sel.sum() < 2:
         return None
     n = data.terrain_normal[sel]
@@ -278,9 +280,11 @@ def plot_motor_displacement(path, rows, runs=()):
     ax = axes[0][0]
     slopes = sorted({r['slope_deg'] for r in drive_rows})
     for j, arms in enumerate(('folded', 'unfolded')):
-        vals = [np.nanmean([_num(r['motor_vertical_disp_mm']) for r in drive_rows
-                            if r['slope_deg'] == s and r['arms'] == arms] or [np.nan])
-                for s in slopes]
+        vals = []
+        for s in slopes:
+            got = [_num(r['motor_vertical_disp_mm']) for r in drive_rows
+                   if r['slope_deg'] == s and r['arms'] == arms]
+            vals.append(float(np.mean(got)) if got else np.nan)
         ax.bar(np.arange(len(slopes)) + (j - 0.5) * 0.38, vals, 0.36, label=f'arms {arms}')
     ax.set_xticks(np.arange(len(slopes)), [f'{s:g} deg' for s in slopes])
     ax.set_ylabel('mean motor vertical displacement [mm]')
@@ -332,8 +336,6 @@ def write_report(out_dir, title, rows, bags=None, terrain_fns=None, command='', 
     os.makedirs(out_dir, exist_ok=True)
     write_summary(out_dir, rows, {'title': title, 'command': command})
     plots = []
-    landing_rows = [r for r in rows if r['scenario'] and math.isfinite(_num(
-        r.get('landing_time_s'))) or r.get('landing_time_s') is not None]
     # Time-series plots: per (scenario, slope, disturbance), the first seed of each controller.
     shown = {}
     for r in rows:
@@ -361,7 +363,6 @@ def write_report(out_dir, title, rows, bags=None, terrain_fns=None, command='', 
                 is not None]
         plots.append(plot_motor_displacement(os.path.join(out_dir, 'motor_displacement.png'),
                                              rows, runs))
-    del landing_rows
     groups = aggregate(rows)
     lines = [f'# {title}', '',
              f'Generated {datetime.datetime.now().isoformat(timespec="seconds")}'
@@ -399,6 +400,5 @@ def write_report(out_dir, title, rows, bags=None, terrain_fns=None, command='', 
 
 def _definitions_markdown():
     doc = bagmetrics.__doc__
-    start = doc.index('Definitions')
-    body = doc[start:].split('\n', 1)[1]
+    body = doc[doc.index('Definitions'):]
     return '\n'.join(ln[2:] if ln.startswith('  ') else ln for ln in body.splitlines())

@@ -23,7 +23,7 @@ Schema (units in the key names; defaults in ``SCHEMA``):
     disturbance: {force_n, start_s | start_at: <goal label>, duration_s}
     mission: [goal, ...]           # see GOAL_SCHEMA
     sweep:   {slope_deg: [..], disturbance_n: [..], seeds: N | [..], arms: [..]}
-    limits:  {max_sim_time_s, wall_timeout_s, ready_timeout_s, stall_timeout_s}
+    limits:  {max_sim_time_s, wall_timeout_s, ready_timeout_s, stall_timeout_s, tail_s}
     metrics: {settle_window_s, pitch_band_deg, stroke_band_m, drive_skip_s}
     record:  {enabled, compression}
     node_parameters: {plant: {..}, fsm: {..}, planner: {..}, controller: {..}, viz: {..},
@@ -119,6 +119,7 @@ SECTIONS = {
         'wall_timeout_s': F('float', 1800.0, 1.0, 1e6, unit='s'),
         'ready_timeout_s': F('float', 60.0, 1.0, 3600.0, unit='s'),
         'stall_timeout_s': F('float', 20.0, 0.5, 3600.0, unit='s (wall)'),
+        'tail_s': F('float', 5.0, 0.0, 600.0, unit='s recorded after the last goal ended'),
     },
     'metrics': {
         'settle_window_s': F('float', 5.0, 0.5, 600.0, unit='s'),

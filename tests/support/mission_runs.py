@@ -1,0 +1,43 @@
+"""The short full mission that the mission and pure-loop tests share (run once per session).
+
+``short_mission()`` is config/scenarios/full_mission.yaml on a 10 deg slope with shorter
+distances: drive 2 m, unfold and take off to 2 m, fly 2.5 m towards the slope, hover 0.5 s,
+land 0.5 m up the slope, fold and drive 0.8 m on. ``mission_run(controller, root)`` runs it once
+per controller with the real executables as separate processes (cached for the session).
+"""
+import copy
+import functools
+import os
+
+import yaml
+
+from landair_orchestra.scenario import parse_scenario, scenario_dir
+
+SLOPE_DEG = 10.0
+
+
+def short_mission():
+    with open(os.path.join(scenario_dir(), 'full_mission.yaml'), encoding='utf-8') as f:
+        data = yaml.safe_load(f)
+    data = copy.deepcopy(data)
+    data['name'] = 'short_mission'
+    data['terrain'].update(slope_deg=SLOPE_DEG, slope_start_m=6.0)
+    data['mission'] = [
+        {'goal': 'DRIVE_TO', 'target': [2.0, 0.0], 'speed': 1.5},
+        {'goal': 'TAKEOFF', 'altitude': 2.0},
+        {'goal': 'FLY_TO', 'target': [4.0, 0.0], 'altitude': 2.0},
+        {'goal': 'HOVER', 'hover_time': 0.5},
+        {'goal': 'LAND', 'target': [6.5, 0.0], 'after_s': 0.5},
+        {'goal': 'DRIVE_TO', 'target': [7.3, 0.0], 'speed': 0.5},
+    ]
+    data['limits'] = {'max_sim_time_s': 90.0, 'stall_timeout_s': 30.0, 'tail_s': 1.0}
+    return parse_scenario(data, 'tests/support/mission_runs.py')
+
+
+@functools.lru_cache(maxsize=None)
+def mission_run(controller, root):
+    """(RunSpec, RunResult) of the short mission with ``controller``, processes backend."""
+    from landair_orchestra.mission import run_stack
+    run = short_mission().runs(controllers=[controller])[0]
+    result = run_stack(run, os.path.join(root, run.run_id), say=print)
+    return run, result

@@ -1,0 +1,148 @@
+"""The pure-core loop reproduces a lockstep ROS run, and the pure modules need no rclpy.
+
+The ROS run is the short full mission with the fusion controller (tests/support/mission_runs.py,
+shared with test_mission.py: it runs once per session). The pure loop runs the same RunSpec with
+the same core objects; every recorded PlantState of the ROS run (each step once) must equal the
+pure loop's state of that step bit for bit (float64 goes through CDR unchanged and lockstep makes
+the run deterministic), and so must the FSM modes and the controller's commands.
+"""
+import dataclasses
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+from landair_orchestra.pure_loop import FSM_NODE_DEFAULTS, PureLoopError, run_pure
+from support.mission_runs import mission_run, short_mission
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+FIELDS = ('position', 'quaternion', 'velocity_world', 'angular_velocity', 'arm_fold_angle',
+          'lock_pin', 'suspension_stroke', 'tire_normal_force', 'wheel_contact', 'rotor_z',
+          'height_above_ground')
+
+
+@pytest.fixture(scope='module')
+def both(tmp_path_factory):
+    root = str(tmp_path_factory.getbasetemp() / 'missions')
+    run, result = mission_run('fusion', root)
+    assert result.bag, result.error
+    pure = run_pure(run, say=lambda text: None)
+    return run, result, pure
+
+
+def _pure_series(pure):
+    recs = pure.records
+    st = [r.state for r in recs]
+    return {
+        'step': np.array([m.step for m in st]),
+        'position': np.array([[m.pose.position.x, m.pose.position.y, m.pose.position.z]
+                              for m in st]),
+        'quaternion': np.array([[m.pose.orientation.x, m.pose.orientation.y,
+                                 m.pose.orientation.z, m.pose.orientation.w] for m in st]),
+        'velocity_world': np.array([[m.velocity_world.x, m.velocity_world.y,
+                                     m.velocity_world.z] for m in st]),
+        'angular_velocity': np.array([[m.twist.angular.x, m.twist.angular.y,
+                                       m.twist.angular.z] for m in st]),
+        'arm_fold_angle': np.array([list(m.arm_fold_angle) for m in st]),
+        'lock_pin': np.array([list(m.lock_pin) for m in st]),
+        'suspension_stroke': np.array([list(m.suspension_stroke) for m in st]),
+        'tire_normal_force': np.array([list(m.tire_normal_force) for m in st]),
+        'wheel_contact': np.array([list(m.wheel_contact) for m in st]),
+        'rotor_z': np.array([[p.z for p in m.rotor_position] for m in st]),
+        'height_above_ground': np.array([m.height_above_ground for m in st]),
+        'mode': np.array([r.mode.mode for r in recs]),
+        'command': np.array([list(r.command.rotor_speed) + [r.command.drive_torque,
+                                                            r.command.wheel_speed,
+                                                            r.command.steering_angle,
+                                                            r.command.brake] for r in recs]),
+    }
+
+
+def _bag_commands(path):
+    """{step: (rotor speeds..., torque, wheel speed, steering, brake)} of the ROS bag."""
+    out = {}
+    with open(path, 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _, _, _, m in reader.iter_decoded_messages(topics=['/landair/actuator_command']):
+            out.setdefault(int(m.step), list(m.rotor_speed) + [
+                m.drive_torque, m.wheel_speed, m.steering_angle, m.brake])
+    return out
+
+
+def test_pure_loop_reproduces_the_lockstep_ros_run_bit_for_bit(both):
+    from landair_orchestra.metrics import read_bag
+    run, result, pure = both
+    ros = read_bag(result.bag)
+    p = _pure_series(pure)
+    # Every ROS step the pure loop also reached (the ROS recording runs a little longer).
+    common = np.intersect1d(ros.step, p['step'])
+    assert len(common) > 0.95 * len(p['step']), (len(common), len(p['step']))
+    ri = np.searchsorted(ros.step, common)
+    pi = np.searchsorted(p['step'], common)
+    worst = {}
+    for name in FIELDS:
+        a = np.asarray(getattr(ros, name))[ri]
+        b = p[name][pi]
+        worst[name] = float(np.max(np.abs(a.astype(float) - b.astype(float))))
+    assert all(v == 0.0 for v in worst.values()), f'largest differences: {worst}'
+    modes = ros.mode_at(ros.t[ri])
+    assert np.array_equal(modes, p['mode'][pi])
+    cmds = _bag_commands(result.bag)
+    ros_cmd = np.array([cmds[int(k)] for k in common if int(k) in cmds])
+    pure_cmd = p['command'][pi][[int(k) in cmds for k in common]]
+    assert len(ros_cmd) == len(common)
+    assert np.array_equal(ros_cmd, pure_cmd)
+    # The same mission outcome, goal by goal, with the same simulated start times.
+    assert pure.outcome == result.outcome
+    assert [(g.type, g.outcome, g.start_s) for g in pure.goals] == [
+        (g.type, g.outcome, g.start_s) for g in result.goals]
+
+
+def test_the_pure_loop_builds_the_nodes_default_configurations():
+    from landair_control import controller_node, planner_node
+    from landair_control.closed_loop import planner_config_for
+    from landair_control.controller import ControllerConfig
+    from landair_control.lqr import LqrConfig
+    from landair_fsm import fsm_node
+    from landair_sim.params import load_plant_params
+    params = load_plant_params()
+    values = {p.name: p.default for p in planner_node.PARAMS}
+    lists = {name: tuple(default) for name, default, _ in planner_node.LIST_PARAMS}
+    lists.update({name: tuple(default) for name, default, _ in planner_node.MODE_PARAMS})
+    assert planner_node.planner_config_from(values, lists, params) == planner_config_for(params)
+    for kind in ('fusion', 'pid'):
+        values = {p.name: p.default for p in controller_node.BASE_PARAMS
+                  + controller_node.CONTROLLER_PARAMS + controller_node.CASCADE_PARAMS
+                  + controller_node.LQR_PARAMS}
+        values['mode'] = kind
+        node_cfg = controller_node.controller_config_from(values, LqrConfig().heights)
+        assert node_cfg == ControllerConfig(kind=kind)
+    node_defaults = {p.name: p.default for p in fsm_node.NODE_PARAMS}
+    for name, value in FSM_NODE_DEFAULTS.items():
+        assert node_defaults[name] == value, name
+
+
+def test_unsupported_overrides_are_refused_by_name():
+    scenario = short_mission()
+    run = scenario.runs(controllers=['pid'])[0]
+    params = dict(run.params)
+    params['controller'] = (('cascade.position.kp', 2.0),)
+    bad = dataclasses.replace(run, params=tuple(params.items()))
+    with pytest.raises(PureLoopError, match='cascade.position.kp'):
+        run_pure(bad, say=lambda text: None)
+
+
+def test_pure_modules_import_without_rclpy():
+    code = ('import sys; sys.modules["rclpy"] = None\n'
+            'import landair_orchestra.scenario, landair_orchestra.metrics, '
+            'landair_orchestra.report, landair_orchestra.pure_loop\n'
+            'print("ok")')
+    env = dict(os.environ)
+    env['PYTHONPATH'] = os.path.join(ROOT, 'scripts') + os.pathsep + env.get('PYTHONPATH', '')
+    proc = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                          env=env, timeout=120)
+    assert proc.returncode == 0 and 'ok' in proc.stdout, proc.stderr
