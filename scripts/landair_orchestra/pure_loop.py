@@ -71,6 +71,8 @@ def fsm_node_defaults():
         return dict(FSM_NODE_DEFAULTS)
     table = {p.name: p.default for p in NODE_PARAMS}
     return {name: table[name] for name in FSM_NODE_DEFAULTS}
+
+
 PLANNING_MODES = (Mode.TRAJECTORY_PLANNING, Mode.LANDING)
 
 
