@@ -91,3 +91,8 @@ plant:
       rotational_damping: 0.5        # estimate: linear rotational damping, all axes
       drag_coefficient: 0.9          # estimate: bluff body c_w
       frontal_area: 0.26             # estimate: 0.552 m height x 0.47 m width
+    contact:
+      stiffness: 100000.0            # estimate: body/hub penalty spring per point, 0.5 mm under a quarter of the weight, 200 rad/s at the smallest effective point mass (2.5 kg)
+      damping: 1000.0                # estimate: ~0.7 of critical for the body on four corners, 0.4 of the explicit limit at the smallest effective point mass
+      friction_factor: 0.8           # estimate: body shell / motor bell on ground slides easier than rubber (times the terrain friction)
+      friction_speed: 0.01           # estimate: regularization speed of the Coulomb friction (raised per point for explicit stability, see plant.py)

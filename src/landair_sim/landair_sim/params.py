@@ -1,7 +1,8 @@
 """Typed, validated parameters of the coupled land-air plant (SPEC sections 1-2). Pure: no rclpy.
 
 `PlantParams` is a frozen dataclass made of frozen sub-dataclasses (``body``, ``arms``,
-``rotors``, ``chassis``, ``tires``, ``suspension``, ``servos``, ``aero``) plus ``gravity``. Every
+``rotors``, ``chassis``, ``tires``, ``suspension``, ``servos``, ``aero``, ``contact``) plus
+``gravity``. Every
 field carries an allowed range in its metadata and is checked in ``__post_init__``; a value outside
 its range raises `ParameterError` naming the dotted parameter and the range. Numbers from the
 paper's Table I are marked ``# paper Table I`` in config/plant.yaml, all others ``# estimate``.
@@ -260,9 +261,23 @@ class AeroParams:
         _validate(self, 'aero.')
 
 
+@dataclasses.dataclass(frozen=True)
+class ContactParams:
+    """Rigid-body contact of the body box corners and the rotor hubs with the terrain: a
+    penalty spring-damper along the terrain normal per point, regularized Coulomb friction."""
+    stiffness: float = _p(1.0e5, 1e3, 1e7, 'N/m')
+    damping: float = _p(1000.0, 0.0, 1e5, 'N s/m')
+    friction_factor: float = _p(0.8, 0.0, 2.0, '1')
+    friction_speed: float = _p(0.01, 1e-4, 1.0, 'm/s')
+
+    def __post_init__(self):
+        _validate(self, 'contact.')
+
+
 _SECTIONS = (('body', BodyParams), ('arms', ArmParams), ('rotors', RotorParams),
              ('chassis', ChassisParams), ('tires', TireParams),
-             ('suspension', SuspensionParams), ('servos', ServoParams), ('aero', AeroParams))
+             ('suspension', SuspensionParams), ('servos', ServoParams), ('aero', AeroParams),
+             ('contact', ContactParams))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -276,6 +291,7 @@ class PlantParams:
     suspension: SuspensionParams = dataclasses.field(default_factory=SuspensionParams)
     servos: ServoParams = dataclasses.field(default_factory=ServoParams)
     aero: AeroParams = dataclasses.field(default_factory=AeroParams)
+    contact: ContactParams = dataclasses.field(default_factory=ContactParams)
     gravity: float = _p(9.81, 0.01, 30.0, 'm/s^2')
 
     def __post_init__(self):

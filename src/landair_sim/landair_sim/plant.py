@@ -28,6 +28,19 @@ Model (every parameter in landair_sim.params, units there):
   of mass by < 5 mm). The tire is a spring-damper between wheel and terrain along the terrain
   normal, normal force k_t delta + c_t delta' >= 0, zero when the wheel is off the ground; the
   whole tire force acts at the contact point, its component along the strut also on the stroke.
+  A wheel is in contact (wheel_contact) while its tire normal force is positive.
+- Body contact: the eight corners of the body box (params.body length x width x height about
+  the chassis origin) and the four rotor hubs are penalty contact points against the terrain
+  height field: penetration along the local terrain normal, normal force k pen - c v_n >= 0
+  (params.contact), regularized Coulomb friction -mu fn v_t / sqrt(|v_t|^2 + eps^2) with mu =
+  contact.friction_factor * terrain friction and eps = max(contact.friction_speed, mu fn dt /
+  m_lim) (m_lim: a lower bound of the body's effective mass at any contact point, so the
+  viscous slope of the friction stays inside the explicit step's stability limit; at rest on
+  a slope the regularization lets the body creep at ~eps tan(slope) / mu). The forces act on
+  the rigid body (also for a hub on an unlocked arm; the arm's own joint does not feel them).
+  Cost: one bounding-box test of all twelve points against the terrain's bounding planes
+  (Terrain.bounding_planes) per step; the points are checked one by one only when the box
+  reaches below a plane, so flight and driving upright pay a few float operations.
 - Rotors: T = c_T Omega^2 * ground-effect ratio (landair_sim.aero, per rotor from its own height
   above the terrain below it and the horizontal speed), Q = c_Q Omega^2, first-order lag to the
   command limited by the motor torque (|Q + J_r Omega'| <= motor_torque_max), reaction torque
@@ -74,6 +87,10 @@ DRIVE_WHEEL_SPEED = 1
 FOLD_SLACK = 1e-9
 # rad, arm motion after which the arm-dependent geometry is recomputed (see _refresh_geometry)
 GEOMETRY_TOLERANCE = 0.01
+# rad, largest tilt of body z from the terrain normal that counts as upright: beyond the
+# static tipping angles on the wheels (atan(half track / ride height) ~ 33 deg sideways,
+# ~ 43 deg over the front axle) a robot cannot come back onto its wheels by itself
+UPRIGHT_TILT = math.radians(45.0)
 
 
 def _vec(value, n, name, dtype=float):
@@ -203,7 +220,11 @@ class PlantOutput:
     total_mass kg; disturbance_force (3,) N world; disturbance_torque (3,) N m body; roll, pitch,
     yaw rad (ZYX Euler, output only); pin_engaged, pin_retracted, fold_saturated (4,) bool; extra:
     arm_tilt_angle, arm_tilt_rate, arm_tilt_servo_torque (4,), wheel_position (4,3) m world
-    (wheel centres).
+    (wheel centres); body_contact bool (a body box corner or a rotor hub presses on the
+    terrain), body_contact_force N (magnitude of the total body/hub contact force, normal and
+    friction); tilt rad (angle between body z and the terrain normal under the CoM, 0..pi);
+    upright bool (tilt < UPRIGHT_TILT). Body contact and the tire forces are those of the last
+    physics step.
     """
     t: float
     step: int
@@ -247,6 +268,10 @@ class PlantOutput:
     arm_tilt_rate: np.ndarray
     arm_tilt_servo_torque: np.ndarray
     wheel_position: np.ndarray
+    body_contact: bool
+    body_contact_force: float
+    tilt: float
+    upright: bool
 
 
 def _quat_from_matrix(m):
@@ -274,6 +299,18 @@ def _rot(q):
     return [[1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w)],
             [2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w)],
             [2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y)]]
+
+
+def _point_mass_bound(mass, inertia, points):
+    """kg, a lower bound of the effective mass of the rigid body at any of the points in any
+    direction, 1 / (1/m + r_max^2 / lambda_min(I)), with lambda_min bounded from below by
+    Gershgorin's circles (eigenvalues by numpy only if that bound is not positive)."""
+    lam = min(inertia[i][i] - sum(abs(inertia[i][j]) for j in range(3) if j != i)
+              for i in range(3))
+    if lam <= 0.0:
+        lam = float(np.linalg.eigvalsh(np.array(inertia))[0])
+    r2 = max(x * x + y * y + z * z for x, y, z in points)
+    return 1.0 / (1.0 / mass + r2 / lam)
 
 
 class Plant:
@@ -309,6 +346,21 @@ class Plant:
                 f'suspension and stop springs, {stiff:.0f} rad/s): need omega*dt <= 1, i.e. '
                 f'physics_rate_hz >= {stiff:.0f}')
         self._setup_constants()
+        # body contact: spring and damper on the smallest effective point mass (both arm
+        # configurations) must also be resolved by the explicit step
+        cp = params.contact
+        for arms in ((0.0,) * 4, params.folded_angles):
+            cfg = geometry.arm_configuration(params, np.array(arms))
+            pts = [tuple(np.array(c) - cfg.com) for c in self._corners]
+            pts += [tuple(r) for r in cfg.rotor_positions]
+            m_lim = _point_mass_bound(params.mass, cfg.inertia.tolist(), pts)
+            w_b = math.sqrt(cp.stiffness / m_lim)
+            if w_b * self.dt_physics > 1.0 or cp.damping * self.dt_physics / m_lim > 1.0:
+                raise ValueError(
+                    f'physics_rate_hz = {fp} Hz is too low for the body contact (contact.'
+                    f'stiffness = {cp.stiffness} N/m, contact.damping = {cp.damping} N s/m on '
+                    f'{m_lim:.2f} kg): need sqrt(k/m)*dt <= 1 and c*dt/m <= 1, i.e. '
+                    f'physics_rate_hz >= {max(w_b, cp.damping / m_lim):.0f}')
         self.reset()
 
     # ------------------------------------------------------------------ set-up
@@ -326,6 +378,12 @@ class Plant:
         self._v_i = p.hover_induced_velocity
         self._rotor_alpha = 1.0 - math.exp(-self.dt_physics / p.rotors.motor_time_constant)
         self._spin = list(p.rotors.spin_direction)
+        self._planes = self.terrain.bounding_planes()
+        # body box corners in the chassis frame (footprint length x width, body height)
+        hx, hy, hz = p.body.length / 2.0, p.body.width / 2.0, p.body.height / 2.0
+        self._box_half = (hx, hy, hz)
+        self._corners = [(sx * hx, sy * hy, sz * hz)
+                         for sx in (1.0, -1.0) for sy in (1.0, -1.0) for sz in (1.0, -1.0)]
         # arm-independent mass moment (chassis frame): body cuboid at the origin, unsprung
         # masses at the wheel centres with the struts fully extended
         self._pivots = geometry.pivot_positions_chassis(p).tolist()
@@ -385,6 +443,18 @@ class Plant:
         self._rp = [[t[0] - com[0], t[1] - com[1], t[2] - com[2]] for t in tips]
         self._ra = axes
         self._wa = [[a[0] - com[0], a[1] - com[1], a[2] - com[2]] for a in self._attach]
+        # body contact points relative to the CoM: the body box corners and the rotor hubs,
+        # and their bounding box (centre, half extents) for the quick all-clear test
+        # (the points themselves are listed only when needed: _contact_points)
+        self._com = com
+        self._cpts = None
+        box = []
+        for k, half in enumerate(self._box_half):
+            vals = [r[k] for r in self._rp]
+            lo = min(min(vals), -half - com[k])
+            hi = max(max(vals), half - com[k])
+            box.append((0.5 * (lo + hi), 0.5 * (hi - lo)))
+        self._cbox = tuple(b[0] for b in box), tuple(b[1] for b in box)
         hx, hy = p.body.length / 2.0, p.body.width / 2.0
         xs = [hx, -hx] + [t[0] for t in tips]
         ys = [hy, -hy] + [t[1] for t in tips]
@@ -435,6 +505,7 @@ class Plant:
         inertia = [[l00 + tr - s00, i01, i02], [i01, l11 + tr - s11, i12],
                    [i02, i12, l22 + tr - s22]]
         self._I = inertia
+        self._m_lim = _point_mass_bound(m, inertia, self._contact_points())
         # body-z translation + rotation block of the mass matrix with the strokes eliminated:
         # [[m - 4 m_u, -m_u sum(c_i)^T], [-m_u sum(c_i), I - m_u sum(c_i c_i^T)]],
         # c_i = r_i x z = (y_i, -x_i, 0)
@@ -449,6 +520,22 @@ class Plant:
              [mu * sx, inertia[1][0] + mu * sxy, inertia[1][1] - mu * sxx, inertia[1][2]],
              [0.0, inertia[2][0], inertia[2][1], inertia[2][2]]]
         self._Kinv = np.linalg.inv(np.array(k)).tolist()
+
+    def _contact_points(self):
+        """The 12 body contact points (x, y, z) m, body frame relative to the CoM: the body box
+        corners (+-x, +-y, +-z in that order of nesting), then the rotor hubs FL, FR, RL, RR."""
+        if self._cpts is None:
+            c0, c1, c2 = self._com
+            cpts = [(x - c0, y - c1, z - c2) for x, y, z in self._corners]
+            cpts += [tuple(r) for r in self._rp]
+            self._cpts = cpts
+        return self._cpts
+
+    def contact_points_body(self):
+        """(12,3) m: the body contact points in the body frame relative to the centre of mass,
+        for the current arm configuration: the eight body box corners (x, y, z signs nested
+        + before -), then the four rotor hubs FL, FR, RL, RR."""
+        return np.array(self._contact_points())
 
     def _lock_positions(self, i):
         return ((0.0, 0.0), (self._folded[i], self._folded_tilt[i]))
@@ -517,6 +604,8 @@ class Plant:
         self._wheel_int = 0.0
         self._fn = [0.0] * 4
         self._contact = [False] * 4
+        self._body_contact = False
+        self._body_force = 0.0
         self._servo_tau = [0.0] * 4
         self._tilt_tau = [0.0] * 4
         self._dist_f = [0.0] * 3
@@ -714,6 +803,16 @@ class Plant:
         q_l = [0.0] * 4
         ((k00, k01, k02, k03), (k10, k11, k12, k13), (k20, k21, k22, k23),
          (k30, k31, k32, k33)) = self._Kinv
+        # body contact: points (body, rel. CoM), their bounding box, the terrain's planes
+        planes = self._planes
+        # Terrain.bounding_planes: the flat plane first, then the ramp's (if any)
+        flat_top = planes[0][2]
+        ramp = planes[1] if len(planes) > 1 else None
+        (bbx, bby, bbz), (bhx, bhy, bhz) = self._cbox
+        cpar = P.contact
+        kb, cb_ = cpar.stiffness, cpar.damping
+        fric_b, eps_b = cpar.friction_factor, cpar.friction_speed
+        eps_gain = dt / self._m_lim
         for _ in range(n_sub):
             # rotation matrix body -> world
             xx, yy, zz = qx * qx, qy * qy, qz * qz
@@ -875,7 +974,9 @@ class Plant:
                 fn = k_t * pen - c_tire * vn
                 if fn < 0.0:
                     fn = 0.0
-                contact[i] = True
+                # in contact while the compressed tire pushes (not while it lifts off faster
+                # than it springs back)
+                contact[i] = fn > 0.0
                 fn_out[i] = fn
                 # wheel heading in the world, projected on the terrain plane
                 cs, sn = heading[i]
@@ -884,7 +985,28 @@ class Plant:
                 fz_ = r20 * cs + r21 * sn
                 fdn = fx_ * nx + fy_ * ny + fz_ * nz
                 lx, ly, lz = fx_ - fdn * nx, fy_ - fdn * ny, fz_ - fdn * nz
-                ln = 1.0 / sqrt(lx * lx + ly * ly + lz * lz)
+                ln = lx * lx + ly * ly + lz * lz
+                if ln < 1e-12:
+                    # wheel heading along the terrain normal (robot on its nose or tail): the
+                    # tire presses with its side, no rolling direction, normal force only
+                    fwx += fn * nx
+                    fwy += fn * ny
+                    fwz += fn * nz
+                    cpx, cpy, cpz = rcx - rw * nx, rcy - rw * ny, rcz - rw * nz
+                    mwx += fn * (cpy * nz - cpz * ny)
+                    mwy += fn * (cpz * nx - cpx * nz)
+                    mwz += fn * (cpx * ny - cpy * nx)
+                    qi += fn * (nx * e0 + ny * e1 + nz * e2)
+                    fx_w[i] = 0.0
+                    tl[i] = None
+                    ub[i] = 0.0
+                    yb[i] = 0.0
+                    q_l[i] = qi
+                    q_sum += qi
+                    qc_x += ay * qi
+                    qc_y -= ax * qi
+                    continue
+                ln = 1.0 / sqrt(ln)
                 lx, ly, lz = lx * ln, ly * ln, lz * ln
                 tx, ty, tz = ny * lz - nz * ly, nz * lx - nx * lz, nx * ly - ny * lx
                 vlong = vcx * lx + vcy * ly + vcz * lz
@@ -934,6 +1056,72 @@ class Plant:
                          rcx * ly - rcy * lx, e0 * lx + e1 * ly + e2 * lz)
                 tt[i] = (tx, ty, tz, rcy * tz - rcz * ty, rcz * tx - rcx * tz,
                          rcx * ty - rcy * tx, e0 * tx + e1 * ty + e2 * tz)
+            # ---- body box corners and rotor hubs against the terrain (penalty contact). First
+            # the bounding box of all points against the terrain's bounding planes: nothing
+            # below any plane means nothing touches (flight, and upright on the wheels).
+            bcx_ = bcy_ = bcz_ = 0.0
+            n_body = 0
+            # lowest box corner above the flat plane (z = top), then above the ramp's plane
+            oz = pz + r20 * bbx + r21 * bby + r22 * bbz
+            clear = oz - flat_top > ((r20 if r20 > 0.0 else -r20) * bhx
+                                     + (r21 if r21 > 0.0 else -r21) * bhy
+                                     + (r22 if r22 > 0.0 else -r22) * bhz)
+            if clear and ramp is not None:
+                pa, pb, pc = ramp
+                g0 = r20 - pa * r00 - pb * r10
+                g1 = r21 - pa * r01 - pb * r11
+                g2 = r22 - pa * r02 - pb * r12
+                ox = px + r00 * bbx + r01 * bby + r02 * bbz
+                oy = py + r10 * bbx + r11 * bby + r12 * bbz
+                clear = oz - pa * ox - pb * oy - pc > (
+                    (g0 if g0 > 0.0 else -g0) * bhx + (g1 if g1 > 0.0 else -g1) * bhy
+                    + (g2 if g2 > 0.0 else -g2) * bhz)
+            if not clear:
+                for cbx, cby, cbz in self._contact_points():
+                    rx = r00 * cbx + r01 * cby + r02 * cbz
+                    ry = r10 * cbx + r11 * cby + r12 * cbz
+                    rz = r20 * cbx + r21 * cby + r22 * cbz
+                    qx_, qy_, qz_ = px + rx, py + ry, pz + rz
+                    for pa, pb, pc in planes:
+                        if qz_ - pa * qx_ - pb * qy_ - pc <= 0.0:
+                            break
+                    else:
+                        continue                  # above every bounding plane
+                    h, gx, gy, mu = surface(qx_, qy_)
+                    inv = 1.0 / sqrt(1.0 + gx * gx + gy * gy)
+                    pen = (h - qz_) * inv
+                    if pen <= 0.0:
+                        continue
+                    nx, ny, nz = -gx * inv, -gy * inv, inv
+                    vpx = vx + owy * rz - owz * ry
+                    vpy = vy + owz * rx - owx * rz
+                    vpz = vz + owx * ry - owy * rx
+                    vn = vpx * nx + vpy * ny + vpz * nz
+                    fn = kb * pen - cb_ * vn
+                    if fn <= 0.0:
+                        continue
+                    # regularized Coulomb friction against the sliding velocity; the
+                    # regularization speed grows with the load so that its viscous slope
+                    # mu fn / eps stays below m_lim / dt (explicit stability)
+                    vtx, vty, vtz = vpx - vn * nx, vpy - vn * ny, vpz - vn * nz
+                    mub = mu * fric_b
+                    eps = mub * fn * eps_gain
+                    if eps < eps_b:
+                        eps = eps_b
+                    ff = mub * fn / sqrt(vtx * vtx + vty * vty + vtz * vtz + eps * eps)
+                    fcx = fn * nx - ff * vtx
+                    fcy = fn * ny - ff * vty
+                    fcz = fn * nz - ff * vtz
+                    fwx += fcx
+                    fwy += fcy
+                    fwz += fcz
+                    mwx += ry * fcz - rz * fcy
+                    mwy += rz * fcx - rx * fcz
+                    mwz += rx * fcy - ry * fcx
+                    bcx_ += fcx
+                    bcy_ += fcy
+                    bcz_ += fcz
+                    n_body += 1
             # ---- coupled body + stroke dynamics (body axes). Generalised coordinates: CoM
             # translation, rotation, the four strokes s_i along body z. Mass matrix
             #   [[m I, 0, m_u z], [0, I, m_u c_i], [m_u z^T, m_u c_i^T, m_u]],
@@ -1041,6 +1229,8 @@ class Plant:
                 self._step_arms(dt, fold_target, lock_engage, gab)
         # specific force (accelerometer) in body axes at the last substep: a - g
         self._f_spec = [abx + g * r20, aby + g * r21, abz + g * r22]
+        self._body_contact = n_body > 0
+        self._body_force = sqrt(bcx_ * bcx_ + bcy_ * bcy_ + bcz_ * bcz_)
         self._p = [px, py, pz]
         self._v = [vx, vy, vz]
         self._q = [qx, qy, qz, qw]
@@ -1182,6 +1372,8 @@ class Plant:
                               pz + r20 * ax + r21 * ay + r22 * cz))
         h, gx, gy, _ = surface(px, py)
         inv = 1.0 / math.sqrt(1.0 + gx * gx + gy * gy)
+        cos_tilt = (-gx * r02 - gy * r12 + r22) * inv
+        tilt = math.acos(max(-1.0, min(1.0, cos_tilt)))
         # ZYX Euler angles from R
         roll = math.atan2(r21, r22)
         pitch = math.asin(max(-1.0, min(1.0, -r20)))
@@ -1235,7 +1427,9 @@ class Plant:
             roll=roll, pitch=pitch, yaw=yaw,
             pin_engaged=b4[1], pin_retracted=b4[2], fold_saturated=b4[3],
             arm_tilt_angle=f4[12], arm_tilt_rate=f4[13],
-            arm_tilt_servo_torque=f4[14], wheel_position=m43[1])
+            arm_tilt_servo_torque=f4[14], wheel_position=m43[1],
+            body_contact=self._body_contact, body_contact_force=self._body_force,
+            tilt=tilt, upright=tilt < UPRIGHT_TILT)
 
     # ------------------------------------------------------------------ energy
     def energy(self):
@@ -1244,8 +1438,9 @@ class Plant:
         kinetic: 1/2 v^T M v with the mass matrix of the body and the four strokes (see
         _integrate), wheel and rotor spin, arm joint motion. potential: gravity of
         the whole robot (unsprung masses at their actual strut positions), zero at z = 0.
-        elastic: suspension springs and end stops, tire vertical springs. The tires' tangential
-        carcass springs are not included (zero when friction is switched off).
+        elastic: suspension springs and end stops, tire vertical springs, body/hub contact
+        springs. The tires' tangential carcass springs are not included (zero when friction is
+        switched off).
         """
         P = self.params
         R = _rot(self._q)
@@ -1280,6 +1475,14 @@ class Plant:
             pen = P.chassis.wheel_radius - (wp[2] - h) * inv
             if pen > 0.0:
                 ela += 0.5 * P.tires.vertical_stiffness * pen * pen
+        k_b = P.contact.stiffness
+        for c in self._contact_points():
+            wp = [self._p[k] + R[k][0] * c[0] + R[k][1] * c[1] + R[k][2] * c[2]
+                  for k in range(3)]
+            h, gx, gy, _ = self.terrain.surface(wp[0], wp[1])
+            pen = (h - wp[2]) / math.sqrt(1.0 + gx * gx + gy * gy)
+            if pen > 0.0:
+                ela += 0.5 * k_b * pen * pen
         return kin, pot, ela
 
     def _wheel_centres(self, R):

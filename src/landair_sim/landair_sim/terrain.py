@@ -257,6 +257,22 @@ class Terrain:
             return h + t * d, gx + t * self._ch, gy + t * self._sh, self._mu_slope
         return h, gx, gy, self._mu_flat
 
+    def bounding_planes(self):
+        """Planes that bound the terrain from above: a tuple of (a, b, c) with
+        h(x, y) <= max over the planes of (a x + b y + c) everywhere (a, b: 1, c: m).
+
+        The ramp is the maximum of the flat plane and the slope plane; roughness (bilinear
+        between grid points, so within the grid's range) lifts both by the grid maximum. The
+        plant's body contact skips every point that lies above all of them. The first plane is
+        the flat one (a = b = 0), the second, if present, the ramp's.
+        """
+        top = max(0.0, float(self.grid.max())) if self._rough else 0.0
+        planes = [(0.0, 0.0, top)]
+        if self._tan > 0.0:
+            t = self._tan
+            planes.append((t * self._ch, t * self._sh, top - t * self._d0))
+        return tuple(planes)
+
     def height(self, x, y):
         """m, terrain height at (x, y)."""
         return self.height_gradient(float(x), float(y))[0]

@@ -129,3 +129,23 @@ def test_fast_surface_paths_equal_the_reference_evaluation(params):
         h, gx, gy = t.height_gradient(x, y)
         assert t.surface(x, y) == pytest.approx((h, gx, gy, t.friction(x, y)), rel=1e-12,
                                                 abs=1e-15)
+
+
+@pytest.mark.parametrize('tp', [TerrainParams(), TerrainParams(slope_deg=30.0, slope_heading=0.7,
+                                                               slope_start=2.0),
+                                TerrainParams(slope_deg=12.0, slope_heading=-2.0,
+                                              roughness_class='D', seed=4,
+                                              roughness_grid_points=128)])
+def test_bounding_planes_bound_the_height_field_from_above(tp):
+    terrain = Terrain(tp)
+    planes = terrain.bounding_planes()
+    assert planes[0][:2] == (0.0, 0.0)                  # the flat plane comes first
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(-20.0, 20.0, (4000, 2))
+    gap = [max(a * x + b * y + c for a, b, c in planes) - terrain.height(x, y) for x, y in pts]
+    assert min(gap) >= -1e-12
+    if tp.roughness_class is None:
+        assert min(gap) == pytest.approx(0.0, abs=1e-12)    # exact: the ramp is max of planes
+    else:
+        # lifted by the roughness maximum only
+        assert min(gap) < 0.5 * (terrain.grid.max() - terrain.grid.min())
