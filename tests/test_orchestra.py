@@ -30,10 +30,10 @@ def standin(name, *args, beat=None, stop_timeouts=(5.0, 5.0)):
 def make_orchestra(tmp_path, ros_domain):
     made = []
 
-    def make(specs, stall_timeout=3.0, chain=()):
+    def make(specs, stall_timeout=3.0, chain=(), stats_path=None):
         mon = StackMonitor(ros_domain.domain_id)
         orch = Orchestra(specs, ros_domain.env(), str(tmp_path / 'logs'), monitor=mon,
-                         chain=chain, stall_timeout=stall_timeout)
+                         chain=chain, stall_timeout=stall_timeout, stats_path=stats_path)
         made.append((orch, mon))
         return orch, mon
     try:
@@ -161,26 +161,30 @@ def test_spin_until_times_out_with_what_it_waited_for(make_orchestra):
 
 
 def test_primed_recorder_is_subscribed_before_the_publishers_exist(make_orchestra, tmp_path):
-    """The recorder subscribes (with the role QoS) before any stack node starts, so a latched
-    message published once at start-up is recorded, and the clock stream is recorded without a
-    gap from the moment DDS matched the new publisher."""
+    """The recorder subscribes (with the role QoS) before any stack node starts; the announcers
+    are gone afterwards. A latched message the new node published once at start-up, before DDS
+    matched it with the recorder, is still recorded (transient local), and the clock stream is
+    recorded without a gap from its first recorded message on."""
     bag = str(tmp_path / 'primed.mcap')
+    stats = str(tmp_path / 'stats.json')
     orch, mon = make_orchestra([
-        ros_node('record', 'landair_sim', 'record', extra_args=('--output', bag),
-                 stop_timeouts=(30.0, 5.0)),
-        standin('plant', '--clock', '--mode', '--rate', '200', beat=CLOCK_BEAT)])
+        ros_node('record', 'landair_sim', 'record', stop_timeouts=(30.0, 5.0), extra_args=(
+            '--output', bag, '--stats', stats, '--stats-interval', '0.1')),
+        standin('plant', '--clock', '--mode', '--rate', '200', beat=CLOCK_BEAT)],
+        stats_path=stats)
     primed = {topics.CLOCK: (Clock, qos.CLOCK), topics.MODE: (Mode, qos.LATCHED)}
     orch.prime_recorder(30.0, primed)
     assert mon.subscribed_by('record', list(primed)) == []
     assert mon.node.get_publishers_info_by_topic(topics.MODE) == [], 'announcers not removed'
     orch.start(['plant'])
-    orch.spin_until(lambda: mon.sim_time is not None and mon.sim_time > 0.5, 30.0, 'the clock')
+    orch.spin_until(lambda: orch.recording_stats().get(topics.CLOCK, {}).get('received', 0)
+                    > 100, 60.0, 'the recorder to receive 100 clock messages')
     status = orch.shutdown()
     assert status['record'] == 0, orch.read_log('record')
     clock, modes = _read(bag)
     assert [m.name for m in modes] == ['STATIC'], 'the latched start-up message is missing'
     steps = [round(t * 250) for t in clock]
-    assert len(steps) > 50
+    assert len(steps) > 100
     assert steps == list(range(steps[0], steps[0] + len(steps))), 'a clock message is missing'
 
 
