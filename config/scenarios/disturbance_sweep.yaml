@@ -27,6 +27,7 @@ mission:                         # the geometry of slope_landing_10 / _30
     label: land
     target: [5.0, 0.0]
     at_s: 10.0                   # absolute: the disturbance starts at the same step
+    timeout_s: 30.0
 sweep:
   slope_deg: [10.0, 30.0]
   disturbance_n: [0.0, 40.0, 60.0, 80.0]   # 0 = the undisturbed reference (one seed)

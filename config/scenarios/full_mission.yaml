@@ -39,6 +39,7 @@ mission:
   - goal: LAND
     target: [13.0, 0.0]          # touchdown point on the slope (z and slope from the terrain)
     after_s: 1.0
+    timeout_s: 30.0
   - goal: DRIVE_TO               # fold (unlock-fold-lock) and drive on up the slope
     target: [14.5, 0.0]
     speed: 0.5

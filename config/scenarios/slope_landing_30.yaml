@@ -25,6 +25,7 @@ mission:
     label: land
     target: [5.0, 0.0]
     after_s: 1.0
+    timeout_s: 30.0
 limits:
   max_sim_time_s: 60.0
   tail_s: 5.0
