@@ -27,7 +27,8 @@ Model (every parameter in landair_sim.params, units there):
   The inertia and centre of mass take the wheels at full extension (the strokes move the centre
   of mass by < 5 mm). The tire is a spring-damper between wheel and terrain along the terrain
   normal, normal force k_t delta + c_t delta' >= 0, zero when the wheel is off the ground; the
-  whole tire force acts at the contact point, its component along the strut also on the stroke.
+  whole tire force acts at the contact point (the wheel centre's foot on the terrain), its
+  component along the strut also on the stroke.
   A wheel is in contact (wheel_contact) while its tire normal force is positive.
 - Body contact: the eight corners of the body box (params.body length x width x height about
   the chassis origin) and the four rotor hubs are penalty contact points against the terrain
@@ -301,6 +302,54 @@ def _rot(q):
             [2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y)]]
 
 
+def _rotate_body(q, ax, ay):
+    """q [x, y, z, w] turned by the small rotation vector (ax, ay, 0) rad in body axes."""
+    th = math.hypot(ax, ay)
+    if th > 0.0:
+        k = math.sin(0.5 * th) / th
+        dx, dy, dz, dw = ax * k, ay * k, 0.0, math.cos(0.5 * th)
+    else:
+        return list(q)
+    qx, qy, qz, qw = q
+    return [qw * dx + qx * dw + qy * dz - qz * dy,
+            qw * dy - qx * dz + qy * dw + qz * dx,
+            qw * dz + qx * dy - qy * dx + qz * dw,
+            qw * dw - qx * dx - qy * dy - qz * dz]
+
+
+def _newton(residual, n, feasible=None, tol=1e-10, iterations=25):
+    """Solve residual(x) = 0 (x, residual: n floats) from x = 0 by Newton's method with a
+    forward-difference Jacobian and step halving (the contacts are piecewise smooth).
+    Returns (x (n,), converged): converged when max |residual| < tol, or < 1e-6 where no step
+    reduces it any more (round-off floor); feasible(x) False stops the iteration."""
+    x = np.zeros(n)
+    f = np.array(residual(x.tolist()))
+    for _ in range(iterations):
+        norm = np.abs(f).max()
+        if norm < tol:
+            return x, True
+        jac = np.empty((n, n))
+        for j in range(n):
+            xj = x.copy()
+            xj[j] += 1e-7
+            jac[:, j] = (np.array(residual(xj.tolist())) - f) / 1e-7
+        try:
+            step = np.linalg.solve(jac, -f)
+        except np.linalg.LinAlgError:
+            return x, bool(norm < 1e-6)
+        for _ in range(12):
+            f_new = np.array(residual((x + step).tolist()))
+            if np.abs(f_new).max() < norm:
+                break
+            step = 0.5 * step
+        else:
+            return x, bool(norm < 1e-6)       # at the round-off floor, or stuck
+        x, f = x + step, f_new
+        if feasible is not None and not feasible(x):
+            return x, False
+    return x, bool(np.abs(f).max() < 1e-6)
+
+
 def _point_mass_bound(mass, inertia, points):
     """kg, a lower bound of the effective mass of the rigid body at any of the points in any
     direction, 1 / (1/m + r_max^2 / lambda_min(I)), with lambda_min bounded from below by
@@ -546,11 +595,15 @@ class Plant:
         """Start a new run at step 0.
 
         position: (x, y, z) m of the centre of mass; z must be None when on_ground (the robot is
-        placed on its wheels at near static equilibrium, body z along the terrain normal) and a
-        number otherwise (wheels hanging at full extension). yaw: rad, heading of body x (on a
-        slope: projected on the terrain plane). arms: 'unfolded', 'folded' or (4,) fold angles
-        rad (tilts follow the servo schedule); pins are engaged on arms at a lock position,
-        retracted otherwise. rotor_speed: None (stopped) or (4,) rad/s initial rotor speeds.
+        placed on its wheels at the model's static equilibrium, see _settle_on_ground: body z
+        close to the terrain normal, the tires preloaded to hold it on a slope, so it stays with
+        the brakes applied and rolls off without) and a number otherwise (wheels hanging at full
+        extension). The returned output is computed from the model's forces in that state
+        (contact, tire forces, thrust, specific force: +g along the local vertical at rest).
+        yaw: rad, heading of body x (on a slope: projected on the terrain plane). arms:
+        'unfolded', 'folded' or (4,) fold angles rad (tilts follow the servo schedule); pins are
+        engaged on arms at a lock position, retracted otherwise. rotor_speed: None (stopped) or
+        (4,) rad/s initial rotor speeds.
         Returns the PlantOutput at t = 0.
         """
         p = self.params
@@ -624,22 +677,111 @@ class Plant:
             self._p = [x, y, z]
             self._q = [0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0)]
             self._s = [0.0] * 4
-        self._f_spec = [0.0, 0.0, self._g] if on_ground else [0.0, 0.0, 0.0]
+        if on_ground:
+            self._settle_on_ground()
+        else:
+            self._settle_struts()
+        # the output at t = 0 from the model's forces in this state, as after a step
+        self._evaluate()
         self._out = self._make_output()
         return self._out
 
+    def _evaluate(self):
+        """Forces of the current state, nothing advanced (see _integrate): rotors held at their
+        speed, no drive, brakes or steering motion, the current disturbance."""
+        cmd = (list(self._om), DRIVE_TORQUE, 0.0, 0.0, self._delta, 0.0, list(self._phi),
+               [True] * 4, list(self._dist_f), list(self._dist_t))
+        return self._integrate(1, cmd, evaluate=True)
+
+    def _settle_on_ground(self):
+        """From the lever-rule placement, Newton's method to the model's static equilibrium.
+
+        Unknowns: CoM height, a small rotation of the body about its x and y axes, the four
+        strokes, and the tire carcass deflections (one longitudinal for all wheels, one lateral
+        per axle) with which the tires hold the robot against the pull along the terrain.
+        Residuals: the body's linear and angular accelerations and the four stroke
+        accelerations (10 x 10). Where friction cannot hold the robot (or the iteration does
+        not converge) the tangential unknowns are dropped and only the normal balance (height,
+        rotation, strokes) is solved: it starts sliding. If that fails too (no four-wheel
+        stance, e.g. a cross slope beyond tipping), the lever-rule placement stays.
+        """
+        base_p, base_q, base_s = list(self._p), list(self._q), list(self._s)
+        tp = self.params.tires
+        u_lim = tp.relaxation_length_x * tp.max_slip_ratio
+        y_lim = tp.relaxation_length_y * math.tan(tp.max_slip_angle)
+
+        def apply(x):
+            self._p = [base_p[0], base_p[1], base_p[2] + x[0]]
+            self._q = _rotate_body(base_q, x[1], x[2])
+            self._s = [base_s[i] + x[3 + i] for i in range(4)]
+            if len(x) > 7:
+                self._u = [x[7]] * 4
+                self._yb = [x[8], x[8], x[9], x[9]]
+            else:
+                self._u = [0.0] * 4
+                self._yb = [0.0] * 4
+
+        def residual(x):
+            apply(x)
+            (abx, aby, abz, dwx, dwy, dwz), sdd = self._evaluate()
+            if len(x) > 7:
+                return [abx, aby, abz, dwx, dwy, dwz] + sdd
+            return [abz, dwx, dwy] + sdd
+
+        def feasible(x):
+            return abs(x[7]) <= u_lim and max(abs(x[8]), abs(x[9])) <= y_lim
+
+        x, ok = _newton(residual, 10, feasible)
+        if not ok:
+            x, ok = _newton(residual, 7)
+        apply(x.tolist() if ok else [0.0] * 7)
+
+    def _settle_struts(self):
+        """In the air: strokes at which the hanging wheels move with the body (their stroke
+        accelerations vanish), e.g. resting on the rebound stops under thrust. Not when a wheel
+        already touches the terrain: then the struts stay at full extension."""
+        base_s = list(self._s)
+        self._evaluate()
+        if any(self._contact):
+            return
+
+        def residual(x):
+            self._s = [base_s[i] + x[i] for i in range(4)]
+            return self._evaluate()[1]
+
+        x, ok = _newton(residual, 4)
+        self._s = [base_s[i] + (x[i] if ok else 0.0) for i in range(4)]
+
     def _place_on_ground(self, x, y, yaw):
+        """Lever-rule placement, the start of _settle_on_ground: body z along the normal of
+        the plane through the terrain under the four wheels (least squares; on a smooth ramp
+        the ramp's plane), loads split by the lever arms, the CoM at the mean corner height."""
         p = self.params
-        h, gx, gy, _ = self.terrain.surface(x, y)
-        inv = 1.0 / math.sqrt(1.0 + gx * gx + gy * gy)
-        n = [-gx * inv, -gy * inv, inv]
-        hd = [math.cos(yaw), math.sin(yaw), 0.0]
-        hn = sum(a * b for a, b in zip(hd, n))
-        xb = [hd[k] - hn * n[k] for k in range(3)]
-        nx = math.sqrt(sum(c * c for c in xb))
-        xb = [c / nx for c in xb]
-        yb = [n[1] * xb[2] - n[2] * xb[1], n[2] * xb[0] - n[0] * xb[2],
-              n[0] * xb[1] - n[1] * xb[0]]
+        surface = self.terrain.surface
+        h, gx, gy, _ = surface(x, y)
+        plane = (gx, gy, h - gx * x - gy * y)         # z = a x + b y + c
+        for _ in range(3):
+            a, b, c = plane
+            inv = 1.0 / math.sqrt(1.0 + a * a + b * b)
+            n = [-a * inv, -b * inv, inv]
+            hd = [math.cos(yaw), math.sin(yaw), 0.0]
+            hn = sum(u * v for u, v in zip(hd, n))
+            xb = [hd[k] - hn * n[k] for k in range(3)]
+            nx = math.sqrt(sum(u * u for u in xb))
+            xb = [u / nx for u in xb]
+            yb = [n[1] * xb[2] - n[2] * xb[1], n[2] * xb[0] - n[0] * xb[2],
+                  n[0] * xb[1] - n[1] * xb[0]]
+            # terrain heights under the wheels (attachment points projected along n)
+            pts = []
+            for w in self._wa:
+                wx_ = x + xb[0] * w[0] + yb[0] * w[1]
+                wy_ = y + xb[1] * w[0] + yb[1] * w[1]
+                pts.append((wx_, wy_, surface(wx_, wy_)[0]))
+            sol = np.linalg.lstsq(np.array([[u, v, 1.0] for u, v, _ in pts]),
+                                  np.array([z for _, _, z in pts]), rcond=None)[0]
+            plane = tuple(float(v) for v in sol)
+        a, b, c = plane
+        h = a * x + b * y + c
         m = [[xb[k], yb[k], n[k]] for k in range(3)]
         self._q = _quat_from_matrix(m)
         # Static split of the weight along the normal: tire loads front/rear by the lever arms
@@ -664,7 +806,6 @@ class Plant:
             heights.append(p.chassis.wheel_radius - delta + (sp.strut_length - s) - wa[i][2])
         hc = sum(heights) / 4.0
         self._p = [x, y, h + hc / n[2]]
-        self._f_spec = [0.0, 0.0, self._g]
 
     # ------------------------------------------------------------------ stepping
     def _check_inputs(self, actuator, servo, disturbance):
@@ -736,7 +877,11 @@ class Plant:
         return self.step_index * self.dt_control
 
     # ------------------------------------------------------------------ physics
-    def _integrate(self, n_sub, cmd):
+    def _integrate(self, n_sub, cmd, evaluate=False):
+        """n_sub physics steps with the command tuple of _check_inputs. evaluate=True: evaluate
+        the forces of the current state only (contact flags, tire normal forces, thrust, body
+        contact, specific force are set; nothing is advanced) and return the body-frame
+        accelerations (abx, aby, abz, dwx, dwy, dwz) and the four stroke accelerations."""
         (om_cmd, mode, torque_cmd, wspeed_cmd, steer_cmd, brake, fold_target, lock_engage,
          dist_f, dist_t) = cmd
         P = self.params
@@ -992,7 +1137,7 @@ class Plant:
                     fwx += fn * nx
                     fwy += fn * ny
                     fwz += fn * nz
-                    cpx, cpy, cpz = rcx - rw * nx, rcy - rw * ny, rcz - rw * nz
+                    cpx, cpy, cpz = rcx - dist * nx, rcy - dist * ny, rcz - dist * nz
                     mwx += fn * (cpy * nz - cpz * ny)
                     mwy += fn * (cpz * nx - cpx * nz)
                     mwz += fn * (cpx * ny - cpy * nx)
@@ -1044,7 +1189,8 @@ class Plant:
                 q_sum += qi
                 qc_x += ay * qi
                 qc_y -= ax * qi
-                cpx, cpy, cpz = rcx - rw * nx, rcy - rw * ny, rcz - rw * nz
+                # contact patch: the wheel centre's foot on the terrain (deflected radius)
+                cpx, cpy, cpz = rcx - dist * nx, rcy - dist * ny, rcz - dist * nz
                 fwx += ftx
                 fwy += fty
                 fwz += ftz
@@ -1154,6 +1300,13 @@ class Plant:
             dwx = k10 * rz_ + k11 * tqx + k12 * tqy + k13 * tqz
             dwy = k20 * rz_ + k21 * tqx + k22 * tqy + k23 * tqz
             dwz = k30 * rz_ + k31 * tqx + k32 * tqy + k33 * tqz
+            if evaluate:
+                self._f_spec = [abx + g * r20, aby + g * r21, abz + g * r22]
+                self._body_contact = n_body > 0
+                self._body_force = sqrt(bcx_ * bcx_ + bcy_ * bcy_ + bcz_ * bcz_)
+                return ((abx, aby, abz, dwx, dwy, dwz),
+                        [q_l[i] / mu_w - abz - (wa[i][1] * dwx - wa[i][0] * dwy)
+                         for i in range(4)])
             ax_ = r00 * abx + r01 * aby + r02 * abz
             ay_ = r10 * abx + r11 * aby + r12 * abz
             az_ = r20 * abx + r21 * aby + r22 * abz

@@ -100,9 +100,8 @@ def test_robot_on_its_wheels_has_no_body_contact(slope_deg, arms):
     outs = [first] + run(plant, 250, servo, ActuatorInput(brake=1.0))
     for out in outs:
         assert not out.body_contact and out.body_contact_force == 0.0
-        assert out.upright and out.tilt < 0.2
-        if slope_deg == 0.0:
-            assert out.wheel_contact.all()
+        # on the slope the body pitches back by the load transfer onto the rear wheels
+        assert out.upright and out.tilt < 0.1 and out.wheel_contact.all()
     # every contact point stays clear of the terrain
     pts = contact_points_world(plant)
     assert all(p[2] > terrain.height(p[0], p[1]) + 0.1 for p in pts)
