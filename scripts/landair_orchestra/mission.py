@@ -7,12 +7,18 @@ results are ``GoalResult`` dataclasses with a ``GoalOutcome`` enum.
 
 Timing of goals (lockstep determinism): goal i+1 carries ``start_time`` = end of goal i +
 after_s, where the end of goal i is its start (the stamp of the first /landair/mode message with
-its goal id) + the result's ``elapsed``; a goal after a HOVER that holds until replaced
-(hover_time 0) is sent while the HOVER runs, with start_time = HOVER start + after_s; ``at_s``
-gives an absolute start. The first goal is sent before the controller starts: the plant cannot
-step before the controller answers, so the goal is waiting in the FSM before step 0 is
-integrated. A goal that starts later than its start_time (it reached the FSM too late) is
-reported (``late_starts``): such a run is not reproducible step for step.
+its goal id) + the result's ``elapsed``, rounded to its control step and placed mid-period; a
+goal after a HOVER that holds until replaced (hover_time 0) is sent while the HOVER runs, with
+start_time = HOVER start + after_s; ``at_s`` gives an absolute start. The first goal is sent
+after the FSM has answered the plant's first state but before the plant can take its first step
+(it waits for its first re-send of state 0 to be answered), so it is waiting in the FSM before
+step 0 is integrated. A goal that starts later than its start_time (it reached the FSM too late)
+is reported (``late_starts``): such a run would not be reproducible step for step.
+
+Start sequence (``_run``): the recorder, primed with the plant's topics; fsm, planner, viz and
+controller; the recorder subscribed to their topics (it discovered them) and the action server
+up; then the plant. The run's recorder stats are checked once stepping: a run whose recorder
+missed the first steps of a lockstep topic is started again (``run_stack``'s ``attempts``).
 
 ``run_stack`` runs one RunSpec end to end: params file, recorder primed, nodes started, the
 goals, ordered shutdown; returns a ``RunResult``.

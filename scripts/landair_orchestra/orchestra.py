@@ -7,9 +7,9 @@ session, stopped by PID with SIGINT -> SIGTERM -> SIGKILL and deadlines), found 
 discovery. The orchestrator itself joins the same domain through ``StackMonitor``: one rclpy
 node in a private context (signal handlers off: the orchestrator handles Ctrl-C) that
 
-- pre-announces every recorded topic (publishers with the role QoS of landair_sim.qos that never
-  publish), so the recorder subscribes before any real publisher exists and loses nothing of
-  the first steps; the announcers are removed once the recorder is subscribed;
+- pre-announces topics (publishers with the role QoS of landair_sim.qos that never publish), so
+  the recorder subscribes before the real publisher exists (the plant's topics: the plant is
+  started last); the announcers are removed once the recorder is subscribed;
 - watches heartbeats: per node a topic whose messages must keep coming while the run is live;
   the lockstep participants carry a step, so a stall is blamed on the first participant of the
   lockstep chain (plant -> fsm -> planner -> controller) that has not answered the plant's step;

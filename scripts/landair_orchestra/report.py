@@ -170,8 +170,12 @@ def _landing_series(data, row):
     sel = (data.t >= t_plan) & (data.t <= (t_end if math.isfinite(t_end) else math.inf))
     if sel.sum() < 2:
         return None
-    n = data.terrain_normal[sel]
-    vn = np.einsum('ij,ij->i', data.velocity_world[sel], n / np.linalg.norm(n, axis=1)[:, None])
+    # Velocity along the landing plane's normal (the terrain normal at touchdown, or at the end
+    # of the window without one), so crossing the foot of the slope does not jump the curve.
+    t_td = _num(row.get('t_touchdown_s'))
+    k = int(np.searchsorted(data.t, t_td)) if math.isfinite(t_td) else int(np.nonzero(sel)[0][-1])
+    n = data.terrain_normal[min(k, len(data.t) - 1)]
+    vn = data.velocity_world[sel] @ (n / np.linalg.norm(n))
     return (data.t[sel] - t_plan, np.degrees(data.pitch[sel]), vn,
             data.suspension_stroke[sel].max(axis=1))
 
@@ -231,7 +235,7 @@ def plot_landing(path, runs, rows):
             for a in axes:
                 a.axvline(td, color=c, ls=':', lw=1)
     axes[0].set_ylabel('pitch [deg]')
-    axes[1].set_ylabel('v · n [m/s]')
+    axes[1].set_ylabel('v · n (landing plane) [m/s]')
     axes[2].set_ylabel('max stroke [mm]')
     axes[2].set_xlabel('time since TRAJECTORY_PLANNING [s] (dotted: touchdown)')
     axes[0].set_title('Landing: pitch, velocity perpendicular to the slope, suspension stroke')
