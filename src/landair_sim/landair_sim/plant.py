@@ -755,7 +755,8 @@ class Plant:
     def _place_on_ground(self, x, y, yaw):
         """Lever-rule placement, the start of _settle_on_ground: body z along the normal of
         the plane through the terrain under the four wheels (least squares; on a smooth ramp
-        the ramp's plane), loads split by the lever arms, the CoM at the mean corner height."""
+        the ramp's plane), loads split by the lever arms, strokes and tire deflections from
+        them, the body pitched and rolled so that the four corners reach the ground."""
         p = self.params
         surface = self.terrain.surface
         h, gx, gy, _ = surface(x, y)
@@ -804,7 +805,12 @@ class Plant:
             delta = fn / tp.vertical_stiffness
             # normal distance of the centre of mass above the terrain for this corner
             heights.append(p.chassis.wheel_radius - delta + (sp.strut_length - s) - wa[i][2])
-        hc = sum(heights) / 4.0
+        # body rotated by small pitch theta and roll phi so the corners' heights agree:
+        # heights_i + x_i theta - y_i phi = hc (least squares; exact without warp)
+        fit = np.linalg.lstsq(np.array([[1.0, -w[0], w[1]] for w in wa]), np.array(heights),
+                              rcond=None)[0]
+        hc, theta, phi = (float(v) for v in fit)
+        self._q = _rotate_body(self._q, phi, theta)
         self._p = [x, y, h + hc / n[2]]
 
     # ------------------------------------------------------------------ stepping

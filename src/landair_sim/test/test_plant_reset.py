@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from landair_sim.params import PlantParams
+from landair_sim.params import PlantParams, load_plant_params
 from landair_sim.plant import ActuatorInput, Disturbance, Plant, ServoInput
 from landair_sim.terrain import Terrain, TerrainParams
 
@@ -99,3 +99,18 @@ def test_reset_where_friction_cannot_hold_starts_sliding():
     outs = [plant.step(ActuatorInput(brake=1.0), ServoInput.hold(first.arm_fold_angle),
                        Disturbance.none()) for _ in range(100)]
     assert outs[-1].position[0] < first.position[0] - 0.05            # slid downhill
+
+
+def test_reset_with_the_com_far_off_centre_pitches_to_its_equilibrium():
+    # axles at +0.22 / -0.34 m: the front springs carry more and compress more, the body rests
+    # ~1.5 deg nose down; reset finds that rest (the level placement would leave the front
+    # wheels in the air)
+    params = load_plant_params(overrides={'chassis.wheel_x_front': 0.22,
+                                          'chassis.wheel_x_rear': -0.34})
+    plant = Plant(params, Terrain())
+    first = plant.reset()
+    assert first.wheel_contact.all() and 0.02 < first.pitch < 0.035
+    outs = [plant.step(ActuatorInput.idle(), ServoInput.hold([0.0] * 4), Disturbance.none())
+            for _ in range(250)]
+    assert np.abs(outs[-1].position - first.position).max() < 1e-9
+    assert outs[-1].pitch == pytest.approx(first.pitch, abs=1e-9)
