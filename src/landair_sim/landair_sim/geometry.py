@@ -30,6 +30,13 @@ larger of its extents along body x and body y (length and width, as the paper qu
 1250 mm are the hub-to-hub frame size; the 26-inch discs reach beyond it). With the defaults:
 unfolded span 1.25 m (hubs at +-0.625 m), folded span 0.70 m (the body length; the folded tips lie
 inside the footprint), projected area 1.5625 m^2 -> 0.329 m^2, i.e. 78.9 % smaller.
+
+Ride heights (for controllers and planners, no need to copy the plant's placement):
+``contact_height(params, arm_angles=None)`` is the CoM height above flat ground when the wheels
+first touch (body level, struts fully extended, tires undeflected; ``wheel_contact_points`` are
+those wheel bottoms); ``static_ride_height(params, arm_angles=None)`` the CoM height at rest on
+the wheels, with ``static_wheel_loads`` the tire loads (see their docstrings for how closely
+they match the plant's exact equilibrium).
 """
 import collections
 import math
@@ -269,6 +276,63 @@ def arm_inertia_about_pivot(params):
     """kg m^2, arm cuboid (m L^2 / 3) plus tip mass (m L^2), used for both servo axes."""
     length = arm_length(params)
     return params.arms.arm_mass * length ** 2 / 3.0 + params.arms.tip_mass * length ** 2
+
+
+def wheel_contact_points(params, arm_angles=None, arm_tilts=None):
+    """(4,3) m, the wheel bottoms relative to the centre of mass, body axes, struts fully
+    extended and tires undeflected (arm_angles None: unfolded)."""
+    a = np.zeros(4) if arm_angles is None else arm_angles
+    pts = wheel_positions_body(params, a, arm_tilts).copy()
+    pts[:, 2] -= params.suspension.strut_length + params.chassis.wheel_radius
+    return pts
+
+
+def contact_height(params, arm_angles=None, arm_tilts=None):
+    """m, height of the centre of mass above flat ground at the instant the first wheel touches
+    it: body level, struts fully extended, tires undeflected (arm_angles None: unfolded). What
+    a landing aims at; below it the tires push (the plant's wheel_contact turns true)."""
+    return float(-wheel_contact_points(params, arm_angles, arm_tilts)[:, 2].min())
+
+
+def static_wheel_loads(params, arm_angles=None, arm_tilts=None):
+    """(4,) N, tire loads of the robot resting level on flat ground: the weight split front /
+    rear by the lever arms of the axles about the centre of mass (moment balance of the whole
+    robot), equally left / right."""
+    wa = wheel_positions_body(params, np.zeros(4) if arm_angles is None else arm_angles,
+                              arm_tilts)
+    xf = 0.5 * (wa[0, 0] + wa[1, 0])
+    xr = 0.5 * (wa[2, 0] + wa[3, 0])
+    weight = params.mass * params.gravity
+    front, rear = weight * -xr / (xf - xr) / 2.0, weight * xf / (xf - xr) / 2.0
+    return np.array([front, front, rear, rear])
+
+
+def static_ride_height(params, arm_angles=None, arm_tilts=None):
+    """m, height of the centre of mass above flat ground with the robot resting on its wheels
+    (arm_angles None: unfolded), by the lever rule: each corner's tire load
+    (static_wheel_loads) deflects its tire by load / vertical stiffness, its spring carries it
+    less the wheel's own weight (stroke = that / stiffness, within [0, stroke_max]); the body
+    pitches and rolls by the small angles that let all four corners reach the ground (least
+    squares over the corners), and the CoM height is that fit's value at the CoM.
+
+    This is where Plant.reset(on_ground=True) starts before it solves the model's exact static
+    equilibrium (which also tilts the struts and the tire forces with the body). With the CoM
+    centred between the axles (unfolded arms) the two agree to 1e-12 m, folded to 1e-6 m, and
+    for a CoM far off centre (axles at +0.22 / -0.34 m, 1.5 deg pitch) to 0.3 mm."""
+    a = np.zeros(4) if arm_angles is None else arm_angles
+    wa = wheel_positions_body(params, a, arm_tilts)
+    sp = params.suspension
+    loads = static_wheel_loads(params, a, arm_tilts)
+    heights = []
+    for i in range(4):
+        fs = loads[i] - sp.unsprung_mass * params.gravity
+        s = min(max(fs / sp.stiffness, 0.0), sp.stroke_max)
+        delta = loads[i] / params.tires.vertical_stiffness
+        heights.append(params.chassis.wheel_radius - delta + (sp.strut_length - s) - wa[i, 2])
+    # heights_i + x_i pitch - y_i roll = h (same fit as the plant's placement)
+    fit = np.linalg.lstsq(np.column_stack([np.ones(4), -wa[:, 0], wa[:, 1]]),
+                          np.array(heights), rcond=None)[0]
+    return float(fit[0])
 
 
 def ackermann_angles(params, steering_angle):

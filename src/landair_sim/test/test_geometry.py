@@ -7,6 +7,8 @@ import pytest
 
 from landair_sim import geometry as g
 from landair_sim.params import PlantParams, load_plant_params
+from landair_sim.plant import Plant
+from landair_sim.terrain import Terrain
 
 P = PlantParams()
 UNFOLDED = np.zeros(4)
@@ -166,3 +168,53 @@ def test_bad_angle_arrays_raise():
 def test_geometry_follows_the_parameters():
     p2 = load_plant_params(overrides={'arms.span_unfolded': 1.5})
     assert g.span(p2, UNFOLDED) == pytest.approx(1.5)
+
+
+def test_contact_height_is_where_the_extended_wheels_touch():
+    for arms in ('unfolded', 'folded'):
+        angles = UNFOLDED if arms == 'unfolded' else FOLDED
+        com_z = g.com_chassis(P, angles)[2]
+        expect = P.suspension.strut_length + P.chassis.wheel_radius - (
+            P.chassis.wheel_attach_z - com_z)
+        h = g.contact_height(P, angles)
+        assert h == pytest.approx(expect, abs=1e-12)
+        bottoms = g.wheel_contact_points(P, angles)
+        assert bottoms[:, 2] == pytest.approx([-h] * 4, abs=1e-12)
+        # the plant: 1 mm higher no tire touches, 1 mm lower all four push
+        plant = Plant(P, Terrain())
+        assert not plant.reset(position=(0.0, 0.0, h + 1e-3), on_ground=False,
+                               arms=arms).wheel_contact.any()
+        low = plant.reset(position=(0.0, 0.0, h - 1e-3), on_ground=False, arms=arms)
+        assert low.wheel_contact.all()
+        assert low.tire_normal_force == pytest.approx([P.tires.vertical_stiffness * 1e-3] * 4)
+
+
+def test_static_wheel_loads_balance_weight_and_moment():
+    for over in ({}, {'chassis.wheel_x_front': 0.22, 'chassis.wheel_x_rear': -0.34}):
+        params = load_plant_params(overrides=over)
+        for angles in (UNFOLDED, FOLDED):
+            loads = g.static_wheel_loads(params, angles)
+            x = g.wheel_positions_body(params, angles)[:, 0]
+            assert loads.sum() == pytest.approx(params.mass * params.gravity, rel=1e-12)
+            assert float(loads @ x) == pytest.approx(0.0, abs=1e-9)
+
+
+@pytest.mark.parametrize('over,arms,tol', [({}, 'unfolded', 1e-12), ({}, 'folded', 2e-6),
+                                           ({'body.total_mass': 30.0}, 'folded', 2e-6),
+                                           ({'chassis.wheel_x_front': 0.22,
+                                             'chassis.wheel_x_rear': -0.34}, 'unfolded', 3e-4)])
+def test_static_ride_height_matches_the_plant_at_rest(over, arms, tol):
+    params = load_plant_params(overrides=over)
+    angles = UNFOLDED if arms == 'unfolded' else FOLDED
+    rest = Plant(params, Terrain()).reset(arms=arms)
+    height = g.static_ride_height(params, angles)
+    assert height == pytest.approx(rest.height_above_ground, abs=tol)
+
+
+def test_static_ride_height_of_the_symmetric_robot_is_analytic():
+    # centred CoM: a quarter of the weight per corner; the spring takes it less the wheel
+    quarter = P.mass * P.gravity / 4.0
+    stroke = (quarter - P.suspension.unsprung_mass * P.gravity) / P.suspension.stiffness
+    tire = quarter / P.tires.vertical_stiffness
+    assert g.static_ride_height(P) == pytest.approx(g.contact_height(P) - stroke - tire,
+                                                    abs=1e-12)
