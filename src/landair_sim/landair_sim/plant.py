@@ -750,7 +750,8 @@ class Plant:
             return self._evaluate()[1]
 
         x, ok = _newton(residual, 4)
-        self._s = [base_s[i] + (x[i] if ok else 0.0) for i in range(4)]
+        # plain floats: numpy scalars in the state would slow every later step down 2x
+        self._s = [base_s[i] + (float(x[i]) if ok else 0.0) for i in range(4)]
 
     def _place_on_ground(self, x, y, yaw):
         """Lever-rule placement, the start of _settle_on_ground: body z along the normal of
@@ -949,7 +950,6 @@ class Plant:
                    (1.0, 0.0), (1.0, 0.0))
         # per-wheel scratch
         tl = [None] * 4
-        tt = [None] * 4
         fx_w = [0.0] * 4
         q_l = [0.0] * 4
         ((k00, k01, k02, k03), (k10, k11, k12, k13), (k20, k21, k22, k23),
@@ -1204,10 +1204,7 @@ class Plant:
                 mwy += cpz * ftx - cpx * ftz
                 mwz += cpx * fty - cpy * ftx
                 # for the deflection update with the new velocities
-                tl[i] = (lx, ly, lz, rcy * lz - rcz * ly, rcz * lx - rcx * lz,
-                         rcx * ly - rcy * lx, e0 * lx + e1 * ly + e2 * lz)
-                tt[i] = (tx, ty, tz, rcy * tz - rcz * ty, rcz * tx - rcx * tz,
-                         rcx * ty - rcy * tx, e0 * tx + e1 * ty + e2 * tz)
+                tl[i] = (lx, ly, lz, tx, ty, tz, rcx, rcy, rcz)
             # ---- body box corners and rotor hubs against the terrain (penalty contact). First
             # the bounding box of all points against the terrain's bounding planes: nothing
             # below any plane means nothing touches (flight, and upright on the wheels).
@@ -1351,12 +1348,15 @@ class Plant:
                 geo = tl[i]
                 if geo is None:
                     continue
-                # carcass deflections with the new contact-point velocities (implicit decay)
-                vl = (geo[0] * vx + geo[1] * vy + geo[2] * vz + geo[3] * owx + geo[4] * owy
-                      + geo[5] * owz + geo[6] * sd[i])
-                gt = tt[i]
-                vt = (gt[0] * vx + gt[1] * vy + gt[2] * vz + gt[3] * owx + gt[4] * owy
-                      + gt[5] * owz + gt[6] * sd[i])
+                # carcass deflections with the new contact-point velocities (implicit decay):
+                # wheel-centre velocity from the new body and stroke velocities, same geometry
+                lx, ly, lz, tx, ty, tz, rcx, rcy, rcz = geo
+                sdi = sd[i]
+                vcx = vx + owy * rcz - owz * rcy + e0 * sdi
+                vcy = vy + owz * rcx - owx * rcz + e1 * sdi
+                vcz = vz + owx * rcy - owy * rcx + e2 * sdi
+                vl = vcx * lx + vcy * ly + vcz * lz
+                vt = vcx * tx + vcy * ty + vcz * tz
                 avl = abs(vl)
                 u = (ub[i] + dt * (w_free * rw - vl)) / (1.0 + dt * avl / sig_x)
                 ub[i] = u_lim if u > u_lim else (-u_lim if u < -u_lim else u)
@@ -1539,13 +1539,19 @@ class Plant:
         yaw = math.atan2(r10, r00)
         sv = P.servos
         fold_tau, tilt_tau = [], []
-        servo = self._servo_torque
+        kp, kv, r_max, t_max = sv.position_gain, sv.velocity_gain, sv.rate_max, sv.torque_max
         for i in range(4):
-            # what the servo loop commands now (also while the pin holds the arm)
+            # what the servo loop commands now (also while the pin holds the arm); inlined
+            # _servo_torque
             phi = self._phi[i]
             beta_t = self._folded_tilt[i] * min(max(phi / self._folded[i], 0.0), 1.0)
-            fold_tau.append(servo(self._fold_target[i], phi, self._phid[i]))
-            tilt_tau.append(servo(beta_t, self._beta[i], self._betad[i]))
+            for target, angle, rate, out in ((self._fold_target[i], phi, self._phid[i],
+                                              fold_tau),
+                                             (beta_t, self._beta[i], self._betad[i], tilt_tau)):
+                wd = kp * (target - angle)
+                wd = r_max if wd > r_max else (-r_max if wd < -r_max else wd)
+                tau = kv * (wd - rate)
+                out.append(t_max if tau > t_max else (-t_max if tau < -t_max else tau))
         pin = self._pin
         tmax = sv.torque_max
         # One flat float array and one bool array, the fields are views into them: nested
