@@ -66,6 +66,10 @@ def select_runs(opts):
     return out
 
 
+def _interrupt(signum, _frame):
+    raise KeyboardInterrupt(f'signal {signum}')
+
+
 def worker(opts):
     """Run one run by id (in its own process and ROS domain); write row.json."""
     from landair_orchestra.execute import execute_run
@@ -74,7 +78,7 @@ def worker(opts):
     seeds = opts.seed_list if opts.seed_list else (opts.seeds if opts.seeds else None)
     runs = {r.run_id: r for r in scenario.runs(controllers=opts.controllers, seeds=seeds)}
     run = runs[run_id]
-    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+    signal.signal(signal.SIGTERM, _interrupt)
 
     def say(text):
         print(f'[{run_id}] {text}', flush=True)

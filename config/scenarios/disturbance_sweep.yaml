@@ -1,7 +1,9 @@
 # SPEC 5.2: undisturbed, and random-direction forces at the CoM of 40 / 60 / 80 N, 10 seeds per
 # controller, slope and level. The force (direction drawn from the plant's seeded generator) acts
-# from the LAND goal's start to the end of the run; the LAND goal therefore has an absolute start
-# time (at_s), so the onset is a fixed simulation time known before the run starts.
+# for the first 5 s of the landing, the airborne approach (touchdown comes 6-8 s after the LAND
+# goal starts), so it perturbs the landing itself, not the robot standing on the slope
+# afterwards. The LAND goal has an absolute start time (at_s), so the onset is a fixed
+# simulation time known before the run starts.
 name: disturbance_sweep
 description: Slope landing under random CoM forces of 40, 60 and 80 N on 10 and 30 deg slopes.
 kind: landing
@@ -15,6 +17,7 @@ initial:
 disturbance:
   force_n: 40.0
   start_at: land
+  duration_s: 5.0
 mission:                         # the geometry of slope_landing_10 / _30
   - goal: TAKEOFF
     altitude: 3.0
