@@ -94,7 +94,7 @@ fsm:
     # own pin_retracted is travel <= 0) [0, 0.5]
     pin_retracted_threshold: 0.0
     # wall seconds without a PlantState before the stream counts as lost [0.05, 3600]
-    state_timeout: 2.0
+    state_timeout: 10.0
     # simulated seconds between Mission feedback messages (and on every mode change) [0, 3600]
     feedback_period: 0.1
     # wall seconds between /diagnostics messages [0.05, 3600]

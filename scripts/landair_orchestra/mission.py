@@ -204,7 +204,7 @@ def node_params(run):
                                               'record')}
     plant = params['plant']
     # resend_period: the plant starts last and steps only after its first re-send of state 0
-    # has been answered; 1.5 s leaves DDS discovery time (the FSM's state_timeout is 2 s).
+    # has been answered; 1.5 s leaves DDS discovery time (the FSM's state_timeout is 10 s).
     params['plant'] = dict({'stepping': 'lockstep', 'resend_period': 1.5}, **plant)
     params['controller'] = dict({CONTROLLER_PARAMETER: run.controller}, **params['controller'])
     viz = {k: plant[k] for k in ('slope_deg', 'slope_heading', 'slope_start',
