@@ -428,6 +428,12 @@ class Plant:
         self._rotor_alpha = 1.0 - math.exp(-self.dt_physics / p.rotors.motor_time_constant)
         self._spin = list(p.rotors.spin_direction)
         self._planes = self.terrain.bounding_planes()
+        sv, ar = p.servos, p.arms
+        self._arm_consts = (sv.pin_stroke_time, sv.pin_block_travel, self._L, self._J_arm,
+                            ar.tip_mass + 0.5 * ar.arm_mass, sv.position_gain, sv.velocity_gain,
+                            sv.rate_max, sv.torque_max, sv.stop_stiffness, sv.stop_damping,
+                            sv.joint_damping, sv.tilt_min, sv.tilt_max, sv.lock_tolerance,
+                            p.rotors.c_Q, p.rotors.rotor_inertia)
         # body box corners in the chassis frame (footprint length x width, body height)
         hx, hy, hz = p.body.length / 2.0, p.body.width / 2.0, p.body.height / 2.0
         self._box_half = (hx, hy, hz)
@@ -824,8 +830,10 @@ class Plant:
         if not isinstance(disturbance, Disturbance):
             raise ValueError('disturbance must be a Disturbance')
         om = _floats(actuator.rotor_speed, 4, 'actuator.rotor_speed')
+        w_max = p.rotors.max_speed
         for i, w in enumerate(om):
-            _in_range(w, 0.0, p.rotors.max_speed, f'actuator.rotor_speed[{i}]', 'rad/s')
+            if not 0.0 <= w <= w_max:         # (the message only on failure: runs every step)
+                _in_range(w, 0.0, w_max, f'actuator.rotor_speed[{i}]', 'rad/s')
         mode = actuator.drive_mode
         if isinstance(mode, bool) or mode not in (DRIVE_TORQUE, DRIVE_WHEEL_SPEED):
             raise ValueError(f'actuator.drive_mode = {mode!r} must be {DRIVE_TORQUE} '
@@ -845,9 +853,10 @@ class Plant:
         target = _floats(servo.fold_target, 4, 'servo.fold_target')
         for i, a in enumerate(target):
             # 1 nrad slack for values that went through a message or a float round trip
-            _in_range(a, -FOLD_SLACK, self._folded[i] + FOLD_SLACK, f'servo.fold_target[{i}]',
-                      'rad')
-            target[i] = min(max(a, 0.0), self._folded[i])
+            f_end = self._folded[i]
+            if not -FOLD_SLACK <= a <= f_end + FOLD_SLACK:
+                _in_range(a, -FOLD_SLACK, f_end + FOLD_SLACK, f'servo.fold_target[{i}]', 'rad')
+            target[i] = min(max(a, 0.0), f_end)
         lock = servo.lock_engage
         if isinstance(lock, np.ndarray):
             lock = lock.tolist()
@@ -1418,16 +1427,9 @@ class Plant:
         The servo loops (_servo_torque) are inlined and every parameter read into a local once:
         this runs every physics step while an arm is free.
         """
-        sv = self.params.servos
-        ar = self.params.arms
-        pin_rate = dt / sv.pin_stroke_time
-        pb = sv.pin_block_travel
-        L, J = self._L, self._J_arm
-        lump = ar.tip_mass + 0.5 * ar.arm_mass
-        kp, kv, r_max, t_max = sv.position_gain, sv.velocity_gain, sv.rate_max, sv.torque_max
-        k_stop, c_stop, c_joint = sv.stop_stiffness, sv.stop_damping, sv.joint_damping
-        tilt_min, tilt_max, tol = sv.tilt_min, sv.tilt_max, sv.lock_tolerance
-        c_q, j_r = self.params.rotors.c_Q, self.params.rotors.rotor_inertia
+        (pin_time, pb, L, J, lump, kp, kv, r_max, t_max, k_stop, c_stop, c_joint, tilt_min,
+         tilt_max, tol, c_q, j_r) = self._arm_consts
+        pin_rate = dt / pin_time
         cos, sin = math.cos, math.sin
         gx, gy, gz = gab
         pins, phis, betas = self._pin, self._phi, self._beta
@@ -1555,16 +1557,14 @@ class Plant:
         pin = self._pin
         tmax = sv.torque_max
         # One flat float array and one bool array, the fields are views into them: nested
-        # lists cost numpy ~2 us per row to convert, a flat list ~2 us in all.
-        flat = (self._phi + self._phid + fold_tau + pin + self._om + thrust + rotor_h + ge
-                + self._wheel + self._s + self._sd + self._fn + self._beta + self._betad
-                + tilt_tau + self._p + vb + self._wv + self._v + self._f_spec
-                + [-gx * inv, -gy * inv, inv] + self._dist_f + self._dist_t + q
-                + list(self._steer))
-        for xyz in rotor_pos:
-            flat.extend(xyz)
-        for xyz in wheel_pos:
-            flat.extend(xyz)
+        # lists cost numpy ~2 us per row to convert, a flat list ~2 us in all (built in one
+        # display: chained list + copies it ~20 times)
+        flat = [*self._phi, *self._phid, *fold_tau, *pin, *self._om, *thrust, *rotor_h, *ge,
+                *self._wheel, *self._s, *self._sd, *self._fn, *self._beta, *self._betad,
+                *tilt_tau, *self._p, *vb, *self._wv, *self._v, *self._f_spec,
+                -gx * inv, -gy * inv, inv, *self._dist_f, *self._dist_t, *q, *self._steer,
+                *rotor_pos[0], *rotor_pos[1], *rotor_pos[2], *rotor_pos[3],
+                *wheel_pos[0], *wheel_pos[1], *wheel_pos[2], *wheel_pos[3]]
         arr = np.array(flat)
         f4 = arr[:60].reshape(15, 4)
         v3 = arr[60:84].reshape(8, 3)
