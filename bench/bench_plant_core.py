@@ -2,12 +2,13 @@
 
 Cases: hovering (arms unfolded and locked, four rotors at hover speed, 20 m up, ground effect
 evaluated every step), driving (arms folded and locked, wheel-speed mode at ~5 m/s on flat
-ground), driving on ISO class C rough ground, and an arm transform (pins retracted, arms folding,
-geometry refreshed every control period). Each case runs `--seconds` of simulated time,
-`--repeats` times; the median rate counts physics steps including the per-control-step input
-checks and output building, by wall clock and by this process's CPU time (the target is judged
-on CPU time, which other processes on a shared machine do not inflate). Prints a table; writes
-JSON only with --json PATH.
+ground), driving on ISO class C rough ground, driving up a 30 deg slope (~2 m/s), an arm
+transform (pins retracted, arms folding, geometry refreshed every control period), and the
+robot resting upside down on its roof (body contact points evaluated every step). Each case
+runs `--seconds` of simulated time, `--repeats` times; the median rate counts physics steps
+including the per-control-step input checks and output building, by wall clock and by this
+process's CPU time (the target is judged on CPU time, which other processes on a shared machine
+do not inflate). Prints a table; writes JSON only with --json PATH.
 
     python bench/bench_plant_core.py [--repeats 5] [--seconds 2] [--json out.json]
 """
@@ -18,6 +19,7 @@ import platform
 import statistics
 import time
 
+from landair_sim import geometry
 from landair_sim.params import PlantParams
 from landair_sim.plant import (DRIVE_WHEEL_SPEED, ActuatorInput, Disturbance, Plant,
                                ServoInput)
@@ -42,6 +44,18 @@ def case_setup(name, params):
         plant = Plant(params, Terrain())
         plant.reset()
         return plant, ActuatorInput.idle(), ServoInput(folded, (False,) * 4)
+    if name == 'drive_slope':
+        plant = Plant(params, Terrain(TerrainParams(slope_deg=30.0, slope_start=-50.0)))
+        plant.reset(arms='folded')
+        act = ActuatorInput(drive_mode=DRIVE_WHEEL_SPEED, wheel_speed=20.0)
+        return plant, act, ServoInput.hold(folded)
+    if name == 'upside_down':
+        # resting on its roof: the body contact points are checked one by one every step
+        plant = Plant(params, Terrain())
+        com_z = geometry.com_chassis(params, [0.0] * 4)[2]
+        plant.reset(position=(0.0, 0.0, params.body.height / 2.0 - com_z), on_ground=False)
+        plant._q = [1.0, 0.0, 0.0, 0.0]
+        return plant, ActuatorInput.idle(), ServoInput.hold([0.0] * 4)
     raise ValueError(name)
 
 
@@ -61,7 +75,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--repeats', type=int, default=5)
     ap.add_argument('--seconds', type=float, default=2.0, help='simulated seconds per repeat')
-    ap.add_argument('--cases', default='hover,drive,drive_rough,transform')
+    ap.add_argument('--cases',
+                    default='hover,drive,drive_rough,drive_slope,transform,upside_down')
     ap.add_argument('--json', default=None, help='write the results to this path')
     args = ap.parse_args(argv)
     params = PlantParams()
