@@ -665,8 +665,6 @@ class Plant:
         self._contact = [False] * 4
         self._body_contact = False
         self._body_force = 0.0
-        self._servo_tau = [0.0] * 4
-        self._tilt_tau = [0.0] * 4
         self._dist_f = [0.0] * 3
         self._dist_t = [0.0] * 3
         self.step_index = 0
@@ -1407,25 +1405,13 @@ class Plant:
         self._steer = (steer_l, steer_r)
         self._wheel_int = wint
 
-    def _servo_torque(self, target, angle, rate):
-        sv = self.params.servos
-        wd = sv.position_gain * (target - angle)
-        if wd > sv.rate_max:
-            wd = sv.rate_max
-        elif wd < -sv.rate_max:
-            wd = -sv.rate_max
-        tau = sv.velocity_gain * (wd - rate)
-        if tau > sv.torque_max:
-            tau = sv.torque_max
-        elif tau < -sv.torque_max:
-            tau = -sv.torque_max
-        return tau
-
     def _step_arms(self, dt, fold_target, lock_engage, gab):
         """One physics step of the four arms and pins. gab: apparent gravity (3,) body m/s^2.
 
-        The servo loops (_servo_torque) are inlined and every parameter read into a local once:
-        this runs every physics step while an arm is free.
+        Servo loop (fold and tilt alike): rate demand position_gain * (target - angle) within
+        +-rate_max, torque velocity_gain * (demand - rate) within +-torque_max. Inlined here
+        and in _make_output, with every parameter read once: this runs every physics step
+        while an arm is free.
         """
         (pin_time, pb, L, J, lump, kp, kv, r_max, t_max, k_stop, c_stop, c_joint, tilt_min,
          tilt_max, tol, c_q, j_r) = self._arm_consts
@@ -1464,7 +1450,7 @@ class Plant:
             phid, betad = phids[i], betads[i]
             f_end = self._folded[i]
             beta_t = self._folded_tilt[i] * min(max(phi / f_end, 0.0), 1.0)
-            # servo velocity loops inside the rate and torque limits (as _servo_torque)
+            # servo velocity loops inside the rate and torque limits
             wd = kp * (fold_target[i] - phi)
             wd = r_max if wd > r_max else (-r_max if wd < -r_max else wd)
             tau_f = kv * (wd - phid)
@@ -1496,8 +1482,6 @@ class Plant:
             phids[i], betads[i] = phid, betad
             phis[i] = phi + dt * phid
             betas[i] = beta + dt * betad
-            self._servo_tau[i] = tau_f
-            self._tilt_tau[i] = tau_t
 
     # ------------------------------------------------------------------ outputs
     def _make_output(self):
@@ -1543,8 +1527,8 @@ class Plant:
         fold_tau, tilt_tau = [], []
         kp, kv, r_max, t_max = sv.position_gain, sv.velocity_gain, sv.rate_max, sv.torque_max
         for i in range(4):
-            # what the servo loop commands now (also while the pin holds the arm); inlined
-            # _servo_torque
+            # what the servo loop (see _step_arms) commands now, also while the pin holds the
+            # arm
             phi = self._phi[i]
             beta_t = self._folded_tilt[i] * min(max(phi / self._folded[i], 0.0), 1.0)
             for target, angle, rate, out in ((self._fold_target[i], phi, self._phid[i],
