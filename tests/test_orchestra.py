@@ -119,14 +119,14 @@ def test_a_silent_node_is_reported_as_stalled(make_orchestra, tmp_path):
 
 
 def test_lockstep_stall_is_blamed_on_the_participant_behind_the_plant(make_orchestra, tmp_path):
-    # On cue the controller stops answering; the plant publishes 5 more steps and then waits
-    # (as a lockstep plant does): the controller is the one behind.
+    # The controller answers every plant step; on cue it stops, the plant publishes 5 more steps
+    # and then waits (as a lockstep plant does): the controller is the one behind.
     cue = tmp_path / 'stop'
     step_beat = Heartbeat(topics.ACTUATOR_COMMAND, ActuatorCommand, qos.COMMAND, step=True)
     orch, mon = make_orchestra(
         [standin('plant', '--clock', '--stop-file', str(cue), '--extra', '5', beat=CLOCK_BEAT),
-         standin('controller', '--steps', topics.ACTUATOR_COMMAND, '--stop-file', str(cue),
-                 beat=step_beat)],
+         standin('controller', '--steps', topics.ACTUATOR_COMMAND, '--answer-clock',
+                 '--stop-file', str(cue), beat=step_beat)],
         stall_timeout=1.0, chain=('plant', 'controller'))
     orch.start(['plant', 'controller'])
     orch.wait_heartbeats(['plant', 'controller'], 30.0)

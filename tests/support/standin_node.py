@@ -1,18 +1,18 @@
 """A small stand-in child process for the orchestra tests (test support, not part of the stack).
 
-    standin_node.py NAME [--clock] [--steps TOPIC] [--mode] [--rate HZ] [--stop-at N]
-                         [--stop-file PATH [--extra N]] [--exit-at N --status S]
+    standin_node.py NAME [--clock] [--steps TOPIC [--answer-clock]] [--mode] [--rate HZ]
+                         [--stop-at N] [--stop-file PATH [--extra N]] [--exit-at N --status S]
                          [--spawn-child] [--ignore-sigint] [--ignore-sigterm]
 
 --clock publishes rosgraph_msgs/Clock t = k / 250 s for k = 0, 1, ... at --rate Hz (a plant's
 heartbeat); --steps TOPIC publishes landair_msgs/ActuatorCommand with step = k on TOPIC (a
-lockstep participant's answers); --mode publishes one latched landair_msgs/Mode at start.
---stop-at N stops publishing after message N but stays alive (a stall), as does --stop-file
-PATH once PATH exists (after --extra more messages); --exit-at N exits with --status after
-message N. --spawn-child starts a grandchild (``sleep``) that outlives this
-process if it is killed (the orchestra must find and end it). --ignore-sigint / --ignore-sigterm
-make the stop escalate. Exits 0 on SIGINT otherwise. Every run is on the ROS_DOMAIN_ID and
-loopback-only discovery it inherits.
+lockstep participant's answers; with --answer-clock, step k once the /clock of step k came);
+--mode publishes one latched landair_msgs/Mode at start. --stop-at N stops publishing after
+message N but stays alive (a stall), as does --stop-file PATH once PATH exists (after --extra
+more messages); --exit-at N exits with --status after message N. --spawn-child starts a
+grandchild (``sleep``) that outlives this process if it is killed (the orchestra must find and
+end it). --ignore-sigint / --ignore-sigterm make the stop escalate. Exits 0 on SIGINT otherwise.
+Every run is on the ROS_DOMAIN_ID and loopback-only discovery it inherits.
 """
 import argparse
 import os
@@ -36,6 +36,9 @@ def main(argv):
     parser.add_argument('name')
     parser.add_argument('--clock', action='store_true')
     parser.add_argument('--steps')
+    parser.add_argument('--answer-clock', action='store_true',
+                        help='with --steps: publish step k when /clock for step k arrives '
+                        '(a lockstep participant), instead of on a timer')
     parser.add_argument('--mode', action='store_true')
     parser.add_argument('--rate', type=float, default=50.0)
     parser.add_argument('--stop-at', type=int)
@@ -66,7 +69,14 @@ def main(argv):
         pubs.append(lambda k: pub.publish(Clock(clock=time_msg(k / 250.0))))
     if opts.steps:
         pub_s = node.create_publisher(ActuatorCommand, opts.steps, qos.COMMAND)
-        pubs.append(lambda k: pub_s.publish(ActuatorCommand(step=k)))
+        if opts.answer_clock:
+            def answer(msg):
+                if not (opts.stop_file and os.path.exists(opts.stop_file)):
+                    k = round((msg.clock.sec + msg.clock.nanosec * 1e-9) * 250.0)
+                    pub_s.publish(ActuatorCommand(step=k))
+            node.create_subscription(Clock, topics.CLOCK, answer, qos.CLOCK)
+        else:
+            pubs.append(lambda k: pub_s.publish(ActuatorCommand(step=k)))
     if opts.mode:
         pub_m = node.create_publisher(Mode, topics.MODE, qos.LATCHED)
         pub_m.publish(Mode(mode=Mode.STATIC, name='STATIC'))
