@@ -17,7 +17,9 @@ scenario summary.json, report.md and plots; at the top, summary.json with every 
 aggregate tables (mean and standard deviation per scenario, controller, slope, disturbance level
 and arm configuration) and report.md.
 
-Exit status: 0 all runs succeeded, 1 some failed, 2 refused options or scenarios, 130
+Exit status: 0 when every run reached its mission result (failed landings are results: see the
+tables; --strict: only when every mission succeeded), 1 when a run failed as a run (a node
+exited or stalled, a start-up deadline) or is missing, 2 refused options or scenarios, 130
 interrupted (running workers are stopped by PID, each finishing its bag).
 """
 import argparse
@@ -51,6 +53,7 @@ def parse_args(argv):
     p.add_argument('--viz', action='store_true', help='also start the viz node in every run')
     p.add_argument('--out', default='runs')
     p.add_argument('--dry-run', action='store_true', help='list the runs and exit')
+    p.add_argument('--strict', action='store_true', help='exit 1 unless every mission succeeded')
     p.add_argument('--worker', nargs=3, metavar=('SCENARIO', 'RUN_ID', 'DIR'),
                    help=argparse.SUPPRESS)
     return p.parse_args(argv)
@@ -85,7 +88,9 @@ def worker(opts):
     row, _, result = execute_run(run, out_dir, opts.backend, say=say, with_viz=opts.viz)
     with open(os.path.join(out_dir, 'row.json'), 'w', encoding='utf-8') as f:
         json.dump(row, f, indent=1)
-    return 0 if row['success'] else (130 if result.outcome.value == 'interrupted' else 1)
+    if result.outcome.value == 'interrupted':
+        return 130
+    return 0 if result.outcome.value in ('succeeded', 'goal_failed') else 1
 
 
 def _worker_argv(opts, scenario, run, run_dir):
@@ -159,7 +164,8 @@ def main(argv=None):
                 row = json.load(f)
         with lock:
             done[0] += 1
-            ok = 'ok' if row and row.get('success') else f'FAILED (status {status})'
+            ok = 'ok' if row and row.get('success') else (
+                f"mission failed: {row.get('error')}" if row else f'no result (status {status})')
             print(f'[{done[0]}/{total}] {run.run_id}: {ok}', flush=True)
         return row
 
@@ -185,7 +191,11 @@ def main(argv=None):
     if interrupted:
         return 130
     rows = [r for rs in rows_by.values() for r in rs]
-    return 0 if len(rows) == total and all(r['success'] for r in rows) else 1
+    if len(rows) != total:
+        return 1
+    if opts.strict:
+        return 0 if all(r['success'] for r in rows) else 1
+    return 0 if all(r['outcome'] in ('succeeded', 'goal_failed') for r in rows) else 1
 
 
 def write_all(root, selected, rows_by, opts):

@@ -14,8 +14,10 @@ plots; prints progress (mode changes, simulation time, real-time factor) and a r
 ends with an error naming the node and a non-zero exit status, the other nodes are stopped in
 order and the bag is finished (recovered if its recorder was the victim).
 
-Exit status: 0 every run succeeded; 1 a run failed (goal or node); 2 the scenario or the options
-were refused (nothing was started); 130 interrupted.
+Exit status: 0 when every run ran to its mission result (the table says which missions
+succeeded; with --strict only when all of them did); 1 when a run failed as a run: a node exited
+or stalled, or a start-up deadline passed (or, with --strict, a mission failed); 2 the scenario
+or the options were refused (nothing was started); 130 interrupted.
 """
 import argparse
 import datetime
@@ -39,6 +41,8 @@ def parse_args(argv):
     p.add_argument('--no-viz', action='store_true', help='do not start the viz node')
     p.add_argument('--kill', metavar='NODE@T',
                    help='fault injection: SIGKILL NODE at simulated time T (s)')
+    p.add_argument('--strict', action='store_true',
+                   help='exit 1 unless every mission succeeded')
     return p.parse_args(argv)
 
 
@@ -110,7 +114,16 @@ def main(argv=None):
     if interrupted:
         print('run.py: interrupted', file=sys.stderr)
         return 130
-    return 0 if rows and all(r['success'] for r in rows) else 1
+    return exit_status(rows, opts.strict)
+
+
+def exit_status(rows, strict=False):
+    """0 when every run reached its mission result (all succeeded, with ``strict``), else 1."""
+    if not rows:
+        return 1
+    if strict:
+        return 0 if all(r['success'] for r in rows) else 1
+    return 0 if all(r['outcome'] in ('succeeded', 'goal_failed') for r in rows) else 1
 
 
 if __name__ == '__main__':

@@ -46,6 +46,10 @@ GOAL_TYPES = {'DRIVE_TO': Mission.Goal.DRIVE_TO, 'TAKEOFF': Mission.Goal.TAKEOFF
               'LAND': Mission.Goal.LAND}
 
 
+class GoalTimeout(RuntimeError):
+    """A goal did not finish within its simulated timeout (a mission result, not a fault)."""
+
+
 class GoalOutcome(enum.IntEnum):
     """Mission.action result outcomes, plus what the client itself can conclude."""
     SUCCEEDED = 0
@@ -365,7 +369,7 @@ def run_goals(run, orchestra, client, say=print, start_rest=None):
                     return True
                 if mon.sim_time is not None and (mon.sim_time > deadline_sim
                                                  or mon.sim_time > max_sim):
-                    raise TimeoutError(
+                    raise GoalTimeout(
                         f'goal {i} {goal.type} took longer than its timeout {goal.timeout_s:g} s '
                         f'of simulation time' if mon.sim_time > deadline_sim else
                         f'simulation time passed max_sim_time_s {max_sim:g} s')
@@ -444,6 +448,8 @@ def _attempt(run, out_dir, say, with_viz, kill, make_orchestra):
         except StackError as exc:
             result.outcome, result.error, result.failed_node = (RunOutcome.NODE_FAILED, str(exc),
                                                                 exc.node)
+        except GoalTimeout as exc:
+            result.outcome, result.error = RunOutcome.GOAL_FAILED, str(exc)
         except (TimeoutError, RecordingStartMissed) as exc:
             result.outcome, result.error = RunOutcome.TIMEOUT, str(exc)
         finally:

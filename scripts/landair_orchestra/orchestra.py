@@ -75,9 +75,9 @@ MODE_NAMES = ('STATIC', 'TRANSFORM', 'DRIVE', 'TAKEOFF', 'FLYING', 'HOVERING',
 class RunOutcome(enum.Enum):
     """How a run ended (the process exit status of run.py follows from it)."""
     SUCCEEDED = 'succeeded'          # every goal succeeded
-    GOAL_FAILED = 'goal_failed'      # a goal was refused, failed or aborted
+    GOAL_FAILED = 'goal_failed'      # a goal was refused, failed, aborted or timed out
     NODE_FAILED = 'node_failed'      # a node exited or stopped answering
-    TIMEOUT = 'timeout'              # a deadline (readiness, goal, wall, sim) passed
+    TIMEOUT = 'timeout'              # a wall-clock deadline (readiness, start-up) passed
     INTERRUPTED = 'interrupted'      # Ctrl-C / SIGTERM to the orchestrator
     CONFIG_ERROR = 'config_error'    # refused before anything started
 

@@ -406,12 +406,12 @@ def run_pure(run, say=print, keep_records=True):
         current = [i for i in started if i not in ended]
         if current and t > started[current[0]] + goals[current[0]].timeout_s:
             i = current[0]
-            result.outcome = RunOutcome.TIMEOUT
+            result.outcome = RunOutcome.GOAL_FAILED
             result.error = (f'goal {i} {goals[i].type} took longer than its timeout '
                             f'{goals[i].timeout_s:g} s of simulation time')
             break
         if t > max_sim:
-            result.outcome = RunOutcome.TIMEOUT
+            result.outcome = RunOutcome.GOAL_FAILED
             result.error = f'simulation time passed max_sim_time_s {max_sim:g} s'
             break
         if end_at is not None and t >= end_at - 1e-9:
