@@ -92,10 +92,11 @@ def test_pure_loop_reproduces_the_lockstep_ros_run_bit_for_bit(both):
     modes = ros.mode_at(ros.t[ri])
     assert np.array_equal(modes, p['mode'][pi])
     cmds = _bag_commands(result.bag)
+    # The stack is stopped between two steps: the last recorded state may have no answer yet.
+    answered = [int(k) in cmds for k in common]
+    assert all(answered[:-1]), 'a command is missing from the ROS bag'
     ros_cmd = np.array([cmds[int(k)] for k in common if int(k) in cmds])
-    pure_cmd = p['command'][pi][[int(k) in cmds for k in common]]
-    assert len(ros_cmd) == len(common)
-    assert np.array_equal(ros_cmd, pure_cmd)
+    assert np.array_equal(ros_cmd, p['command'][pi][answered])
     # The same mission outcome, goal by goal, with the same simulated start times.
     assert pure.outcome == result.outcome
     assert [(g.type, g.outcome, g.start_s) for g in pure.goals] == [
