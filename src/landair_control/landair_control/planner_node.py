@@ -211,8 +211,12 @@ class PlannerNode(Node):
         self.in_force = self.revision if plan.feasible else 0
         self.pub_traj.publish(conversions.trajectory_msg(
             plan, self.revision, setpoint.goal_id, step, stamp, state.t))
-        log = self.get_logger().info if plan.feasible else self.get_logger().error
-        log(f'goal {setpoint.goal_id}: revision {self.revision}: {plan.reason}')
+        text = f'goal {setpoint.goal_id}: revision {self.revision}: {plan.reason}'
+        # rclpy fixes the severity of a call site at its first call: one site per severity.
+        if plan.feasible:
+            self.get_logger().info(text)
+        else:
+            self.get_logger().error(text)
 
     def answer(self, step, stamp, planning, reason):
         msg = conversions.planner_status_msg(step, stamp, self.in_force, planning, reason)

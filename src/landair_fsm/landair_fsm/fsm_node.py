@@ -320,10 +320,13 @@ class FsmNode(Node):
     def _finish_events(self, events):
         for ev in events:
             self._deliver(ev.key, result_msg(ev))
-            level = self.get_logger().info if ev.outcome == GoalOutcome.SUCCEEDED else (
-                self.get_logger().warning)
-            level(f'goal {ev.goal_id or ev.key} {ev.goal_type.name} {ev.outcome.name}: '
-                  f'{ev.reason}')
+            text = (f'goal {ev.goal_id or ev.key} {ev.goal_type.name} {ev.outcome.name}: '
+                    f'{ev.reason}')
+            # rclpy fixes the severity of a call site at its first call: one site per severity.
+            if ev.outcome == GoalOutcome.SUCCEEDED:
+                self.get_logger().info(text)
+            else:
+                self.get_logger().warning(text)
 
     def _deliver(self, key, result):
         handle = self._handles.pop(key, None)
