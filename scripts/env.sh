@@ -12,7 +12,9 @@ VIRTUAL_ENV_DISABLE_PROMPT=1 source "$_landair_root/.venv/bin/activate"
 export AMENT_PREFIX_PATH="$_landair_root/.venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
 export CMAKE_PREFIX_PATH="$_landair_root/.venv${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}"
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${LANDAIR_DISCOVERY_RANGE:-LOCALHOST}"
-export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-42}"
+# 101: outside the 10..100 range that DomainLease hands to tests and runs, so a hand-started
+# node never lands in a test's domain.
+export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-101}"
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
 # The ROS wheels re-exec every Python process once to set LD_LIBRARY_PATH; set it here instead.
 _landair_libs="$_landair_root/.venv/lib"
