@@ -36,15 +36,12 @@ from landair_control.closed_loop import planner_config_for
 from landair_control.controller import Controller, ControllerConfig
 from landair_control.planner import JltPlanner, KinematicState, PlanningInputError
 from landair_fsm import config as fsm_config
+from landair_fsm import conversions as fsm_conv
 from landair_fsm.errors import GoalRefused
 from landair_fsm.goals import Goal as FsmGoal
 from landair_fsm.goals import GoalOutcome as FsmOutcome
-from landair_fsm.machine import ModeMachine, TickInput
+from landair_fsm.machine import ModeMachine
 from landair_fsm.modes import Mode
-from landair_fsm.sequencer import ServoSample
-from landair_msgs.msg import Mode as ModeMsg
-from landair_msgs.msg import ServoCommand
-from geometry_msgs.msg import Point
 from landair_sim import conversions as sconv
 from landair_sim.command_check import CommandRejected, Limits, check_actuator, check_servo
 from landair_sim.params import load_plant_params
@@ -109,58 +106,6 @@ class PureResult:
     @property
     def succeeded(self):
         return self.outcome.value == 'succeeded'
-
-
-def _fsm_servo_sample(msg, cfg):
-    """fsm_node.sample_from_plant_state."""
-    return ServoSample.from_pin_travel(sconv.time_of(msg.header.stamp), msg.arm_fold_angle,
-                                       msg.arm_fold_rate, msg.lock_pin,
-                                       cfg['pin_engaged_threshold'],
-                                       cfg['pin_retracted_threshold'])
-
-
-def _fsm_tick_input(msg, sample):
-    """fsm_node.tick_input."""
-    p, v, q = msg.pose.position, msg.velocity_world, msg.pose.orientation
-    return TickInput(position=(p.x, p.y, p.z), velocity=(v.x, v.y, v.z),
-                     orientation=(q.x, q.y, q.z, q.w),
-                     height_above_ground=msg.height_above_ground,
-                     terrain_height=msg.terrain_height, wheel_contact=list(msg.wheel_contact),
-                     suspension_stroke=msg.suspension_stroke, servo=sample)
-
-
-def _mode_msg(out, step, stamp):
-    """fsm_node.mode_msg."""
-    msg = ModeMsg()
-    msg.header.stamp = stamp
-    msg.header.frame_id = 'odom'
-    msg.step = step
-    msg.mode = int(out.mode)
-    msg.name = out.mode.name
-    msg.arm_configuration = int(out.arm_configuration)
-    msg.transform_step = out.transform_step
-    msg.previous_mode = int(out.previous_mode)
-    msg.last_transition = out.last_transition
-    msg.last_transition_reason = out.last_transition_reason
-    msg.fault = out.fault
-    msg.goal_id = out.goal_id
-    sp = out.setpoint
-    msg.target_position = Point(x=sp.position[0], y=sp.position[1], z=sp.position[2])
-    msg.target_yaw = sp.yaw
-    msg.target_speed = sp.speed
-    msg.slope_angle = sp.slope_angle
-    msg.slope_heading = sp.slope_heading
-    return msg
-
-
-def _servo_msg(out, step, stamp):
-    """fsm_node.servo_msg."""
-    msg = ServoCommand()
-    msg.header.stamp = stamp
-    msg.step = step
-    msg.fold_target = [float(a) for a in out.fold_target]
-    msg.lock_engage = [bool(b) for b in out.lock_engage]
-    return msg
 
 
 def _fsm_goal(goal, start_time):
@@ -251,11 +196,13 @@ class PureStack:
     # -- the nodes, one step each ---------------------------------------------------------------
     def fsm_step(self, state_msg):
         now = sconv.time_of(state_msg.header.stamp)
-        out = self.machine.tick(now, _fsm_tick_input(
-            state_msg, _fsm_servo_sample(state_msg, self.fsm_node)))
+        sample = fsm_conv.sample_from_plant_state(state_msg,
+                                                  self.fsm_node['pin_engaged_threshold'],
+                                                  self.fsm_node['pin_retracted_threshold'])
+        out = self.machine.tick(now, fsm_conv.tick_input(state_msg, sample))
         stamp = state_msg.header.stamp
         k = int(state_msg.step)
-        return out, _mode_msg(out, k, stamp), _servo_msg(out, k, stamp)
+        return out, fsm_conv.mode_msg(out, k, stamp), fsm_conv.servo_msg(out, k, stamp)
 
     def planner_step(self, state_msg, mode_msg):
         """planner_node.on_step: returns (PlannerStatus, Trajectory or None)."""

@@ -33,7 +33,6 @@ import time
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import Point
 from landair_msgs.action import Mission
 from landair_msgs.msg import Mode as ModeMsg
 from landair_msgs.msg import PlantState, ServoCommand, ServoFeedback
@@ -46,9 +45,11 @@ from rclpy.parameter import Parameter
 from landair_fsm import config as core_config
 from landair_fsm.errors import ConfigError as CoreConfigError
 from landair_fsm.errors import GoalRefused, InputError
-from landair_fsm.goals import Goal, GoalOutcome
-from landair_fsm.machine import ModeMachine, TickInput
-from landair_fsm.sequencer import ServoSample
+from landair_fsm.conversions import (goal_from_request, mode_msg, result_msg,
+                                     sample_from_feedback, sample_from_plant_state,
+                                     servo_msg, tick_input)
+from landair_fsm.goals import GoalOutcome
+from landair_fsm.machine import ModeMachine
 from landair_sim import qos, topics
 from landair_sim.conversions import time_msg, time_of
 from landair_sim.params_ros import ConfigError, Param, declare
@@ -95,76 +96,6 @@ class NodeConfig:
     state_timeout: float
     feedback_period: float
     diagnostics_period: float
-
-
-# -- conversions: messages <-> core values ------------------------------------------------------
-def sample_from_plant_state(msg, cfg):
-    return ServoSample.from_pin_travel(time_of(msg.header.stamp), msg.arm_fold_angle,
-                                       msg.arm_fold_rate, msg.lock_pin,
-                                       cfg.pin_engaged_threshold, cfg.pin_retracted_threshold)
-
-
-def sample_from_feedback(msg):
-    return ServoSample(stamp=time_of(msg.header.stamp), fold_angle=msg.fold_angle,
-                       fold_rate=msg.fold_rate, pin_engaged=msg.pin_engaged,
-                       pin_retracted=msg.pin_retracted)
-
-
-def tick_input(msg, sample):
-    p, v, q = msg.pose.position, msg.velocity_world, msg.pose.orientation
-    return TickInput(position=(p.x, p.y, p.z), velocity=(v.x, v.y, v.z),
-                     orientation=(q.x, q.y, q.z, q.w),
-                     height_above_ground=msg.height_above_ground,
-                     terrain_height=msg.terrain_height, wheel_contact=list(msg.wheel_contact),
-                     suspension_stroke=msg.suspension_stroke, servo=sample)
-
-
-def goal_from_request(req):
-    t = req.target
-    return Goal(type=req.type, target=(t.x, t.y, t.z), yaw=req.yaw, speed=req.speed,
-                altitude=req.altitude, slope_angle=req.slope_angle,
-                slope_heading=req.slope_heading, hover_time=req.hover_time,
-                start_time=req.start_time)
-
-
-def mode_msg(out, step, stamp):
-    msg = ModeMsg()
-    msg.header.stamp = stamp
-    msg.header.frame_id = 'odom'
-    msg.step = step
-    msg.mode = int(out.mode)
-    msg.name = out.mode.name
-    msg.arm_configuration = int(out.arm_configuration)
-    msg.transform_step = out.transform_step
-    msg.previous_mode = int(out.previous_mode)
-    msg.last_transition = out.last_transition
-    msg.last_transition_reason = out.last_transition_reason
-    msg.fault = out.fault
-    msg.goal_id = out.goal_id
-    sp = out.setpoint
-    msg.target_position = Point(x=sp.position[0], y=sp.position[1], z=sp.position[2])
-    msg.target_yaw = sp.yaw
-    msg.target_speed = sp.speed
-    msg.slope_angle = sp.slope_angle
-    msg.slope_heading = sp.slope_heading
-    return msg
-
-
-def servo_msg(out, step, stamp):
-    msg = ServoCommand()
-    msg.header.stamp = stamp
-    msg.step = step
-    msg.fold_target = [float(a) for a in out.fold_target]
-    msg.lock_engage = [bool(b) for b in out.lock_engage]
-    return msg
-
-
-def result_msg(event):
-    p = event.final_position
-    return Mission.Result(outcome=int(event.outcome), reason=event.reason,
-                          final_mode=int(event.final_mode),
-                          final_position=Point(x=float(p[0]), y=float(p[1]), z=float(p[2])),
-                          elapsed=float(event.elapsed))
 
 
 class FsmNode(Node):
@@ -274,7 +205,8 @@ class FsmNode(Node):
             fitting = [s for s in self._feedback if s.stamp <= now + 1e-9]
             if fitting:
                 return fitting[-1]
-        return sample_from_plant_state(msg, self.cfg)
+        return sample_from_plant_state(msg, self.cfg.pin_engaged_threshold,
+                                       self.cfg.pin_retracted_threshold)
 
     def check_stream(self):
         """Steady-clock watchdog: a lost plant state stream is a fault, never a silent wait."""
