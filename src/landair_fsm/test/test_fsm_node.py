@@ -347,3 +347,24 @@ def test_sim_time_by_default_unless_overridden(ros_domain):
         wall.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)
+
+
+def test_a_failed_goal_after_a_succeeded_one_keeps_the_node_alive(harness):
+    """rclpy fixes a log call site's severity at its first call; a site that logged a success at
+    info and then a refusal at warning raised inside the callback and killed the node."""
+    h = harness
+    h.lockstep()
+    _, result, _ = h.send_goal(type=GoalType.DRIVE_TO, target=_point(0.5, 0, 0),
+                               start_time=(h.k + 1) * DT)
+    while not result.done():
+        h.lockstep()
+        assert h.k < 2000, 'DRIVE_TO did not finish'
+    assert h.spin_until(lambda: result.result(), 10.0, 'result').result.outcome == (
+        Mission.Result.SUCCEEDED)
+    _, result, _ = h.send_goal(type=GoalType.FLY_TO, target=_point(3, 0, 0), altitude=2.0)
+    for _ in range(3):
+        h.lockstep()
+    res = h.spin_until(lambda: result.done() and result.result(), 10.0, 'refusal')
+    assert res.result.outcome == Mission.Result.REFUSED
+    mode, servo = h.lockstep()
+    assert mode.step == servo.step == h.k - 1
