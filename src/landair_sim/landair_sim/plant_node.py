@@ -201,7 +201,17 @@ class PlantNode(Node):
         self.get_logger().error(f'rejected {topic} (held the last valid command): {exc}',
                                 throttle_duration_sec=1.0)
 
+    def stale(self, step):
+        """Lockstep: an answer for a step already integrated (a re-sent duplicate) is ignored, so
+        it can never replace the command of the step in progress."""
+        if self.cfg.stepping == 'lockstep' and step < self.gate.step:
+            self.gate.late += 1
+            return True
+        return False
+
     def on_actuator(self, msg):
+        if self.stale(msg.step):
+            return
         try:
             speeds, mode, torque, wheel, steer, brake = check_actuator(
                 self.limits, msg.rotor_speed, msg.drive_mode, msg.drive_torque, msg.wheel_speed,
@@ -216,6 +226,8 @@ class PlantNode(Node):
         self.answer('actuator', msg.step)
 
     def on_servo(self, msg):
+        if self.stale(msg.step):
+            return
         try:
             targets, locks = check_servo(self.limits, msg.fold_target, msg.lock_engage)
         except CommandRejected as exc:
