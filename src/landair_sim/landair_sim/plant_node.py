@@ -26,7 +26,7 @@ from geometry_msgs.msg import WrenchStamped
 from landair_msgs.msg import ActuatorCommand, PlantState, ServoCommand, ServoFeedback
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState
@@ -263,6 +263,11 @@ class PlantNode(Node):
             self.gate.take()
             self.advance()
 
+    def take_failed(self, exc):
+        self.rejected.add('message', 'take')
+        self.get_logger().error(f'a received message could not be taken: {exc}',
+                                throttle_duration_sec=1.0)
+
     # -- stepping -----------------------------------------------------------------------------
     def inputs_in_force(self):
         t = self.plant.time
@@ -339,7 +344,16 @@ def main(args=None):
     node = None
     try:
         node = PlantNode()
-        rclpy.spin(node)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok():
+            try:
+                executor.spin_once(timeout_sec=0.5)
+            except RuntimeError as exc:
+                # Seen intermittently: rclpy failed to convert a received message into Python
+                # ('Unable to convert call argument'). A message that cannot be taken is bad
+                # input: count it and keep stepping instead of dying.
+                node.take_failed(exc)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ConfigError, ParameterError) as exc:
