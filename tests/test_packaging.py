@@ -34,7 +34,7 @@ EXECUTABLES = {
 }
 
 # Modules that are ROS adapters (they may import rclpy); every other module is pure core.
-ROS_ADAPTERS = {'qos', 'test_fixtures', 'conversions', 'lockstep_node', 'params_ros'}
+ROS_ADAPTERS = {'qos', 'test_fixtures', 'conversions', 'lockstep_node', 'params_ros', 'node_main'}
 
 
 def installed_executables():

@@ -21,10 +21,8 @@ bad field.
 import dataclasses
 import math
 
-import rclpy
 from landair_msgs.msg import ActuatorCommand, PlannerStatus, PlantState, Trajectory
 from landair_msgs.msg import Mode as ModeMsg
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -35,6 +33,7 @@ from landair_control.lqr import LqrConfig, LqrConfigError
 from landair_control.pid import CascadeConfig, PidConfigError, PidGains
 from landair_control.segments import SegmentError
 from landair_fsm.modes import Mode
+from landair_sim.node_main import run_node
 from landair_sim import qos, topics
 from landair_sim.lockstep import StepJoin
 from landair_sim.params import ParameterError, load_plant_params
@@ -207,21 +206,7 @@ class ControllerNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = ControllerNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ConfigError as exc:
-        rclpy.logging.get_logger('controller').fatal(f'bad configuration: {exc}')
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(ControllerNode, 'controller', args)
 
 
 if __name__ == '__main__':

@@ -19,10 +19,8 @@ import dataclasses
 import math
 
 import numpy as np
-import rclpy
 from landair_msgs.msg import Mode as ModeMsg
 from landair_msgs.msg import PlannerStatus, PlantState, Trajectory
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -31,6 +29,7 @@ from landair_control.controller import contact_height, contact_points
 from landair_control.planner import (JltPlanner, KinematicState, PlannerConfig,
                                      PlannerConfigError, PlanningInputError)
 from landair_fsm.modes import Mode
+from landair_sim.node_main import run_node
 from landair_sim import qos, topics
 from landair_sim.lockstep import StepJoin
 from landair_sim.params import ParameterError, load_plant_params
@@ -226,21 +225,7 @@ class PlannerNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = PlannerNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ConfigError as exc:
-        rclpy.logging.get_logger('planner').fatal(f'bad configuration: {exc}')
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(PlannerNode, 'planner', args)
 
 
 if __name__ == '__main__':

@@ -31,14 +31,12 @@ with the fault.
 import dataclasses
 import time
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from landair_msgs.action import Mission
 from landair_msgs.msg import Mode as ModeMsg
 from landair_msgs.msg import PlantState, ServoCommand, ServoFeedback
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -50,6 +48,7 @@ from landair_fsm.conversions import (goal_from_request, mode_msg, result_msg,
                                      servo_msg, tick_input)
 from landair_fsm.goals import GoalOutcome
 from landair_fsm.machine import ModeMachine
+from landair_sim.node_main import run_node
 from landair_sim import qos, topics
 from landair_sim.conversions import time_msg, time_of
 from landair_sim.params_ros import ConfigError, Param, declare
@@ -321,21 +320,7 @@ class FsmNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = FsmNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ConfigError as exc:
-        rclpy.logging.get_logger('fsm').fatal(f'bad configuration: {exc}')
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(FsmNode, 'fsm', args)
 
 
 if __name__ == '__main__':

@@ -26,7 +26,7 @@ from geometry_msgs.msg import WrenchStamped
 from landair_msgs.msg import ActuatorCommand, PlantState, ServoCommand, ServoFeedback
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState
@@ -35,6 +35,7 @@ from landair_sim import conversions, qos, topics
 from landair_sim.command_check import (CommandRejected, Limits, check_actuator,
                                        check_disturbance, check_servo)
 from landair_sim.lockstep import LockstepError, StepGate
+from landair_sim.node_main import run_node
 from landair_sim.params import ParameterError, load_plant_params
 from landair_sim.params_ros import ConfigError, Param, declare
 from landair_sim.plant import ActuatorInput, Disturbance, Plant, ServoInput, random_disturbance
@@ -339,31 +340,25 @@ class PlantNode(Node):
         self.pub_diag.publish(msg)
 
 
+def spin_taking_failures(node):
+    """rclpy.spin, except that a message rclpy fails to take is counted, not fatal.
+
+    Seen intermittently: rclpy failed to convert a received message into Python ('Unable to
+    convert call argument'). A message that cannot be taken is bad input: count it and keep
+    stepping instead of dying.
+    """
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    while rclpy.ok():
+        try:
+            executor.spin_once(timeout_sec=0.5)
+        except RuntimeError as exc:
+            node.take_failed(exc)
+
+
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = PlantNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while rclpy.ok():
-            try:
-                executor.spin_once(timeout_sec=0.5)
-            except RuntimeError as exc:
-                # Seen intermittently: rclpy failed to convert a received message into Python
-                # ('Unable to convert call argument'). A message that cannot be taken is bad
-                # input: count it and keep stepping instead of dying.
-                node.take_failed(exc)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ConfigError, ParameterError) as exc:
-        rclpy.logging.get_logger('plant').fatal(f'bad configuration: {exc}')
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(PlantNode, 'plant', args, config_errors=(ConfigError, ParameterError),
+                    spin=spin_taking_failures)
 
 
 if __name__ == '__main__':

@@ -15,16 +15,15 @@ import dataclasses
 import math
 
 import numpy as np
-import rclpy
 from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Point
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
 from landair_msgs.msg import PlantState
+from landair_sim.node_main import run_node
 from landair_sim import markers, qos, topics
 from landair_sim.conversions import WORLD_FRAME
 from landair_sim.params import ParameterError, load_plant_params
@@ -176,21 +175,7 @@ class VizNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = VizNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ConfigError, ParameterError) as exc:
-        rclpy.logging.get_logger(NODE_NAME).fatal(f'bad configuration: {exc}')
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(VizNode, NODE_NAME, args, config_errors=(ConfigError, ParameterError))
 
 
 if __name__ == '__main__':
