@@ -18,6 +18,7 @@ controller:
     pid_contact_ramp_time: 0.5
     pid_contact_collective: 0.4
     pid_lowering_rate: 0.3
+    pid_touchdown_rate: 0.35
     overrun_time: 1.0
     overrun_fade: 0.3
     feedforward_lead: 0.08

@@ -34,10 +34,14 @@ Laws by mode (kind 'fusion' or 'pid'):
   position loops stop, the collective ramps over ``pid_contact_ramp_time`` down to
   ``pid_contact_collective`` of hover and the rate loop lowers the wheels still in the air at
   ``pid_lowering_rate`` about the wheels that touch (from the contact flags alone: no slope
-  knowledge). Letting the downhill axle drop instead makes the robot hit it rotating, and on a
-  30 deg slope a robot with this centre-of-mass height then tips over that axle. At touchdown
-  (the first instant all four wheels are in contact) the rotors go to idle and the brake is
-  applied, latched until the goal or the mode changes.
+  knowledge). On a 30 deg slope the rotors cannot hold that rate to the end (with the
+  collective low enough for the front wheels not to slide, the gravity moment about them
+  exceeds the differential thrust), so the downhill axle still hits rotating at ~1.6 rad/s.
+  pid touchdown therefore needs all four wheels in contact *and* a roll/pitch rate below
+  ``pid_touchdown_rate`` (PX4's land detector rule): until then the rate loop brakes the rotation;
+  cutting the rotors at the first four-wheel contact let the robot tip over the downhill axle.
+  fusion touches down at the first four-wheel contact. At touchdown the rotors go to idle and
+  the brake is applied, latched until the goal or the mode changes.
 """
 from dataclasses import dataclass, field
 import math
@@ -152,7 +156,10 @@ class ControllerConfig:
     target, full speed within a fifth of it); fusion_contact_ramp_time s and pid_contact_ramp_time
     s (collective ramp-down after the first contact); pid_contact_collective (fraction of the
     hover collective the pid keeps while wheels are still in the air); pid_lowering_rate rad/s
-    (rate at which it lowers them); overrun_time s and
+    (rate at which it lowers them); pid_touchdown_rate rad/s (pid: all four wheels in contact
+    count as touchdown only once the roll/pitch rate is below it, like PX4's land detector with
+    its LNDMC_ROT_MAX of 20 deg/s; fusion, whose plan puts the wheels down aligned, touches
+    down at the first four-wheel contact); overrun_time s and
     overrun_fade s (behaviour past the trajectory's end); feedforward_lead s (the acceleration
     and jerk feedforward are taken this far ahead on the trajectory, for the motor and attitude
     lag)."""
@@ -174,6 +181,7 @@ class ControllerConfig:
     pid_contact_ramp_time: float = 0.5
     pid_contact_collective: float = 0.4
     pid_lowering_rate: float = 0.3
+    pid_touchdown_rate: float = 0.35
     overrun_time: float = 1.0
     overrun_fade: float = 0.3
     feedforward_lead: float = 0.08
@@ -184,7 +192,8 @@ class ControllerConfig:
         _positive_fields(self, ('arm_tolerance', 'pin_engaged_min', 'lqr_height',
                                 'landing_speed', 'landing_final_speed', 'landing_slow_height',
                                 'landing_align_radius', 'fusion_contact_ramp_time',
-                                'pid_contact_ramp_time', 'pid_lowering_rate', 'overrun_time',
+                                'pid_contact_ramp_time', 'pid_lowering_rate',
+                                'pid_touchdown_rate', 'overrun_time',
                                 'overrun_fade'))
         if not (math.isfinite(self.pid_contact_collective)
                 and 0.0 <= self.pid_contact_collective <= 1.0):
@@ -450,12 +459,13 @@ class Controller:
             return self._idle()
         if np.any(contact) and not math.isfinite(self._first_contact):
             self._first_contact = now
-        if np.all(contact):
-            self._touchdown = now
-            self._set_status('touchdown', 'touchdown (all four wheels): rotors idle, brake on')
-            return self._idle()
         use_traj = (cfg.kind == 'fusion' and trajectory is not None
                     and (setpoint.goal_id == 0 or trajectory.goal_id in (0, setpoint.goal_id)))
+        if np.all(contact) and (use_traj or math.hypot(w[0], w[1]) < cfg.pid_touchdown_rate):
+            self._touchdown = now
+            self._set_status('touchdown', 'touchdown (all four wheels, settled): rotors idle, '
+                             'brake on')
+            return self._idle()
         ramp = 1.0
         in_contact = bool(np.any(contact))
         if in_contact:
@@ -538,15 +548,21 @@ class Controller:
             # Ground contact: lower the wheels still in the air at a limited body rate about the
             # wheels that touch, the collective reduced so the ground takes the weight.
             airborne = ~np.asarray(contact, dtype=bool)
-            lever = np.column_stack((-self._wheels[:, 1], self._wheels[:, 0]))
-            direction = lever[airborne].sum(axis=0) - lever[~airborne].sum(axis=0)
-            norm = float(np.linalg.norm(direction))
             w_ref = np.zeros(3)
-            if norm > 1e-9:
-                w_ref[:2] = cfg.pid_lowering_rate * direction / norm
+            if np.any(airborne):
+                lever = np.column_stack((-self._wheels[:, 1], self._wheels[:, 0]))
+                direction = lever[airborne].sum(axis=0) - lever[~airborne].sum(axis=0)
+                norm = float(np.linalg.norm(direction))
+                if norm > 1e-9:
+                    w_ref[:2] = cfg.pid_lowering_rate * direction / norm
+                text = 'landing: ground contact, lowering the wheels in the air'
+            else:
+                # All four down but still rotating (the downhill axle hit while the body turned):
+                # the rate loop brakes the rotation before the rotors go to idle.
+                text = 'landing: all four wheels down, braking the body rotation'
             wrench = self.cascade.yield_wrench(dt, rot, w, w_ref)
             level = cfg.pid_contact_collective + (1.0 - cfg.pid_contact_collective) * ramp
-            self._set_status('ramp', 'landing: ground contact, lowering the wheels in the air')
+            self._set_status('ramp', text)
             return self._rotors_from_wrench(wrench.collective, wrench.torque, rotor_h, v, level)
         v_cmd = self.cascade.velocity_command(dt, p, pos_ref)
         v_cmd[2] = max(v_cmd[2], -descent)

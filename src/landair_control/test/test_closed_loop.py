@@ -12,7 +12,7 @@ import pytest
 
 from landair_control import flatness
 from landair_control.closed_loop import LandingScenario, make_plant, run_hover, run_landing
-from landair_control.controller import contact_height, static_ride_height
+from landair_control.controller import ControllerConfig, contact_height, static_ride_height
 from landair_sim.params import load_plant_params
 from landair_sim.plant import ActuatorInput, Disturbance, ServoInput
 
@@ -39,18 +39,9 @@ def test_fly_to_point_arrives(kind):
     assert progress.max() < 1.1
 
 
-PID_30_REASON = (
-    'physics: the level baseline touches the 30 deg slope with its uphill axle first and must '
-    'rotate 30 deg onto the downhill axle; with this plant the CoM sits 0.36 m above the wheel '
-    'plane and 0.29 m ahead of the rear axle, so facing uphill the static tipping margin is '
-    'about 9 deg rigid (about 4 deg after the static load transfer on the soft suspension), and '
-    'the rotation arrives with enough angular momentum to tip the robot over its downhill axle '
-    '(also with a rate-limited lowering of the airborne axle). See the package README.')
-
-
 @pytest.mark.parametrize('kind,slope_deg', [
     ('fusion', 0.0), ('fusion', 10.0), ('fusion', 30.0), ('pid', 0.0), ('pid', 10.0),
-    pytest.param('pid', 30.0, marks=pytest.mark.xfail(strict=True, reason=PID_30_REASON))])
+    ('pid', 30.0)])
 def test_landing_on_slope_ends_at_rest_on_four_wheels(kind, slope_deg):
     params = load_plant_params()
     scenario = LandingScenario(kind=kind, slope_deg=slope_deg)
@@ -74,6 +65,26 @@ def test_landing_on_slope_ends_at_rest_on_four_wheels(kind, slope_deg):
         assert abs(math.degrees(result.pitch_at_touchdown) + slope_deg) < 2.0
         assert math.degrees(result.tilt_error_at_touchdown) < 2.0
         assert result.offset < 0.1
+
+
+def _upright_on_slope(result, slope_deg):
+    terrain_n = flatness.slope_normal(math.radians(slope_deg), 0.0)
+    body_z = flatness.quat_to_matrix(result.trace['quaternion'][-1])[:, 2]
+    return math.degrees(math.acos(min(1.0, float(body_z @ terrain_n)))) < 8.0
+
+
+def test_pid_on_30_deg_needs_the_settled_touchdown_rule():
+    # The level baseline's downhill axle hits the 30 deg slope while the body still rotates
+    # (~1.6 rad/s): idling the rotors at that first four-wheel contact lets the robot tip over
+    # the downhill axle; waiting until the rate is below pid_touchdown_rate (the rate loop
+    # brakes the rotation meanwhile) leaves it upright on four wheels.
+    scenario = LandingScenario(kind='pid', slope_deg=30.0)
+    cut_at_contact = run_landing(scenario, record=True, controller_config=ControllerConfig(
+        kind='pid', pid_touchdown_rate=1e6))
+    assert not (cut_at_contact.all_wheels_down and cut_at_contact.at_rest
+                and _upright_on_slope(cut_at_contact, 30.0))
+    settled = run_landing(scenario, record=True)
+    assert settled.all_wheels_down and settled.at_rest and _upright_on_slope(settled, 30.0)
 
 
 def test_ride_and_contact_heights_match_the_plant():
