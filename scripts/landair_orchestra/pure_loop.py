@@ -43,9 +43,10 @@ from landair_fsm.goals import GoalOutcome as FsmOutcome
 from landair_fsm.machine import ModeMachine
 from landair_fsm.modes import Mode
 from landair_sim import conversions as sconv
-from landair_sim.command_check import CommandRejected, Limits, check_actuator, check_servo
+from landair_sim.command_check import CommandRejected
 from landair_sim.params import load_plant_params
-from landair_sim.plant import ActuatorInput, Disturbance, Plant, ServoInput, random_disturbance
+from landair_sim.plant import Disturbance, Plant
+from landair_sim.held_inputs import HeldInputs
 from landair_sim.terrain import Terrain, TerrainParams
 
 GOAL_TYPES = {'DRIVE_TO': 0, 'TAKEOFF': 1, 'FLY_TO': 2, 'HOVER': 3, 'LAND': 4}
@@ -157,22 +158,11 @@ class PureStack:
         self.plant.reset(position=(plant_p.get('initial_x', 0.0), plant_p.get('initial_y', 0.0),
                                    None), yaw=plant_p.get('initial_yaw', 0.0),
                          arms=plant_p.get('initial_arms', 'folded'), on_ground=True)
-        p = self.params
-        self.limits = Limits(
-            max_rotor_speed=p.max_rotor_speed, max_drive_torque=p.chassis.drive_torque_max,
-            max_wheel_speed=p.chassis.drive_no_load_speed,
-            max_steering_angle=p.chassis.max_steering_angle,
-            max_fold_angle=float(np.max(p.folded_angles)) + 1e-9)
-        force = plant_p.get('disturbance_force', 0.0)
-        rng = np.random.default_rng(plant_p.get('seed', 0))
-        self.scenario_force = random_disturbance(rng, force) if force > 0.0 else np.zeros(3)
-        self.dist_start = plant_p.get('disturbance_start', 0.0)
-        dur = plant_p.get('disturbance_duration', 0.0)
-        self.dist_end = self.dist_start + dur if dur else math.inf
-        self.actuator = ActuatorInput.idle()
         out = self.plant.output()
-        self.servo = ServoInput(fold_target=np.array(out.arm_fold_angle, dtype=float),
-                                lock_engage=np.ones(4, dtype=bool))
+        self.inputs = HeldInputs(self.params, out.arm_fold_angle, plant_p.get('seed', 0),
+                                 plant_p.get('disturbance_force', 0.0),
+                                 plant_p.get('disturbance_start', 0.0),
+                                 plant_p.get('disturbance_duration', 0.0))
         fsm_p = run.node_params('fsm')
         core = {k: v for k, v in fsm_p.items() if k in fsm_config.SPECS}
         self.fsm_node = dict(fsm_node_defaults(), **{k: v for k, v in fsm_p.items()
@@ -248,27 +238,14 @@ class PureStack:
 
     def plant_step(self, act_msg, servo_msg):
         """plant_node.on_actuator / on_servo / advance."""
-        try:
-            speeds, mode, torque, wheel, steer, brake = check_actuator(
-                self.limits, act_msg.rotor_speed, act_msg.drive_mode, act_msg.drive_torque,
-                act_msg.wheel_speed, act_msg.steering_angle, act_msg.brake)
-            self.actuator = ActuatorInput(rotor_speed=np.array(speeds), drive_mode=mode,
-                                          drive_torque=torque, wheel_speed=wheel,
-                                          steering_angle=steer, brake=brake)
-        except CommandRejected:
-            self.rejected += 1
-        try:
-            targets, locks = check_servo(self.limits, servo_msg.fold_target,
-                                         servo_msg.lock_engage)
-            self.servo = ServoInput(fold_target=np.array(targets),
-                                    lock_engage=np.array(locks, dtype=bool))
-        except CommandRejected:
-            self.rejected += 1
-        t = self.plant.time
-        force = np.zeros(3)
-        if self.dist_start <= t < self.dist_end:
-            force = force + self.scenario_force
-        return self.plant.step(self.actuator, self.servo,
+        for accept, msg in ((self.inputs.accept_actuator, act_msg),
+                            (self.inputs.accept_servo, servo_msg)):
+            try:
+                accept(msg)
+            except CommandRejected:
+                self.rejected += 1
+        force = self.inputs.scenario_force(self.plant.time)
+        return self.plant.step(self.inputs.actuator, self.inputs.servo,
                                Disturbance(force=force, torque=np.zeros(3)))
 
 

@@ -32,13 +32,13 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState
 
 from landair_sim import conversions, qos, topics
-from landair_sim.command_check import (CommandRejected, Limits, check_actuator,
-                                       check_disturbance, check_servo)
+from landair_sim.command_check import CommandRejected, check_disturbance
 from landair_sim.lockstep import LockstepError, StepGate
 from landair_sim.node_main import run_node
 from landair_sim.params import ParameterError, load_plant_params
 from landair_sim.params_ros import ConfigError, Param, declare
-from landair_sim.plant import ActuatorInput, Disturbance, Plant, ServoInput, random_disturbance
+from landair_sim.plant import ActuatorInput, Disturbance, Plant
+from landair_sim.held_inputs import HeldInputs
 from landair_sim.terrain import Terrain, TerrainParams
 
 ROUGHNESS = ('none', 'A', 'B', 'C', 'D', 'E', 'F', 'G', 'H')
@@ -147,21 +147,9 @@ class PlantNode(Node):
                              arms=cfg.initial_arms, on_ground=True)
         except ValueError as exc:   # ParameterError too: rates, terrain, initial pose
             raise ConfigError(str(exc)) from exc
-        self.limits = Limits(
-            max_rotor_speed=self.params.max_rotor_speed,
-            max_drive_torque=self.params.chassis.drive_torque_max,
-            max_wheel_speed=self.params.chassis.drive_no_load_speed,
-            max_steering_angle=self.params.chassis.max_steering_angle,
-            max_fold_angle=float(np.max(self.params.folded_angles)) + 1e-9)
-        rng = np.random.default_rng(cfg.seed)
-        self.scenario_force = (random_disturbance(rng, cfg.disturbance_force)
-                               if cfg.disturbance_force > 0.0 else np.zeros(3))
-
-        # Commands in force and their bookkeeping.
-        self.actuator = ActuatorInput.idle()
         out = self.plant.output()
-        self.servo = ServoInput(fold_target=np.array(out.arm_fold_angle, dtype=float),
-                                lock_engage=np.ones(4, dtype=bool))
+        self.inputs = HeldInputs(self.params, out.arm_fold_angle, cfg.seed, cfg.disturbance_force,
+                                 cfg.disturbance_start, cfg.disturbance_duration)
         self.last_valid_actuator = 0.0
         self.last_valid_servo = 0.0
         self.topic_force = np.zeros(3)
@@ -214,15 +202,10 @@ class PlantNode(Node):
         if self.stale(msg.step):
             return
         try:
-            speeds, mode, torque, wheel, steer, brake = check_actuator(
-                self.limits, msg.rotor_speed, msg.drive_mode, msg.drive_torque, msg.wheel_speed,
-                msg.steering_angle, msg.brake)
+            self.inputs.accept_actuator(msg)
         except CommandRejected as exc:
             self.reject('actuator_command', exc)
         else:
-            self.actuator = ActuatorInput(rotor_speed=np.array(speeds), drive_mode=mode,
-                                          drive_torque=torque, wheel_speed=wheel,
-                                          steering_angle=steer, brake=brake)
             self.last_valid_actuator = self.plant.time
         self.answer('actuator', msg.step)
 
@@ -230,12 +213,10 @@ class PlantNode(Node):
         if self.stale(msg.step):
             return
         try:
-            targets, locks = check_servo(self.limits, msg.fold_target, msg.lock_engage)
+            self.inputs.accept_servo(msg)
         except CommandRejected as exc:
             self.reject('servo_command', exc)
         else:
-            self.servo = ServoInput(fold_target=np.array(targets),
-                                    lock_engage=np.array(locks, dtype=bool))
             self.last_valid_servo = self.plant.time
         self.answer('servo', msg.step)
 
@@ -273,15 +254,12 @@ class PlantNode(Node):
     def inputs_in_force(self):
         t = self.plant.time
         timeout = self.cfg.command_timeout
-        actuator = self.actuator
+        actuator = self.inputs.actuator
         if timeout > 0.0 and t - self.last_valid_actuator > timeout:
             actuator = ActuatorInput.idle()
-        force = self.topic_force.copy()
-        start = self.cfg.disturbance_start
-        end = start + self.cfg.disturbance_duration if self.cfg.disturbance_duration else math.inf
-        if start <= t < end:
-            force += self.scenario_force
-        return actuator, self.servo, Disturbance(force=force, torque=self.topic_torque.copy())
+        force = self.topic_force + self.inputs.scenario_force(t)
+        return actuator, self.inputs.servo, Disturbance(force=force,
+                                                        torque=self.topic_torque.copy())
 
     def advance(self):
         if self.done or self.fault:

@@ -54,3 +54,54 @@ def test_disturbance_frame_and_magnitude():
         check_disturbance((3.0, 4.0, 0.0), (0.0, 0.0, 0.0), 'odom', 4.0, 1.0)
     with pytest.raises(CommandRejected, match='force.y: not finite'):
         check_disturbance((3.0, math.nan, 0.0), (0.0, 0.0, 0.0), '', 4.0, 1.0)
+
+
+# -- HeldInputs: what the plant node and the pure loop hold between commands -------------------
+
+def _actuator(**kw):
+    from types import SimpleNamespace
+    return SimpleNamespace(**dict(GOOD, **kw))
+
+
+def test_held_inputs_keep_the_last_valid_command_and_name_the_bad_field():
+    import numpy as np
+
+    from landair_sim.held_inputs import HeldInputs
+    from landair_sim.params import PlantParams
+    params = PlantParams()
+    held = HeldInputs(params, params.folded_angles)
+    # Before any command: rotors idle, the arms held where they are with pins engaged.
+    assert list(held.actuator.rotor_speed) == [0.0] * 4
+    assert np.array_equal(held.servo.fold_target, params.folded_angles)
+    assert held.servo.lock_engage.all()
+    held.accept_actuator(_actuator())
+    assert list(held.actuator.rotor_speed) == GOOD['rotor_speed']
+    with pytest.raises(CommandRejected, match=r'rotor_speed\[2\]: not finite'):
+        held.accept_actuator(_actuator(rotor_speed=[300.0, 300.0, math.nan, 300.0]))
+    assert list(held.actuator.rotor_speed) == GOOD['rotor_speed']     # nothing half-applied
+    limit = params.max_rotor_speed
+    with pytest.raises(CommandRejected, match=r'rotor_speed\[0\]'):
+        held.accept_actuator(_actuator(rotor_speed=[limit + 1.0, 0.0, 0.0, 0.0]))
+    from types import SimpleNamespace
+    with pytest.raises(CommandRejected, match='fold_target: expected 4 values, got 2'):
+        held.accept_servo(SimpleNamespace(fold_target=[0.0, 0.0], lock_engage=[True] * 4))
+    held.accept_servo(SimpleNamespace(fold_target=[0.0] * 4, lock_engage=[False] * 4))
+    assert not held.servo.lock_engage.any() and not held.servo.fold_target.any()
+
+
+def test_held_inputs_scenario_force_acts_in_its_window_with_the_seeded_direction():
+    import numpy as np
+
+    from landair_sim.held_inputs import HeldInputs
+    from landair_sim.params import PlantParams
+    from landair_sim.plant import random_disturbance
+    params = PlantParams()
+    held = HeldInputs(params, np.zeros(4), seed=7, disturbance_force=60.0,
+                      disturbance_start=2.0, disturbance_duration=5.0)
+    expected = random_disturbance(np.random.default_rng(7), 60.0)
+    assert np.linalg.norm(expected) == pytest.approx(60.0)
+    for t, on in ((1.999, False), (2.0, True), (6.999, True), (7.0, False)):
+        assert np.array_equal(held.scenario_force(t), expected if on else np.zeros(3)), t
+    forever = HeldInputs(params, np.zeros(4), seed=7, disturbance_force=60.0)
+    assert np.array_equal(forever.scenario_force(1e6), expected)
+    assert not HeldInputs(params, np.zeros(4), seed=7).scenario_force(3.0).any()
