@@ -28,6 +28,7 @@ import datetime
 import json
 import os
 import signal
+import subprocess
 import sys
 import threading
 
@@ -56,6 +57,7 @@ def parse_args(argv):
     p.add_argument('--strict', action='store_true', help='exit 1 unless every mission succeeded')
     p.add_argument('--worker', nargs=3, metavar=('SCENARIO', 'RUN_ID', 'DIR'),
                    help=argparse.SUPPRESS)
+    p.add_argument('--serve', action='store_true', help=argparse.SUPPRESS)
     return p.parse_args(argv)
 
 
@@ -73,18 +75,15 @@ def _interrupt(signum, _frame):
     raise KeyboardInterrupt(f'signal {signum}')
 
 
-def worker(opts):
-    """Run one run by id (in its own process and ROS domain); write row.json."""
-    from landair_orchestra.execute import execute_run
-    name, run_id, out_dir = opts.worker
-    scenario = find_scenario(name)
+def _runs_by_id(name, opts):
     seeds = opts.seed_list if opts.seed_list else (opts.seeds if opts.seeds else None)
-    runs = {r.run_id: r for r in scenario.runs(controllers=opts.controllers, seeds=seeds)}
-    run = runs[run_id]
-    signal.signal(signal.SIGTERM, _interrupt)
+    return {r.run_id: r for r in find_scenario(name).runs(controllers=opts.controllers,
+                                                          seeds=seeds)}
 
-    def say(text):
-        print(f'[{run_id}] {text}', flush=True)
+
+def _execute(run, out_dir, opts, say):
+    """One run in this process; writes row.json. Returns the worker exit status of the run."""
+    from landair_orchestra.execute import execute_run
     row, _, result = execute_run(run, out_dir, opts.backend, say=say, with_viz=opts.viz)
     with open(os.path.join(out_dir, 'row.json'), 'w', encoding='utf-8') as f:
         json.dump(row, f, indent=1)
@@ -93,9 +92,47 @@ def worker(opts):
     return 0 if result.outcome.value in ('succeeded', 'goal_failed') else 1
 
 
-def _worker_argv(opts, scenario, run, run_dir):
-    argv = [sys.executable, HERE, '--worker', scenario.name, run.run_id, run_dir,
-            '--backend', opts.backend]
+def worker(opts):
+    """Run one run by id (in its own process and ROS domain); write row.json."""
+    name, run_id, out_dir = opts.worker
+    run = _runs_by_id(name, opts)[run_id]
+    signal.signal(signal.SIGTERM, _interrupt)
+
+    def say(text):
+        print(f'[{run_id}] {text}', flush=True)
+    return _execute(run, out_dir, opts, say)
+
+
+def serve(opts):
+    """Pure backend: a long-lived worker (its imports paid once, not per run). Reads one JSON
+    line per run on stdin ({"scenario", "run_id", "dir"}), runs it, writes its row.json and its
+    log (<dir>/worker.log), answers one JSON line {"run_id", "status"} on stdout; exits at the
+    end of stdin. A run that raises is logged with its traceback and answered with status 1."""
+    import traceback
+    signal.signal(signal.SIGTERM, _interrupt)
+    runs = {}
+    for line in sys.stdin:
+        job = json.loads(line)
+        name, run_id, out_dir = job['scenario'], job['run_id'], job['dir']
+        with open(os.path.join(out_dir, 'worker.log'), 'a', encoding='utf-8') as log:
+            def say(text):
+                log.write(f'[{run_id}] {text}\n')
+            try:
+                if name not in runs:
+                    runs[name] = _runs_by_id(name, opts)
+                status = _execute(runs[name][run_id], out_dir, opts, say)
+            except Exception:  # noqa: BLE001 - the run failed as a run; the worker goes on
+                log.write(traceback.format_exc())
+                status = 1
+        print(json.dumps({'run_id': run_id, 'status': status}), flush=True)
+    return 0
+
+
+def _worker_argv(opts, scenario=None, run=None, run_dir=None):
+    """argv of a one-run worker, or of a serving worker (scenario None)."""
+    argv = [sys.executable, HERE]
+    argv += ['--serve'] if scenario is None else ['--worker', scenario.name, run.run_id, run_dir]
+    argv += ['--backend', opts.backend, '--out', opts.out]
     if opts.controllers:
         argv += ['--controllers', *opts.controllers]
     if opts.seed_list:
@@ -111,6 +148,8 @@ def main(argv=None):
     opts = parse_args(sys.argv[1:] if argv is None else argv)
     if opts.worker:
         return worker(opts)
+    if opts.serve:
+        return serve(opts)
     try:
         selected = select_runs(opts)
         if opts.backend == 'processes':
@@ -121,7 +160,8 @@ def main(argv=None):
         print(f'experiments.py: refused: {exc}', file=sys.stderr)
         return 2
     total = sum(len(r) for _, r in selected)
-    workers = opts.workers or (os.cpu_count() or 1 if opts.backend == 'pure' else 1)
+    workers = opts.workers if opts.workers is not None else (
+        os.cpu_count() or 1 if opts.backend == 'pure' else 1)
     if workers < 1:
         print('experiments.py: refused: --workers must be >= 1', file=sys.stderr)
         return 2
@@ -142,21 +182,66 @@ def main(argv=None):
     stopping = threading.Event()
     done = [0]
 
+    local = threading.local()
+    servers = []
+
+    def server():
+        """This thread's serving worker (pure backend), started on first use or after it died."""
+        srv = getattr(local, 'server', None)
+        if srv is None or not srv.running():
+            with lock:
+                if stopping.is_set():
+                    return None
+                srv = ManagedProcess(f'worker-{len(servers)}', _worker_argv(opts),
+                                     log_path=os.path.join(root, f'worker-{len(servers)}.log'),
+                                     pipes=True)
+                srv.start()
+                servers.append(srv)
+            local.server = srv
+        return srv
+
+    def served(run, run_dir, scenario):
+        srv = server()
+        if srv is None:
+            return None
+        with lock:
+            live[run.run_id] = srv
+        try:
+            srv.proc.stdin.write(json.dumps({'scenario': scenario.name, 'run_id': run.run_id,
+                                             'dir': run_dir}) + '\n')
+            srv.proc.stdin.flush()
+            reply = srv.proc.stdout.readline()
+        except OSError:
+            reply = ''
+        finally:
+            with lock:
+                live.pop(run.run_id, None)
+        if reply:
+            return json.loads(reply)['status']
+        status = srv.stop(sigint_timeout=5.0, sigterm_timeout=5.0)   # it died mid-run
+        with open(os.path.join(run_dir, 'worker.log'), 'a', encoding='utf-8') as log:
+            log.write(f'{srv.name} (pid {srv.pid}) exited with status {status} during this run; '
+                      f'its stderr: {srv.log_path}\n')
+        return status if status else 1
+
     def one(scenario, run):
         if stopping.is_set():
             return None
         run_dir = os.path.join(root, scenario.name, run.run_id)
         os.makedirs(run_dir, exist_ok=True)
-        proc = ManagedProcess(run.run_id, _worker_argv(opts, scenario, run, run_dir),
-                              log_path=os.path.join(run_dir, 'worker.log'))
-        with lock:
-            proc.start()
-            live[run.run_id] = proc
-        try:
-            status = proc.proc.wait()
-        finally:
+        if opts.backend == 'pure':
+            status = served(run, run_dir, scenario)
+        else:
+            proc = ManagedProcess(run.run_id, _worker_argv(opts, scenario, run, run_dir),
+                                  log_path=os.path.join(run_dir, 'worker.log'))
             with lock:
-                live.pop(run.run_id, None)
+                proc.start()
+                live[run.run_id] = proc
+            try:
+                status = proc.proc.wait()
+            finally:
+                with lock:
+                    live.pop(run.run_id, None)
         row = None
         path = os.path.join(run_dir, 'row.json')
         if os.path.exists(path):
@@ -187,6 +272,14 @@ def main(argv=None):
             proc.stop(sigint_timeout=90.0, sigterm_timeout=30.0)
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
+        for srv in servers:         # end of stdin: a serving worker exits by itself
+            if srv.running():
+                try:
+                    srv.proc.stdin.close()
+                    srv.proc.wait(timeout=10.0)
+                except (OSError, subprocess.TimeoutExpired):
+                    pass
+            srv.stop(sigint_timeout=10.0, sigterm_timeout=5.0)
     write_all(root, selected, rows_by, opts)
     if interrupted:
         return 130

@@ -44,14 +44,17 @@ def wait_until(predicate, timeout, what, interval=0.01):
 
 
 class ManagedProcess:
-    """One child process with its output in a log file (or inherited), stopped by its PID."""
+    """One child process with its output in a log file (or inherited), stopped by its PID.
+    With ``pipes=True`` its stdin and stdout are text pipes (line-buffered) for a request/reply
+    protocol, and only its stderr goes to the log file."""
 
-    def __init__(self, name, argv, env=None, log_path=None, cwd=None):
+    def __init__(self, name, argv, env=None, log_path=None, cwd=None, pipes=False):
         self.name = name
         self.argv = list(argv)
         self.env = env
         self.log_path = log_path
         self.cwd = cwd
+        self.pipes = bool(pipes)   # True: stdin and stdout are pipes (proc.stdin / proc.stdout)
         self.proc = None
         self._log = None
 
@@ -68,9 +71,15 @@ class ManagedProcess:
             out = self._log
         # A new session: a Ctrl-C in the user's terminal reaches the orchestrator only, which then
         # stops its children in order instead of all of them racing.
-        self.proc = subprocess.Popen(self.argv, env=self.env, cwd=self.cwd, stdout=out,
-                                     stderr=subprocess.STDOUT if out else None,
-                                     stdin=subprocess.DEVNULL, start_new_session=True)
+        if self.pipes:
+            self.proc = subprocess.Popen(self.argv, env=self.env, cwd=self.cwd,
+                                         stdout=subprocess.PIPE, stderr=out,
+                                         stdin=subprocess.PIPE, start_new_session=True,
+                                         text=True, bufsize=1)
+        else:
+            self.proc = subprocess.Popen(self.argv, env=self.env, cwd=self.cwd, stdout=out,
+                                         stderr=subprocess.STDOUT if out else None,
+                                         stdin=subprocess.DEVNULL, start_new_session=True)
         return self
 
     def poll(self):
@@ -107,6 +116,12 @@ class ManagedProcess:
                 self.proc.wait()
             return self.proc.returncode
         finally:
+            for pipe in (self.proc.stdin, self.proc.stdout):
+                if pipe is not None:
+                    try:
+                        pipe.close()
+                    except OSError:
+                        pass
             if self._log is not None:
                 self._log.close()
                 self._log = None
