@@ -53,12 +53,13 @@ from landair_control.drive import DriveConfig, PurePursuit
 from landair_control.lqr import LqrConfig, LqrController, LqrModelParams
 from landair_control.mixer import Mixer
 from landair_control.pid import Cascade, CascadeConfig
-from landair_control.segments import JerkSegments, sample
+from landair_control.segments import JerkSegments, end_floats, sample_floats
 from landair_fsm.modes import AIRBORNE_MODES, Mode
 from landair_sim import aero, geometry
 from landair_sim.plant import DRIVE_WHEEL_SPEED, ActuatorInput
 
 KINDS = ('fusion', 'pid')
+_ZERO3 = (0.0, 0.0, 0.0)
 
 
 class ControllerConfigError(ValueError):
@@ -278,6 +279,9 @@ class Controller:
         self.ride_height = (config.ride_height if config.ride_height is not None
                             else static_ride_height(params))
         self._wheels = geometry.wheel_positions_body(params, zero)
+        # Per wheel (-y, x): the body-rate direction that lowers it about the others.
+        self._lever = tuple((-float(y), float(x)) for x, y in self._wheels[:, :2].tolist())
+        self._fusion = config.kind == 'fusion'
         self.max_rotor_speed = params.max_rotor_speed
         self._ge_args = (params.rotor_radius, params.hover_induced_velocity,
                          params.rotors.ground_effect_z_min)
@@ -309,17 +313,25 @@ class Controller:
 
     def _set_status(self, law, reason):
         # Kept as plain fields; the ControllerStatus is built when someone asks (per tick it
-        # would cost more than some control laws).
+        # would cost more than some control laws). ``reason`` is a str, or a callable giving it
+        # (a text with formatted numbers is only formatted when asked for).
         self._law = law
         self._reason = reason
 
     @property
     def status(self):
         """ControllerStatus of the last step."""
-        return ControllerStatus(self._law, self._touchdown, self._first_contact, self._reason)
+        reason = self._reason
+        if callable(reason):
+            reason = self._reason = reason()
+        return ControllerStatus(self._law, self._touchdown, self._first_contact, reason)
 
     @staticmethod
     def _read_state(state):
+        """The state's fields, checked: (p, pl, ql, v, vl, w, wl, arms, pins, rotor, rotor_h,
+        contact, h). p, v, w: the arrays (numpy matrix products use them as they are); pl, vl,
+        wl: their floats; ql: the normalised quaternion; arms, pins, rotor, rotor_h: lists of
+        floats; contact: list of bools; h float."""
         try:
             p = np.asarray(state.position, dtype=float)
             q = np.asarray(state.quaternion, dtype=float)
@@ -336,10 +348,18 @@ class Controller:
         fields = (('position', p, 3), ('quaternion', q, 4), ('velocity_world', v, 3),
                   ('angular_velocity_body', w, 3), ('arm_fold_angle', arms, 4),
                   ('lock_pin', pins, 4), ('rotor_speed', rotor, 4), ('rotor_height', rotor_h, 4))
-        shapes_ok = contact.shape == (4,) and all(arr.shape == (n,) for _, arr, n in fields)
-        # One finiteness test for everything (the common case); name the culprit only on failure.
-        if not shapes_ok or not (math.isfinite(h) and np.isfinite(
-                np.concatenate([arr for _, arr, _ in fields])).all()):
+        shapes_ok = (contact.shape == (4,) and p.shape == (3,) and q.shape == (4,)
+                     and v.shape == (3,) and w.shape == (3,) and arms.shape == (4,)
+                     and pins.shape == (4,) and rotor.shape == (4,) and rotor_h.shape == (4,))
+        if shapes_ok:
+            lists = (pl, ql, vl, wl, al, pinl, rl, rhl) = (
+                p.tolist(), q.tolist(), v.tolist(), w.tolist(), arms.tolist(), pins.tolist(),
+                rotor.tolist(), rotor_h.tolist())
+            # One finiteness test for everything (the common case): the sum is finite if every
+            # value is (a finite sum that overflows only sends us to the detailed check).
+            total = h + sum(sum(x) for x in lists)
+        if not shapes_ok or not (total - total == 0.0):
+            # Name the culprit.
             if contact.shape != (4,):
                 raise ControllerInputError(f'state.wheel_contact must have shape (4,), got '
                                            f'{contact.shape}')
@@ -350,12 +370,14 @@ class Controller:
                 if not np.all(np.isfinite(arr)):
                     raise ControllerInputError(f'state.{name} must be finite, got '
                                                f'{arr.tolist()}')
-            raise ControllerInputError(f'state.height_above_ground must be finite, got {h}')
+            if not math.isfinite(h):
+                raise ControllerInputError(f'state.height_above_ground must be finite, got {h}')
         norm = math.sqrt(float(q @ q))
         if not 0.9 < norm < 1.1:
             raise ControllerInputError(f'state.quaternion must be a unit quaternion, |q| = '
                                        f'{norm:.3f}')
-        return p, q / norm, v, w, arms, pins, rotor, rotor_h, contact, h
+        ql = [x / norm for x in ql]
+        return p, pl, ql, v, vl, w, wl, al, pinl, rl, rhl, contact.tolist(), h
 
     # ------------------------------------------------------------------ the step
     def step(self, now, dt, state, mode, setpoint, trajectory=None):
@@ -364,15 +386,17 @@ class Controller:
             raise ControllerInputError(f'dt must be finite and > 0 s, got {dt!r}')
         if not math.isfinite(now):
             raise ControllerInputError(f'now must be finite, got {now!r}')
-        try:
-            mode = Mode(mode)
-        except ValueError as exc:
-            raise ControllerInputError(f'mode {mode!r} is not a landair_fsm Mode') from exc
+        if type(mode) is not Mode:
+            try:
+                mode = Mode(mode)
+            except ValueError as exc:
+                raise ControllerInputError(f'mode {mode!r} is not a landair_fsm Mode') from exc
         if not isinstance(setpoint, Setpoint):
             raise ControllerInputError('setpoint must be a Setpoint')
         if trajectory is not None and not isinstance(trajectory, TrajectoryRef):
             raise ControllerInputError('trajectory must be a TrajectoryRef or None')
-        p, q, v, w, arms, pins, rotor, rotor_h, contact, h = self._read_state(state)
+        (p, pl, ql, v, vl, w, wl, arms, pins, rotor, rotor_h, contact,
+         h) = self._read_state(state)
         if mode != self._last_mode or setpoint.goal_id != self._last_goal:
             airborne_before = self._last_mode in AIRBORNE_MODES
             if not (airborne_before and mode in AIRBORNE_MODES):
@@ -384,42 +408,46 @@ class Controller:
                 self._drive_path = np.array([p[:2], setpoint.position[:2]])
             self._last_mode, self._last_goal = mode, setpoint.goal_id
         if mode == Mode.DRIVE:
-            return self._drive_step(p, q, v, setpoint)
+            return self._drive_step(p, ql, v, setpoint)
         cfg = self.config
-        arms_ok = (max(abs(a) for a in arms.tolist()) <= cfg.arm_tolerance
-                   and min(pins.tolist()) >= cfg.pin_engaged_min)
+        arms_ok = (max(abs(a) for a in arms) <= cfg.arm_tolerance
+                   and min(pins) >= cfg.pin_engaged_min)
         if mode not in AIRBORNE_MODES:
             self._set_status('idle', f'{mode.name}: rotors idle, brake on')
             return self._idle()
         if not arms_ok:
             self._set_status('idle', f'{mode.name}: arms not unfolded and locked: rotors idle')
             return self._idle()
-        rot = flatness.quat_to_matrix(q)
-        if mode in (Mode.TRAJECTORY_PLANNING, Mode.LANDING):
-            return self._landing_step(now, dt, p, rot, v, w, rotor, rotor_h, contact, h, mode,
-                                      setpoint, trajectory)
-        wrench = self.cascade.step(dt, p, v, rot, w, np.asarray(setpoint.position), setpoint.yaw)
-        self._set_status('cascade', f'{mode.name}: cascade to the setpoint')
-        return self._rotors_from_wrench(wrench.collective, wrench.torque, rotor_h, v)
+        rot = flatness.quat_to_matrix(ql)
+        if mode == Mode.TRAJECTORY_PLANNING or mode == Mode.LANDING:
+            return self._landing_step(now, dt, pl, rot, vl, w, wl, rotor, rotor_h, contact, h,
+                                      mode, setpoint, trajectory)
+        cascade = self.cascade
+        v_cmd = cascade.velocity_floats(dt, pl, setpoint.position)
+        a_cmd = cascade.acceleration_floats(dt, vl, v_cmd)
+        collective, torque, _ = cascade.attitude_floats(dt, rot, w, a_cmd, setpoint.yaw)
+        self._set_status('cascade', lambda: f'{mode.name}: cascade to the setpoint')
+        return self._rotors_from_wrench(collective, torque, rotor_h, vl)
 
     # ------------------------------------------------------------------ helpers
     def _ground_effect(self, rotor_h, v):
+        """Ground-effect ratio of each rotor, list of 4 floats (rotor_h: hub heights)."""
         speed = math.hypot(v[0], v[1])
-        return np.array([aero.ground_effect_ratio(float(z), speed, *self._ge_args)
-                         for z in rotor_h])
+        ratio = aero.ground_effect_ratio
+        args = self._ge_args
+        return [ratio(float(z), speed, *args) for z in rotor_h]
 
     def _command(self, thrust_oge):
         c_t, w_max = self._c_t, self.max_rotor_speed
         speeds = tuple(min(math.sqrt(t / c_t), w_max) if t > 0.0 else 0.0
-                       for t in thrust_oge.tolist())
+                       for t in thrust_oge)
         return ActuatorInput(rotor_speed=speeds, drive_mode=DRIVE_WHEEL_SPEED, wheel_speed=0.0,
                              steering_angle=0.0, brake=1.0)
 
     def _rotors_from_wrench(self, collective, torque, rotor_h, v, scale=1.0):
-        mix = self.mixer.allocate(collective * scale, torque)
-        thrust = mix.thrust
-        if self.config.kind == 'fusion':
-            thrust = thrust / self._ground_effect(rotor_h, v)
+        thrust = self.mixer.allocate_floats(collective * scale, torque)
+        if self._fusion:
+            thrust = [t / k for t, k in zip(thrust, self._ground_effect(rotor_h, v))]
         return self._command(thrust)
 
     def _drive_step(self, p, q, v, setpoint):
@@ -435,39 +463,41 @@ class Controller:
                              steering_angle=float(cmd.steering_angle), brake=float(cmd.brake))
 
     def _reference(self, now, trajectory):
-        """(p, v, a, j) of the trajectory at ``now``; past its end (see the module docstring)
-        the approach goes on along the final velocity (the normal into the slope) for at most
-        overrun_time while the final acceleration fades out over overrun_fade."""
+        """(p, v, a, j) of the trajectory at ``now``, tuples of 3 floats; past its end (see the
+        module docstring) the approach goes on along the final velocity (the normal into the
+        slope) for at most overrun_time while the final acceleration fades out over
+        overrun_fade."""
         segs = trajectory.segments
         t = now - trajectory.start_time
-        end = segs.end_time
+        end, (p, v, a) = end_floats(segs)
         if t <= end:
-            return sample(segs, t)
+            return sample_floats(segs, t)
         cfg = self.config
-        p, v, a = segs.final_state()
         tau = min(t - end, cfg.overrun_time)
-        v_ref = v.copy() if tau < cfg.overrun_time else np.zeros(3)
+        v_ref = v if tau < cfg.overrun_time else _ZERO3
         fade = max(0.0, 1.0 - (t - end) / cfg.overrun_fade)
-        return p + v * tau, v_ref, a * fade, np.zeros(3)
+        return ((p[0] + v[0] * tau, p[1] + v[1] * tau, p[2] + v[2] * tau), v_ref,
+                (a[0] * fade, a[1] * fade, a[2] * fade), _ZERO3)
 
     # ------------------------------------------------------------------ landing
-    def _landing_step(self, now, dt, p, rot, v, w, rotor, rotor_h, contact, h, mode, setpoint,
-                      trajectory):
+    def _landing_step(self, now, dt, p, rot, v, w, wl, rotor, rotor_h, contact, h, mode,
+                      setpoint, trajectory):
         cfg = self.config
         if math.isfinite(self._touchdown):
             self._set_status('touchdown', 'touchdown: rotors idle, brake on')
             return self._idle()
-        if np.any(contact) and not math.isfinite(self._first_contact):
+        in_contact = True in contact
+        if in_contact and not math.isfinite(self._first_contact):
             self._first_contact = now
-        use_traj = (cfg.kind == 'fusion' and trajectory is not None
+        use_traj = (self._fusion and trajectory is not None
                     and (setpoint.goal_id == 0 or trajectory.goal_id in (0, setpoint.goal_id)))
-        if np.all(contact) and (use_traj or math.hypot(w[0], w[1]) < cfg.pid_touchdown_rate):
+        if False not in contact and (use_traj
+                                     or math.hypot(wl[0], wl[1]) < cfg.pid_touchdown_rate):
             self._touchdown = now
             self._set_status('touchdown', 'touchdown (all four wheels, settled): rotors idle, '
                              'brake on')
             return self._idle()
         ramp = 1.0
-        in_contact = bool(np.any(contact))
         if in_contact:
             self._contact_time += dt
         if math.isfinite(self._first_contact):
@@ -479,94 +509,110 @@ class Controller:
         # gravity moment about the wheels on the ground.
         self.cascade.hold_integrators(math.isfinite(self._first_contact), rates=use_traj)
         if not use_traj:
-            return self._baseline_landing(dt, p, rot, v, w, rotor_h, contact, h, setpoint, ramp)
+            return self._baseline_landing(dt, p, rot, v, w, wl, rotor_h, contact, in_contact,
+                                          setpoint, ramp)
         p_ref, v_ref, _, _ = self._reference(now, trajectory)
         # Acceleration and jerk feedforward a little ahead: the motors and the attitude loop
         # realise a commanded tilt only after a lag.
         _, _, a_ref, j_ref = self._reference(now + cfg.feedforward_lead, trajectory)
         yaw = trajectory.yaw
-        v_cmd = self.cascade.velocity_command(dt, p, p_ref, v_ref)
-        a_cmd = self.cascade.acceleration_command(dt, v, v_cmd, a_ref)
+        cascade = self.cascade
+        v_cmd = cascade.velocity_floats(dt, p, p_ref, v_ref)
+        a_cmd = cascade.acceleration_floats(dt, v, v_cmd, a_ref)
         if not (mode == Mode.LANDING and h < cfg.lqr_height):
             self._lqr_active = False
-            w_ff = rot.T @ flatness.body_rate_vector(a_ref, j_ref, self._g)
-            wrench = self.cascade.attitude_wrench(dt, rot, w, a_cmd, yaw, w_ff)
-            self._set_status('track', f'{mode.name}: tracking the JLT trajectory')
-            return self._rotors_from_wrench(wrench.collective, wrench.torque, rotor_h, v, ramp)
-        return self._lqr_step(dt, p, rot, v, w, rotor, rotor_h, h, p_ref, v_ref, a_ref, j_ref,
+            w_ff = (rot.T @ np.array(flatness.body_rate_floats(a_ref, j_ref, self._g))).tolist()
+            collective, torque, _ = cascade.attitude_floats(dt, rot, w, a_cmd, yaw, w_ff)
+            self._set_status('track', lambda: f'{mode.name}: tracking the JLT trajectory')
+            return self._rotors_from_wrench(collective, torque, rotor_h, v, ramp)
+        return self._lqr_step(dt, p, rot, v, wl, rotor, rotor_h, h, p_ref, v_ref, a_ref, j_ref,
                               a_cmd, yaw, ramp, in_contact, contact)
 
     def _lqr_step(self, dt, p, rot, v, w, rotor, rotor_h, h, p_ref, v_ref, a_ref, j_ref,
                   a_cmd, yaw, ramp, in_contact, contact):
-        thrust_state = self._c_t * rotor * rotor
+        c_t = self._c_t
+        thrust_state = [c_t * r * r for r in rotor]
         if not self._lqr_active:
             # Bumpless entry: the rate limiter starts from the present rotor thrusts.
             self.lqr.reset(thrust_state)
             self._lqr_active = True
         # Thrust direction from the horizontal loops, vertical acceleration from the plan.
-        accel = np.array([a_cmd[0], a_cmd[1], a_ref[2]])
-        c = flatness.thrust_vector(accel, self._g)
-        c_norm = float(np.linalg.norm(c))
-        z_ref = c / c_norm
-        r_ref = flatness.rotation_from_thrust(z_ref, yaw)
-        e = r_ref.T @ rot - rot.T @ r_ref
-        e_r = 0.5 * np.array([e[2, 1], e[0, 2], e[1, 0]])
-        w_ref = r_ref.T @ flatness.body_rate_vector(a_ref, j_ref, self._g)
-        error = np.array([p[2] - p_ref[2], v[2] - v_ref[2], e_r[0], e_r[1], e_r[2],
-                          w[0] - w_ref[0], w[1] - w_ref[1], w[2] - w_ref[2]])
+        g = self._g
+        cx, cy, cz = a_cmd[0], a_cmd[1], a_ref[2] + g
+        c = np.array((cx, cy, cz))
+        c_norm = math.sqrt(float(c.dot(c)))  # np.linalg.norm, without its overhead
+        r_ref = flatness.rotation_from_thrust((cx / c_norm, cy / c_norm, cz / c_norm), yaw)
+        e1 = (r_ref.T @ rot).tolist()
+        e2 = (rot.T @ r_ref).tolist()
+        e_r = (0.5 * (e1[2][1] - e2[2][1]), 0.5 * (e1[0][2] - e2[0][2]),
+               0.5 * (e1[1][0] - e2[1][0]))
+        w_ref = (r_ref.T @ np.array(flatness.body_rate_floats(a_ref, j_ref, g))).tolist()
+        error = [p[2] - p_ref[2], v[2] - v_ref[2], e_r[0], e_r[1], e_r[2],
+                 w[0] - w_ref[0], w[1] - w_ref[1], w[2] - w_ref[2]]
         kappa = self._ground_effect(rotor_h, v)
         # Planned collective (along the present body z), allocated, per-rotor ground effect out.
         collective = self._mass * float(c @ rot[:, 2]) * ramp
-        thrust_ff = self.mixer.allocate(collective, np.zeros(3)).thrust / kappa
+        thrust_ff = [t / k for t, k in zip(self.mixer.allocate_floats(collective, _ZERO3),
+                                           kappa)]
         out = self.lqr.step(dt, h, error, thrust_state, thrust_ff, vz_ref=float(v_ref[2]),
-                            contact=tuple(bool(c) for c in contact) if in_contact else False)
+                            contact=tuple(contact) if in_contact else False)
         law = 'lqr-contact' if in_contact else 'lqr'
-        self._set_status(law, f'LANDING: LQR at {h:.2f} m'
-                         + (' after first contact, thrust ramp-down' if in_contact else '')
-                         + (f' (soft limits: {", ".join(out.active_constraints)})'
-                            if out.active_constraints else ''))
-        return self._command(out.thrust)
+        active = out.active_constraints
+        self._set_status(law, lambda: (
+            f'LANDING: LQR at {h:.2f} m'
+            + (' after first contact, thrust ramp-down' if in_contact else '')
+            + (f' (soft limits: {", ".join(active)})' if active else '')))
+        return self._command(out.thrust.tolist())
 
-    def _baseline_landing(self, dt, p, rot, v, w, rotor_h, contact, h, setpoint, ramp):
+    def _baseline_landing(self, dt, p, rot, v, w, wl, rotor_h, contact, in_contact, setpoint,
+                          ramp):
         cfg = self.config
-        target = np.asarray(setpoint.position, dtype=float).copy()
-        target[2] += self.ride_height
-        e_xy = math.hypot(target[0] - p[0], target[1] - p[1])
+        tx, ty, tz = setpoint.position
+        tz += self.ride_height
+        e_xy = math.hypot(tx - p[0], ty - p[1])
         # Descend only when nearly above the target; slow down near the ground.
         align = min(1.0, max(0.0, (cfg.landing_align_radius - e_xy)
                              / (0.8 * cfg.landing_align_radius)))
-        above = max(0.0, p[2] - target[2])
+        above = max(0.0, p[2] - tz)
         slow = min(1.0, above / cfg.landing_slow_height)
         descent = cfg.landing_final_speed + (cfg.landing_speed - cfg.landing_final_speed) * slow
         descent = max(descent * align, 0.05)
-        pos_ref = target.copy()
+        z_ref = tz
         if align <= 0.0:
-            pos_ref[2] = max(p[2], target[2])  # hold altitude until nearly above the target
+            z_ref = max(p[2], tz)  # hold altitude until nearly above the target
         # Aim below the touchdown height so that the descent does not stall short of contact.
-        pos_ref[2] -= 0.2
-        if np.any(contact):
+        z_ref -= 0.2
+        cascade = self.cascade
+        if in_contact:
             # Ground contact: lower the wheels still in the air at a limited body rate about the
             # wheels that touch, the collective reduced so the ground takes the weight.
-            airborne = ~np.asarray(contact, dtype=bool)
-            w_ref = np.zeros(3)
-            if np.any(airborne):
-                lever = np.column_stack((-self._wheels[:, 1], self._wheels[:, 0]))
-                direction = lever[airborne].sum(axis=0) - lever[~airborne].sum(axis=0)
-                norm = float(np.linalg.norm(direction))
+            w_ref = (0.0, 0.0, 0.0)
+            if False in contact:
+                # lever[airborne].sum(axis=0) - lever[touching].sum(axis=0), summed in order
+                up = down = None
+                for (lx, ly), touching in zip(self._lever, contact):
+                    if touching:
+                        down = (lx, ly) if down is None else (down[0] + lx, down[1] + ly)
+                    else:
+                        up = (lx, ly) if up is None else (up[0] + lx, up[1] + ly)
+                direction = np.array((up[0] - down[0], up[1] - down[1]))
+                norm = math.sqrt(float(direction.dot(direction)))  # np.linalg.norm
                 if norm > 1e-9:
-                    w_ref[:2] = cfg.pid_lowering_rate * direction / norm
+                    rate = cfg.pid_lowering_rate
+                    w_ref = (rate * float(direction[0]) / norm,
+                             rate * float(direction[1]) / norm, 0.0)
                 text = 'landing: ground contact, lowering the wheels in the air'
             else:
                 # All four down but still rotating (the downhill axle hit while the body turned):
                 # the rate loop brakes the rotation before the rotors go to idle.
                 text = 'landing: all four wheels down, braking the body rotation'
-            wrench = self.cascade.yield_wrench(dt, rot, w, w_ref)
+            collective, torque = cascade.yield_floats(dt, rot, w, w_ref)
             level = cfg.pid_contact_collective + (1.0 - cfg.pid_contact_collective) * ramp
             self._set_status('ramp', text)
-            return self._rotors_from_wrench(wrench.collective, wrench.torque, rotor_h, v, level)
-        v_cmd = self.cascade.velocity_command(dt, p, pos_ref)
-        v_cmd[2] = max(v_cmd[2], -descent)
-        a_cmd = self.cascade.acceleration_command(dt, v, v_cmd)
-        wrench = self.cascade.attitude_wrench(dt, rot, w, a_cmd, setpoint.yaw)
+            return self._rotors_from_wrench(collective, torque, rotor_h, v, level)
+        vx, vy, vz = cascade.velocity_floats(dt, p, (tx, ty, z_ref))
+        vz = max(vz, -descent)
+        a_cmd = cascade.acceleration_floats(dt, v, (vx, vy, vz))
+        collective, torque, _ = cascade.attitude_floats(dt, rot, w, a_cmd, setpoint.yaw)
         self._set_status('cascade', 'landing: cascade descent to the touchdown point')
-        return self._rotors_from_wrench(wrench.collective, wrench.torque, rotor_h, v)
+        return self._rotors_from_wrench(collective, torque, rotor_h, v)

@@ -45,12 +45,22 @@ def body_rate_norm(acceleration, jerk, gravity):
 
 def body_rate_vector(acceleration, jerk, gravity):
     """omega_perp = z_b x dz_b/dt in the world frame, rad/s, (3,)."""
-    c = thrust_vector(acceleration, gravity)
+    return np.array(body_rate_floats(acceleration, jerk, gravity))
+
+
+def body_rate_floats(acceleration, jerk, gravity):
+    """body_rate_vector as a tuple of 3 floats (acceleration, jerk: 3 numbers each). The two
+    dot products stay numpy's, so the rounding is that of body_rate_vector."""
+    c = np.array((float(acceleration[0]), float(acceleration[1]),
+                  float(acceleration[2]) + gravity))
     n = math.sqrt(float(c @ c))
-    z_b = c / n
+    z = c / n
     j = np.asarray(jerk, dtype=float)
-    z_dot = (j - float(z_b @ j) * z_b) / n
-    return cross3(z_b, z_dot)
+    zj = float(z @ j)
+    z0, z1, z2 = z.tolist()
+    j0, j1, j2 = j.tolist()
+    d0, d1, d2 = (j0 - zj * z0) / n, (j1 - zj * z1) / n, (j2 - zj * z2) / n
+    return (z1 * d2 - z2 * d1, z2 * d0 - z0 * d2, z0 * d1 - z1 * d0)
 
 
 def rotation_from_thrust(z_b, yaw):
@@ -74,7 +84,7 @@ def rotation_from_thrust(z_b, yaw):
 
 def quat_to_matrix(q):
     """Rotation matrix (3, 3) of a unit quaternion [x, y, z, w]."""
-    x, y, z, w = (float(v) for v in q)
+    x, y, z, w = map(float, q)
     return np.array([
         [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
         [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],

@@ -39,6 +39,7 @@ Inputs each tick: U = U_ff - K x, then
 
 Steps 2-3 are a projection on a box, so they never undo each other.
 """
+from bisect import bisect_left
 from dataclasses import dataclass
 import math
 
@@ -324,6 +325,14 @@ class LqrController:
         self.contact_gain = self.contact_gains[(True, True, True, True)]
         self._limits = np.array([config.tilt_error_limit] * 4 + [config.rate_limit] * 4
                                 + [config.descent_speed_limit])
+        # The three airborne tables side by side, one row per grid height: the step
+        # interpolates one row (the same element-wise arithmetic as table by table).
+        n_k, n_phi = self.gains[0].size, self._g_phis[0].size
+        self._stacked = np.concatenate([self.gains.reshape(len(heights), -1),
+                                        self._g_phis.reshape(len(heights), -1),
+                                        self._g_gammas.reshape(len(heights), -1)], axis=1)
+        self._splits = (n_k, n_k + n_phi)
+        self._heights_list = heights.tolist()
         self.u_max = model.max_rotor_thrust
         self.reset()
 
@@ -341,6 +350,7 @@ class LqrController:
         """Clear the integrator; the rate limiter starts from ``thrust`` (4,) N (or none)."""
         self.integral = 0.0
         self._u_prev = None if thrust is None else np.array(thrust, dtype=float)
+        self._u_prev_list = None if thrust is None else self._u_prev.tolist()
 
     def gain(self, height, contact=False):
         """K (4, 13) in force at CoM height ``height`` (m): interpolated, clamped to the grid;
@@ -360,6 +370,22 @@ class LqrController:
         w = (height - hs[i]) / (hs[i + 1] - hs[i])
         return (1.0 - w) * table[i] + w * table[i + 1]
 
+    def _interp_airborne(self, height):
+        """(K (4, 13), G Phi (9, 13), G Gamma (9, 4)) interpolated at ``height`` (as _interp)."""
+        hs = self._heights_list
+        table = self._stacked
+        if height <= hs[0]:
+            row = table[0]
+        elif height >= hs[-1]:
+            row = table[-1]
+        else:
+            i = bisect_left(hs, height) - 1
+            w = (height - hs[i]) / (hs[i + 1] - hs[i])
+            row = (1.0 - w) * table[i] + w * table[i + 1]
+        a, b = self._splits
+        return (row[:a].reshape(N_INPUT, N_STATE), row[a:b].reshape(-1, N_STATE),
+                row[b:].reshape(-1, N_INPUT))
+
     def step(self, dt, height, error, thrust_state, thrust_ff, vz_ref=0.0, contact=False):
         """One control step.
 
@@ -373,34 +399,33 @@ class LqrController:
         if not (math.isfinite(dt) and dt > 0.0):
             raise ValueError(f'dt must be finite and > 0, got {dt!r}')
         cfg = self.config
-        x = np.empty(N_STATE)
-        x[:8] = error
-        x[IINT] = self.integral
-        x[ITHRUST] = np.asarray(thrust_state, dtype=float) - thrust_ff
+        ff = np.array(thrust_ff, dtype=float)
+        error = [float(e) for e in error]
+        x = np.array(error + [self.integral]
+                     + [a - b for a, b in zip(np.asarray(thrust_state, dtype=float).tolist(),
+                                              ff.tolist())])
         wheels = _wheels(contact)
         if wheels:
             mask = tuple(i in wheels for i in range(4))
             k = self.contact_gains[mask]
             g_phi, m_all = self._contact_pred[mask]
         else:
-            k = self._interp(self.gains, height)
-            g_phi = self._interp(self._g_phis, height)
-            m_all = self._interp(self._g_gammas, height)
+            k, g_phi, m_all = self._interp_airborne(height)
         du = -(k @ x)
-        u_lqr = thrust_ff + du
+        u_lqr = ff + du
         # Soft state constraints on the prediction (see the module docstring).
         limits = self._limits.copy()
         limits[8] += vz_ref
-        base = g_phi @ x - m_all @ thrust_ff  # G x+ with U = 0 in deviation coords
+        base = g_phi @ x - m_all @ ff  # G x+ with U = 0 in deviation coords
         active = ()
         max_slack = 0.0
         correction = np.zeros(4)
         for _ in range(2):
             viol = base + m_all @ (u_lqr + correction) - limits
             rows = viol > 0.0
-            if not np.any(rows):
+            if not rows.any():
                 break
-            active = tuple(n for n, on in zip(CONSTRAINT_NAMES, rows) if on)
+            active = tuple(n for n, on in zip(CONSTRAINT_NAMES, rows.tolist()) if on)
             m_a = m_all[rows]
             g_a = base[rows] + m_a @ u_lqr - limits[rows]
             lhs = self._r_diag * np.eye(4) + cfg.slack_weight * m_a.T @ m_a
@@ -408,22 +433,26 @@ class LqrController:
         if active:
             s = base + m_all @ (u_lqr + correction) - limits
             max_slack = float(max(0.0, np.max(s)))
-        u = u_lqr + correction
-        lo = np.zeros(4)
-        hi = np.full(4, self.u_max)
-        if self._u_prev is not None:
+        u = (u_lqr + correction).tolist()
+        # Rate limits and saturation, a box projection (element-wise, on floats).
+        u_max = self.u_max
+        if self._u_prev_list is not None:
             step = cfg.max_thrust_rate * dt
-            lo = np.maximum(lo, self._u_prev - step)
-            hi = np.minimum(hi, self._u_prev + step)
-        u_out = np.minimum(np.maximum(u, lo), hi)
-        clipped = bool(np.any(u_out != u))
+            lo = [max(0.0, x - step) for x in self._u_prev_list]
+            hi = [min(u_max, x + step) for x in self._u_prev_list]
+        else:
+            lo = [0.0] * 4
+            hi = [u_max] * 4
+        u_out = [min(max(a, b), c) for a, b, c in zip(u, lo, hi)]
+        clipped = u_out != u
         # Anti-windup: integrate unless the collective is clipped in the direction that more
         # integral would push it (a height error below the reference asks for more thrust).
         push_up = error[0] < 0.0
-        at_hi = np.any(u_out >= hi - 1e-9)
-        at_lo = np.any(u_out <= lo + 1e-9)
+        at_hi = any(a >= c - 1e-9 for a, c in zip(u_out, hi))
+        at_lo = any(a <= b + 1e-9 for a, b in zip(u_out, lo))
         if not ((push_up and at_hi) or ((not push_up) and at_lo)):
-            self.integral = float(np.clip(self.integral + error[0] * dt,
-                                          -cfg.integrator_limit, cfg.integrator_limit))
-        self._u_prev = u_out
-        return LqrOutput(u_out, u_lqr, clipped, active, max_slack)
+            lim = cfg.integrator_limit
+            self.integral = min(max(self.integral + error[0] * dt, -lim), lim)
+        self._u_prev = np.array(u_out)
+        self._u_prev_list = u_out
+        return LqrOutput(self._u_prev, u_lqr, clipped, active, max_slack)

@@ -95,6 +95,15 @@ class Mixer:
         """(4,) wrench of rotor thrusts (4,) N."""
         return self.matrix @ np.asarray(thrust, dtype=float)
 
+    def allocate_floats(self, collective, torque):
+        """``allocate(collective, torque).thrust`` as a list of 4 floats (the controller's
+        per-tick path: the exact inverse when it is feasible, else ``allocate``)."""
+        wrench = np.array([collective, torque[0], torque[1], torque[2]], dtype=float)
+        full = (self.inverse @ wrench).tolist()
+        if self.t_min <= min(full) and max(full) <= self.t_max:
+            return full
+        return self.allocate(collective, torque).thrust.tolist()
+
     def allocate(self, collective, torque):
         """Thrusts for a wrench with saturation priorities. collective N, torque (3,) N m."""
         v = self._v

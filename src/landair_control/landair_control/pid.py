@@ -141,12 +141,22 @@ class Wrench:
 
 def attitude_error(r, r_ref):
     """e_R = vee(R_ref^T R - R^T R_ref) / 2, (3,) rad (body frame), for (3,3) rotations."""
-    m = r_ref.T @ r  # R^T R_ref is its transpose: one product suffices
-    return 0.5 * np.array([m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]])
+    return np.array(_attitude_error_floats(r, r_ref))
+
+
+def _attitude_error_floats(r, r_ref):
+    m = (r_ref.T @ r).tolist()  # R^T R_ref is its transpose: one product suffices
+    return (0.5 * (m[2][1] - m[1][2]), 0.5 * (m[0][2] - m[2][0]), 0.5 * (m[1][0] - m[0][1]))
 
 
 class Cascade:
-    """Cascade PID flight controller producing a body wrench (see the module docstring)."""
+    """Cascade PID flight controller producing a body wrench (see the module docstring).
+
+    The public methods return arrays; the controller's per-tick path uses the ``*_floats``
+    variants, which do the same arithmetic in the same order on Python floats (identical
+    results, no small-array overhead). Matrix products stay numpy (BLAS) so that their rounding
+    is unchanged too.
+    """
 
     def __init__(self, config, mass, gravity, inertia):
         if not isinstance(config, CascadeConfig):
@@ -159,81 +169,130 @@ class Cascade:
         self._pos = [Pid(c.pos_xy), Pid(c.pos_xy), Pid(c.pos_z)]
         self._vel = [Pid(c.vel_xy), Pid(c.vel_xy), Pid(c.vel_z)]
         self._rate = [Pid(c.rate_rp), Pid(c.rate_rp), Pid(c.rate_yaw)]
+        self._hold_key = None
 
     def reset(self):
         for pid in self._pos + self._vel + self._rate:
             pid.reset()
+        self._hold_key = None  # Pid.reset released the holds
 
     def hold_integrators(self, hold, rates=True):
         """Freeze (True) or release (False) the integrators of the position and velocity loops
         and, if ``rates``, of the body-rate loop."""
+        key = (bool(hold), bool(rates))
+        if key == self._hold_key:  # called every tick with the same flags: nothing to change
+            return
         for pid in self._pos + self._vel + (self._rate if rates else []):
             pid.hold = bool(hold)
         if not rates:
             for pid in self._rate:
                 pid.hold = False
+        self._hold_key = key
 
     def velocity_command(self, dt, position, position_ref, velocity_ff=None):
         """(3,) m/s: position-loop output (limited: max_speed_xy, climb/descent) plus the
         feedforward, which is not limited (a planned trajectory brings its own limits)."""
+        return np.array(self.velocity_floats(dt, position, position_ref, velocity_ff))
+
+    def velocity_floats(self, dt, position, position_ref, velocity_ff=None):
+        """velocity_command as a tuple of 3 floats."""
         c = self.config
-        v = np.array([self._pos[k].update(position_ref[k], position[k], dt) for k in range(3)])
-        speed = math.hypot(v[0], v[1])
+        pos = self._pos
+        vx = pos[0].update(position_ref[0], position[0], dt)
+        vy = pos[1].update(position_ref[1], position[1], dt)
+        vz = pos[2].update(position_ref[2], position[2], dt)
+        speed = math.hypot(vx, vy)
         if speed > c.max_speed_xy:
-            v[:2] *= c.max_speed_xy / speed
-        v[2] = min(max(v[2], -c.max_descent), c.max_climb)
+            scale = c.max_speed_xy / speed
+            vx, vy = vx * scale, vy * scale
+        vz = min(max(vz, -c.max_descent), c.max_climb)
         if velocity_ff is not None:
-            v = v + velocity_ff
-        return v
+            vx, vy, vz = vx + velocity_ff[0], vy + velocity_ff[1], vz + velocity_ff[2]
+        return vx, vy, vz
 
     def acceleration_command(self, dt, velocity, velocity_cmd, accel_ff=None):
         """(3,) m/s^2: velocity-loop output plus feedforward; the tilt of the thrust vector is
         limited to max_tilt, or to the feedforward's own tilt plus tilt_margin if larger."""
+        return np.array(self.acceleration_floats(dt, velocity, velocity_cmd, accel_ff))
+
+    def acceleration_floats(self, dt, velocity, velocity_cmd, accel_ff=None):
+        """acceleration_command as a tuple of 3 floats."""
         c = self.config
-        a = np.array([self._vel[k].update(velocity_cmd[k], velocity[k], dt) for k in range(3)])
+        g = self.gravity
+        vel = self._vel
+        ax = vel[0].update(velocity_cmd[0], velocity[0], dt)
+        ay = vel[1].update(velocity_cmd[1], velocity[1], dt)
+        az = vel[2].update(velocity_cmd[2], velocity[2], dt)
         tilt = c.max_tilt
         if accel_ff is not None:
-            a = a + accel_ff
-            ff_tilt = math.atan2(math.hypot(accel_ff[0], accel_ff[1]),
-                                 max(accel_ff[2] + self.gravity, 1e-6))
+            fx, fy, fz = accel_ff[0], accel_ff[1], accel_ff[2]
+            ax, ay, az = ax + fx, ay + fy, az + fz
+            ff_tilt = math.atan2(math.hypot(fx, fy), max(fz + g, 1e-6))
             tilt = min(max(tilt, ff_tilt + c.tilt_margin), 1.3)
-        a[2] = max(a[2], -0.8 * self.gravity)  # keep a positive collective
-        limit = (a[2] + self.gravity) * math.tan(tilt)
-        horiz = math.hypot(a[0], a[1])
+        az = max(az, -0.8 * g)  # keep a positive collective
+        limit = (az + g) * math.tan(tilt)
+        horiz = math.hypot(ax, ay)
         if horiz > limit:
-            a[:2] *= limit / horiz
-        return a
+            scale = limit / horiz
+            ax, ay = ax * scale, ay * scale
+        return ax, ay, az
 
     def attitude_wrench(self, dt, rotation, omega, accel_cmd, yaw_ref, omega_ff=None):
         """Wrench that tracks the thrust vector accel_cmd + g e_z (3,) at heading yaw_ref;
         omega_ff (3,) rad/s: body-rate feedforward (from the trajectory's jerk), body axes."""
+        collective, torque, r_ref = self.attitude_floats(dt, rotation, omega, accel_cmd,
+                                                         yaw_ref, omega_ff)
+        return Wrench(collective, np.array(torque), r_ref, accel_cmd)
+
+    def attitude_floats(self, dt, rotation, omega, accel_cmd, yaw_ref, omega_ff=None):
+        """attitude_wrench as (collective N, torque (3 floats) N m, rotation_ref (3, 3))."""
         c = self.config
-        thrust = flatness.thrust_vector(accel_cmd, self.gravity)
-        norm = float(np.linalg.norm(thrust))
-        z_ref = thrust / norm if norm > 1e-6 else flatness.E_Z
+        ax, ay, az = accel_cmd[0], accel_cmd[1], accel_cmd[2] + self.gravity
+        thrust = np.array((ax, ay, az), dtype=float)
+        norm = math.sqrt(float(thrust.dot(thrust)))  # np.linalg.norm, without its overhead
+        z_ref = (ax / norm, ay / norm, az / norm) if norm > 1e-6 else flatness.E_Z
         r_ref = flatness.rotation_from_thrust(z_ref, yaw_ref)
-        e_r = attitude_error(rotation, r_ref).tolist()
+        e0, e1, e2 = _attitude_error_floats(rotation, r_ref)
         lim, ylim = c.max_rate, c.max_yaw_rate
-        w_cmd = [min(max(-c.att_gain * e_r[0], -lim), lim),
-                 min(max(-c.att_gain * e_r[1], -lim), lim),
-                 min(max(-c.yaw_gain * e_r[2], -ylim), ylim)]
+        w0 = min(max(-c.att_gain * e0, -lim), lim)
+        w1 = min(max(-c.att_gain * e1, -lim), lim)
+        w2 = min(max(-c.yaw_gain * e2, -ylim), ylim)
         if omega_ff is not None:
-            w_cmd = [w_cmd[k] + float(omega_ff[k]) for k in range(3)]
+            w0, w1, w2 = w0 + float(omega_ff[0]), w1 + float(omega_ff[1]), w2 + float(omega_ff[2])
         om = omega.tolist() if isinstance(omega, np.ndarray) else list(omega)
-        alpha = np.array([self._rate[k].update(w_cmd[k], om[k], dt) for k in range(3)])
-        torque = self.inertia @ alpha + flatness.cross3(omega, self.inertia @ omega)
+        rate = self._rate
+        alpha = np.array((rate[0].update(w0, om[0], dt), rate[1].update(w1, om[1], dt),
+                          rate[2].update(w2, om[2], dt)))
+        torque = self._torque(alpha, omega, om)
         collective = self.mass * float(thrust @ rotation[:, 2])
-        return Wrench(max(collective, 0.0), torque, r_ref, accel_cmd)
+        return max(collective, 0.0), torque, r_ref
+
+    def _torque(self, alpha, omega, om):
+        """J alpha + omega x J omega as 3 floats (omega the array, om its floats)."""
+        ja = (self.inertia @ alpha).tolist()
+        jw0, jw1, jw2 = (self.inertia @ omega).tolist()
+        o0, o1, o2 = om
+        return (ja[0] + (o1 * jw2 - o2 * jw1), ja[1] + (o2 * jw0 - o0 * jw2),
+                ja[2] + (o0 * jw1 - o1 * jw0))
 
     def yield_wrench(self, dt, rotation, omega, omega_ref=None):
         """Wrench that holds no attitude (reference = present attitude), only body rates
         (omega_ref (3,) rad/s, default zero), with the collective of hover (m g along world z).
         For ground contact."""
-        w_ref = np.zeros(3) if omega_ref is None else omega_ref
-        alpha = np.array([self._rate[k].update(w_ref[k], omega[k], dt) for k in range(3)])
-        torque = self.inertia @ alpha + flatness.cross3(omega, self.inertia @ omega)
+        collective, torque = self.yield_floats(dt, rotation, omega, omega_ref)
+        return Wrench(collective, np.array(torque), rotation, np.zeros(3))
+
+    def yield_floats(self, dt, rotation, omega, omega_ref=None):
+        """yield_wrench as (collective N, torque (3 floats) N m)."""
+        w_ref = (0.0, 0.0, 0.0) if omega_ref is None else omega_ref
+        om = omega.tolist() if isinstance(omega, np.ndarray) else list(omega)
+        rate = self._rate
+        alpha = np.array((rate[0].update(w_ref[0], om[0], dt),
+                          rate[1].update(w_ref[1], om[1], dt),
+                          rate[2].update(w_ref[2], om[2], dt)))
+        torque = self._torque(alpha, omega, om)
         collective = self.mass * self.gravity * float(rotation[2, 2])
-        return Wrench(max(collective, 0.0), torque, rotation, np.zeros(3))
+        return max(collective, 0.0), torque
 
     def step(self, dt, position, velocity, rotation, omega, position_ref, yaw_ref,
              velocity_ff=None, accel_ff=None):
@@ -242,6 +301,6 @@ class Cascade:
         position, velocity: (3,) world; rotation: (3,3) body->world; omega: (3,) rad/s body;
         position_ref: (3,) m; yaw_ref: rad; velocity_ff (3,) m/s and accel_ff (3,) m/s^2 optional.
         """
-        v_cmd = self.velocity_command(dt, position, position_ref, velocity_ff)
-        a_cmd = self.acceleration_command(dt, velocity, v_cmd, accel_ff)
-        return self.attitude_wrench(dt, rotation, omega, a_cmd, yaw_ref)
+        v_cmd = self.velocity_floats(dt, position, position_ref, velocity_ff)
+        a_cmd = self.acceleration_floats(dt, velocity, v_cmd, accel_ff)
+        return self.attitude_wrench(dt, rotation, omega, np.array(a_cmd), yaw_ref)

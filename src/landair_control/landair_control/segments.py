@@ -11,6 +11,7 @@ Outside the covered interval ``sample`` does not extrapolate: before 0 it return
 state, from the end on the final state (p(T), v(T), a(T)), always with zero jerk. A consumer that
 wants to continue a non-zero final velocity (the landing approach) does so itself.
 """
+from bisect import bisect_right
 from dataclasses import dataclass
 
 import numpy as np
@@ -102,23 +103,68 @@ def _evaluate(segments, index, tau):
     return p, v, a, j
 
 
+def _rows(segments):
+    """The segments as Python floats, built once per JerkSegments and kept on it (the arrays are
+    read-only): (t_start list, end_time, rows of (p0, v0, a0, j) tuples, final (p, v, a))."""
+    rows = segments.__dict__.get('_float_rows')
+    if rows is None:
+        rows = (segments.t_start.tolist(), segments.end_time,
+                tuple(zip(map(tuple, segments.position.tolist()),
+                          map(tuple, segments.velocity.tolist()),
+                          map(tuple, segments.acceleration.tolist()),
+                          map(tuple, segments.jerk.tolist()))),
+                tuple(tuple(x.tolist()) for x in segments.final_state()))
+        object.__setattr__(segments, '_float_rows', rows)
+    return rows
+
+
+def _evaluate_floats(row, tau):
+    # The same operations, in the same order, as _evaluate on numpy arrays: identical results.
+    (p0x, p0y, p0z), (v0x, v0y, v0z), (a0x, a0y, a0z), j = row
+    jx, jy, jz = j
+    p = (p0x + tau * (v0x + tau * (a0x / 2.0 + tau * jx / 6.0)),
+         p0y + tau * (v0y + tau * (a0y / 2.0 + tau * jy / 6.0)),
+         p0z + tau * (v0z + tau * (a0z / 2.0 + tau * jz / 6.0)))
+    v = (v0x + tau * (a0x + tau * jx / 2.0),
+         v0y + tau * (a0y + tau * jy / 2.0),
+         v0z + tau * (a0z + tau * jz / 2.0))
+    a = (a0x + tau * jx, a0y + tau * jy, a0z + tau * jz)
+    return p, v, a, j
+
+
+_ZERO3 = (0.0, 0.0, 0.0)
+
+
+def sample_floats(segments, t):
+    """``sample`` with tuples of Python floats instead of arrays (the controller's per-tick
+    path: no array is allocated). Same values, bit for bit."""
+    t = float(t)
+    if not (t - t == 0.0):
+        raise SegmentError(f't must be finite, got {t}')
+    t_start, end_time, rows, final = _rows(segments)
+    if t <= 0.0:
+        p0, v0, a0, _ = rows[0]
+        return p0, v0, a0, _ZERO3
+    if t >= end_time:
+        p, v, a = final
+        return p, v, a, _ZERO3
+    index = bisect_right(t_start, t) - 1
+    return _evaluate_floats(rows[index], t - t_start[index])
+
+
+def end_floats(segments):
+    """(end_time s, (p, v, a) at the end as tuples of floats), cached like sample_floats."""
+    rows = _rows(segments)
+    return rows[1], rows[3]
+
+
 def sample(segments, t):
     """State of the trajectory at time t (s from its start).
 
     Returns (p, v, a, j), each (3,): m, m/s, m/s^2, m/s^3. Before 0 the initial state and after
     the end the final state are returned, both with zero jerk (no extrapolation).
     """
-    t = float(t)
-    if not np.isfinite(t):
-        raise SegmentError(f't must be finite, got {t}')
-    if t <= 0.0:
-        return (segments.position[0].copy(), segments.velocity[0].copy(),
-                segments.acceleration[0].copy(), np.zeros(3))
-    if t >= segments.end_time:
-        p, v, a = segments.final_state()
-        return p, v, a, np.zeros(3)
-    index = int(np.searchsorted(segments.t_start, t, side='right')) - 1
-    return _evaluate(segments, index, t - segments.t_start[index])
+    return tuple(np.array(x) for x in sample_floats(segments, t))
 
 
 def sample_many(segments, times):
