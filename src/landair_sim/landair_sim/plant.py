@@ -109,6 +109,18 @@ def _vec(value, n, name, dtype=float):
 
 def _floats(value, n, name):
     """list of n finite floats from a list, tuple or (n,) array; ValueError naming the field."""
+    t = type(value)
+    if (t is tuple or t is list) and len(value) == n:
+        # fast path (every control step): n plain finite floats
+        for f in value:
+            if type(f) is not float or f - f != 0.0:
+                break
+        else:
+            return list(value)
+    return _floats_checked(value, n, name)
+
+
+def _floats_checked(value, n, name):
     if isinstance(value, np.ndarray):
         if value.shape != (n,):
             raise ValueError(f'{name} must have shape ({n},), got shape {value.shape}')
@@ -428,6 +440,10 @@ class Plant:
         self._rotor_alpha = 1.0 - math.exp(-self.dt_physics / p.rotors.motor_time_constant)
         self._spin = list(p.rotors.spin_direction)
         self._planes = self.terrain.bounding_planes()
+        self._ic = self._integration_constants()
+        ch = p.chassis
+        self._input_limits = (p.rotors.max_speed, ch.drive_torque_max, ch.drive_no_load_speed,
+                              ch.max_steering_angle)
         sv, ar = p.servos, p.arms
         self._arm_consts = (sv.pin_stroke_time, sv.pin_block_travel, self._L, self._J_arm,
                             ar.tip_mass + 0.5 * ar.arm_mass, sv.position_gain, sv.velocity_gain,
@@ -460,6 +476,52 @@ class Plant:
         sw, sh = p.arms.section_width, p.arms.section_height
         self._arm_local = (ma / 12.0 * (sw * sw + sh * sh), ma / 12.0 * (L * L + sh * sh),
                            ma / 12.0 * (L * L + sw * sw))
+
+    def _integration_constants(self):
+        """The parameters _integrate reads, in the order it unpacks them (computed once: the
+        parameters are frozen), with the terrain's planar pieces (Terrain.planar) and their
+        normals for the inline terrain evaluation on smooth ground."""
+        p = self.params
+        rp_, tp, sp, ch, ae, cp = p.rotors, p.tires, p.suspension, p.chassis, p.aero, p.contact
+        dt = self.dt_physics
+        m, mu_w, g = self._m, self._mu, self._g
+        pieces = self.terrain.planar()
+        # Terrain.surface must be the class's own (smooth or rough) evaluation for the inline
+        # copy to be exact
+        own = getattr(self.terrain.surface, '__func__', None) in (
+            Terrain._surface_smooth, Terrain._surface_rough)
+        planar = pieces is not None and own
+        if planar:
+            t_ch, t_sh, t_d0, t_tan, mu_flat, mu_slope = pieces
+        else:
+            t_ch = t_sh = t_d0 = t_tan = 0.0
+            mu_flat = mu_slope = 0.0
+
+        def normal(gx, gy, mu):
+            # (1 / sqrt(1 + |grad h|^2), unit normal, friction) as _integrate computes them
+            inv = 1.0 / math.sqrt(1.0 + gx * gx + gy * gy)
+            return inv, -gx * inv, -gy * inv, inv, mu
+        flat_c = normal(0.0, 0.0, mu_flat)
+        slope_c = normal(t_tan * t_ch, t_tan * t_sh, mu_slope)
+        # flat everywhere (h = 0): the rotor hubs' heights need no terrain look-up
+        flat0 = planar and t_tan == 0.0
+        return (dt, m, mu_w, g, mu_w * g, m * g, rp_.c_Q, rp_.rotor_inertia,
+                rp_.motor_torque_max, self._rotor_alpha, (rp_.radius / 4.0) ** 2,
+                rp_.ground_effect_z_min, 1.0 / (self._v_i * self._v_i),
+                ae.linear_drag_xy, ae.linear_drag_z, ae.rotational_damping,
+                0.5 * ae.air_density * ae.drag_coefficient * ae.frontal_area,
+                ch.wheel_radius, ch.wheel_inertia, tp.vertical_stiffness, tp.vertical_damping,
+                sp.stiffness, sp.damping, sp.stroke_max, sp.stop_stiffness, sp.stop_damping,
+                sp.strut_length, tp.B_x, tp.C_x, tp.E_x, tp.B_y, tp.C_y, tp.E_y,
+                tp.relaxation_length_x, tp.relaxation_length_y,
+                tp.relaxation_length_x * tp.max_slip_ratio,
+                tp.relaxation_length_y * math.tan(tp.max_slip_angle),
+                tp.low_speed_damping_x, tp.low_speed_damping_y, tp.low_speed,
+                ch.rolling_resistance, ch.rolling_speed_eps, ch.brake_torque_max,
+                ch.drive_torque_max, ch.drive_no_load_speed, ch.wheel_speed_kp,
+                ch.wheel_speed_ki, ch.steering_rate * dt, rp_.c_T, cp.stiffness, cp.damping,
+                cp.friction_factor, cp.friction_speed, planar, flat0, flat_c, slope_c,
+                t_ch, t_sh, t_d0, t_tan)
 
     def _refresh_geometry(self, force=False):
         """Bring the arm-dependent geometry up to date after the arms moved.
@@ -497,6 +559,10 @@ class Plant:
         com = (cx / m, cy / m, cz / m)
         self._rp = [[t[0] - com[0], t[1] - com[1], t[2] - com[2]] for t in tips]
         self._ra = axes
+        # per rotor for _integrate: hub, axis, -spin direction, J_r * spin direction
+        jr = p.rotors.rotor_inertia
+        self._rotor_geo = tuple((*r, *n, -sgn, jr * sgn)
+                                for r, n, sgn in zip(self._rp, axes, self._spin))
         self._wa = [[a[0] - com[0], a[1] - com[1], a[2] - com[2]] for a in self._attach]
         # body contact points relative to the CoM: the body box corners and the rotor hubs,
         # and their bounding box (centre, half extents) for the quick all-clear test
@@ -820,15 +886,14 @@ class Plant:
 
     # ------------------------------------------------------------------ stepping
     def _check_inputs(self, actuator, servo, disturbance):
-        p = self.params
-        if not isinstance(actuator, ActuatorInput):
+        if type(actuator) is not ActuatorInput and not isinstance(actuator, ActuatorInput):
             raise ValueError('actuator must be an ActuatorInput')
-        if not isinstance(servo, ServoInput):
+        if type(servo) is not ServoInput and not isinstance(servo, ServoInput):
             raise ValueError('servo must be a ServoInput')
-        if not isinstance(disturbance, Disturbance):
+        if type(disturbance) is not Disturbance and not isinstance(disturbance, Disturbance):
             raise ValueError('disturbance must be a Disturbance')
+        w_max, torque_max, no_load, steer_max = self._input_limits
         om = _floats(actuator.rotor_speed, 4, 'actuator.rotor_speed')
-        w_max = p.rotors.max_speed
         for i, w in enumerate(om):
             if not 0.0 <= w <= w_max:         # (the message only on failure: runs every step)
                 _in_range(w, 0.0, w_max, f'actuator.rotor_speed[{i}]', 'rad/s')
@@ -836,35 +901,52 @@ class Plant:
         if isinstance(mode, bool) or mode not in (DRIVE_TORQUE, DRIVE_WHEEL_SPEED):
             raise ValueError(f'actuator.drive_mode = {mode!r} must be {DRIVE_TORQUE} '
                              f'(DRIVE_TORQUE) or {DRIVE_WHEEL_SPEED} (DRIVE_WHEEL_SPEED)')
-        ch = p.chassis
-        torque = _scalar(actuator.drive_torque, 'actuator.drive_torque')
-        _in_range(torque, -ch.drive_torque_max, ch.drive_torque_max, 'actuator.drive_torque',
-                  'N m')
-        wspeed = _scalar(actuator.wheel_speed, 'actuator.wheel_speed')
-        _in_range(wspeed, -ch.drive_no_load_speed, ch.drive_no_load_speed,
-                  'actuator.wheel_speed', 'rad/s')
-        steer = _scalar(actuator.steering_angle, 'actuator.steering_angle')
-        _in_range(steer, -ch.max_steering_angle, ch.max_steering_angle,
-                  'actuator.steering_angle', 'rad')
-        brake = _scalar(actuator.brake, 'actuator.brake')
-        _in_range(brake, 0.0, 1.0, 'actuator.brake', '1')
+        # plain finite floats pass without a call (x - x is 0 only for finite x)
+        torque = actuator.drive_torque
+        if type(torque) is not float or torque - torque != 0.0:
+            torque = _scalar(torque, 'actuator.drive_torque')
+        if not -torque_max <= torque <= torque_max:
+            _in_range(torque, -torque_max, torque_max, 'actuator.drive_torque', 'N m')
+        wspeed = actuator.wheel_speed
+        if type(wspeed) is not float or wspeed - wspeed != 0.0:
+            wspeed = _scalar(wspeed, 'actuator.wheel_speed')
+        if not -no_load <= wspeed <= no_load:
+            _in_range(wspeed, -no_load, no_load, 'actuator.wheel_speed', 'rad/s')
+        steer = actuator.steering_angle
+        if type(steer) is not float or steer - steer != 0.0:
+            steer = _scalar(steer, 'actuator.steering_angle')
+        if not -steer_max <= steer <= steer_max:
+            _in_range(steer, -steer_max, steer_max, 'actuator.steering_angle', 'rad')
+        brake = actuator.brake
+        if type(brake) is not float or brake - brake != 0.0:
+            brake = _scalar(brake, 'actuator.brake')
+        if not 0.0 <= brake <= 1.0:
+            _in_range(brake, 0.0, 1.0, 'actuator.brake', '1')
         target = _floats(servo.fold_target, 4, 'servo.fold_target')
+        folded = self._folded
         for i, a in enumerate(target):
             # 1 nrad slack for values that went through a message or a float round trip
-            f_end = self._folded[i]
+            f_end = folded[i]
+            if 0.0 <= a <= f_end:
+                continue
             if not -FOLD_SLACK <= a <= f_end + FOLD_SLACK:
                 _in_range(a, -FOLD_SLACK, f_end + FOLD_SLACK, f'servo.fold_target[{i}]', 'rad')
-            target[i] = min(max(a, 0.0), f_end)
+            target[i] = 0.0 if a < 0.0 else f_end
         lock = servo.lock_engage
-        if isinstance(lock, np.ndarray):
-            lock = lock.tolist()
-        if not isinstance(lock, (list, tuple)) or len(lock) != 4 or \
-                not all(isinstance(b, (bool, np.bool_)) for b in lock):
-            raise ValueError(f'servo.lock_engage must be 4 booleans, got {servo.lock_engage!r}')
+        if type(lock) is tuple and len(lock) == 4 and type(lock[0]) is bool and \
+                type(lock[1]) is bool and type(lock[2]) is bool and type(lock[3]) is bool:
+            lock = list(lock)
+        else:
+            if isinstance(lock, np.ndarray):
+                lock = lock.tolist()
+            if not isinstance(lock, (list, tuple)) or len(lock) != 4 or \
+                    not all(isinstance(b, (bool, np.bool_)) for b in lock):
+                raise ValueError('servo.lock_engage must be 4 booleans, got '
+                                 f'{servo.lock_engage!r}')
+            lock = [bool(b) for b in lock]
         force = _floats(disturbance.force, 3, 'disturbance.force')
         torque_d = _floats(disturbance.torque, 3, 'disturbance.torque')
-        return om, int(mode), torque, wspeed, steer, brake, target, [bool(b) for b in lock], \
-            force, torque_d
+        return om, int(mode), torque, wspeed, steer, brake, target, lock, force, torque_d
 
     def step(self, actuator, servo, disturbance):
         """Advance exactly one control period (substeps physics steps); return the new output.
@@ -895,66 +977,54 @@ class Plant:
         """n_sub physics steps with the command tuple of _check_inputs. evaluate=True: evaluate
         the forces of the current state only (contact flags, tire normal forces, thrust, body
         contact, specific force are set; nothing is advanced) and return the body-frame
-        accelerations (abx, aby, abz, dwx, dwy, dwz) and the four stroke accelerations."""
+        accelerations (abx, aby, abz, dwx, dwy, dwz) and the four stroke accelerations.
+
+        Written for the interpreter: plain floats in locals, every parameter and every quantity
+        that is constant over the control period (per-rotor and per-wheel geometry, see
+        _refresh_geometry; the terrain's planar pieces, see Terrain.planar) read once before the
+        substep loop, products shared between force components, the terrain evaluated inline
+        on smooth ground. Every float operation is the one the model's equations prescribe, in
+        the same order (see the equivalence note in the README's Performance section).
+        """
         (om_cmd, mode, torque_cmd, wspeed_cmd, steer_cmd, brake, fold_target, lock_engage,
          dist_f, dist_t) = cmd
-        P = self.params
-        rp_, tp, sp, ch, ae = P.rotors, P.tires, P.suspension, P.chassis, P.aero
-        dt = self.dt_physics
-        m, mu_w, g = self._m, self._mu, self._g
+        (dt, m, mu_w, g, mug, mg, c_q, jr, tq_max, alpha_r, r4sq, z_min, inv_vi2, d_xy, d_z,
+         d_rot, k_quad, rw, jw, k_t, c_tire, k_s, c_s, s_max, k_stop, c_stop, strut,
+         bx, cx, ex, by, cy, ey, sig_x, sig_y, u_lim, y_lim, cdx, cdy, v_low, c_rr, v_eps,
+         brake_max, t_max, w0, kp_w, ki_w, steer_step, c_t, kb, cb_, fric_b, eps_b,
+         planar, flat0, flat_c, slope_c, t_ch, t_sh, t_d0, t_tan) = self._ic
         surface = self.terrain.surface
         # geometry of this control period
-        rp, ra, wa = self._rp, self._ra, self._wa
+        wa = self._wa
+        rotor_geo = self._rotor_geo
+        (a0x, a0y, _), (a1x, a1y, _), (a2x, a2y, _), (a3x, a3y, _) = wa
         (i00, i01, i02), (i10, i11, i12), (i20, i21, i22) = self._I
-        spin = self._spin
-        c_t, c_q, jr = rp_.c_T, rp_.c_Q, rp_.rotor_inertia
-        tq_max = rp_.motor_torque_max
-        alpha_r = self._rotor_alpha
-        radius = rp_.radius
-        r4sq = (radius / 4.0) ** 2
-        z_min = rp_.ground_effect_z_min
-        inv_vi2 = 1.0 / (self._v_i * self._v_i)
-        d_xy, d_z, d_rot = ae.linear_drag_xy, ae.linear_drag_z, ae.rotational_damping
-        k_quad = 0.5 * ae.air_density * ae.drag_coefficient * ae.frontal_area
-        rw = ch.wheel_radius
-        jw = ch.wheel_inertia
-        k_t, c_tire = tp.vertical_stiffness, tp.vertical_damping
-        k_s, c_s, s_max = sp.stiffness, sp.damping, sp.stroke_max
-        k_stop, c_stop = sp.stop_stiffness, sp.stop_damping
-        strut = sp.strut_length
-        bx, cx, ex, by, cy, ey = tp.B_x, tp.C_x, tp.E_x, tp.B_y, tp.C_y, tp.E_y
-        sig_x, sig_y = tp.relaxation_length_x, tp.relaxation_length_y
-        u_lim = sig_x * tp.max_slip_ratio
-        y_lim = sig_y * math.tan(tp.max_slip_angle)
-        cdx, cdy, v_low = tp.low_speed_damping_x, tp.low_speed_damping_y, tp.low_speed
-        c_rr, v_eps = ch.rolling_resistance, ch.rolling_speed_eps
-        t_brake = brake * ch.brake_torque_max
-        t_max, w0 = ch.drive_torque_max, ch.drive_no_load_speed
-        kp_w, ki_w = ch.wheel_speed_kp, ch.wheel_speed_ki
-        steer_step = ch.steering_rate * dt
+        t_brake = brake * brake_max
         dfx, dfy, dfz = dist_f
         dtx, dty, dtz = dist_t
         arms_static = all(lock_engage) and all(pv >= 1.0 for pv in self._pin)
         # rotors stopped and commanded to stay stopped: skip their loops
-        rotors_on = any(om_cmd) or any(self._om)
-        rotor_range = range(4) if rotors_on else ()
-        if not rotors_on:
-            self._omd[:] = [0.0] * 4
-            self._thrust[:] = [0.0] * 4
+        om, omd, thrust = self._om, self._omd, self._thrust
+        rotors_on = any(om_cmd) or any(om)
+        if rotors_on:
+            rotors = tuple(zip(rotor_geo, om_cmd, range(4)))
+        else:
+            rotors = ()
+            omd[:] = [0.0] * 4
+            thrust[:] = [0.0] * 4
 
         px, py, pz = self._p
         vx, vy, vz = self._v
         qx, qy, qz, qw = self._q
         wx, wy, wz = self._wv
-        om, omd, thrust = self._om, self._omd, self._thrust
         s, sd, wheel, ub, yb = self._s, self._sd, self._wheel, self._u, self._yb
         fn_out, contact = self._fn, self._contact
         delta = self._delta
         steer_l, steer_r = self._steer
         wint = self._wheel_int
         sin, atan, sqrt, tanh = math.sin, math.atan, math.sqrt, math.tanh
-        heading = ((math.cos(steer_l), math.sin(steer_l)), (math.cos(steer_r), math.sin(steer_r)),
-                   (1.0, 0.0), (1.0, 0.0))
+        cos_l, sin_l, cos_r, sin_r = (math.cos(steer_l), math.sin(steer_l), math.cos(steer_r),
+                                      math.sin(steer_r))
         # per-wheel scratch
         tl = [None] * 4
         fx_w = [0.0] * 4
@@ -967,10 +1037,8 @@ class Plant:
         flat_top = planes[0][2]
         ramp = planes[1] if len(planes) > 1 else None
         (bbx, bby, bbz), (bhx, bhy, bhz) = self._cbox
-        cpar = P.contact
-        kb, cb_ = cpar.stiffness, cpar.damping
-        fric_b, eps_b = cpar.friction_factor, cpar.friction_speed
         eps_gain = dt / self._m_lim
+        wheel_idx = tuple(zip(wa, range(4)))
         for _ in range(n_sub):
             # rotation matrix body -> world
             xx, yy, zz = qx * qx, qy * qy, qz * qz
@@ -999,17 +1067,16 @@ class Plant:
             mbx = dtx - d_rot * wx
             mby = dty - d_rot * wy
             mbz = dtz - d_rot * wz
-            vmag = sqrt(vx * vx + vy * vy + vz * vz)
-            fwx = dfx - k_quad * vmag * vx
-            fwy = dfy - k_quad * vmag * vy
-            fwz = dfz - k_quad * vmag * vz
+            kv = k_quad * sqrt(vx * vx + vy * vy + vz * vz)
+            fwx = dfx - kv * vx
+            fwy = dfy - kv * vy
+            fwz = dfz - kv * vz
             mwx = mwy = mwz = 0.0
             # ---- rotors
             hx = hy = hz = 0.0
-            vh2 = (vx * vx + vy * vy) * inv_vi2
-            for i in rotor_range:
+            vh1 = 1.0 + (vx * vx + vy * vy) * inv_vi2
+            for (rx, ry, rz, nx, ny, nz, nsgn, jr_sgn), target, i in rotors:
                 o = om[i]
-                target = om_cmd[i]
                 if o == 0.0 and target == 0.0:
                     omd[i] = 0.0
                     thrust[i] = 0.0
@@ -1020,33 +1087,42 @@ class Plant:
                 tq = q_aero + jr * acc
                 if tq > tq_max:
                     acc = (tq_max - q_aero) / jr
+                    tq = q_aero + jr * acc
                 elif tq < -tq_max:
                     acc = (-tq_max - q_aero) / jr
+                    tq = q_aero + jr * acc
                 omd[i] = acc
-                rx, ry, rz = rp[i]
-                nx, ny, nz = ra[i]
                 # ground effect from the hub's height above the terrain below it
-                hub_x = px + r00 * rx + r01 * ry + r02 * rz
-                hub_y = py + r10 * rx + r11 * ry + r12 * rz
                 hub_z = pz + r20 * rx + r21 * ry + r22 * rz
-                zr = hub_z - surface(hub_x, hub_y)[0]
+                if flat0:
+                    zr = hub_z
+                else:
+                    hub_x = px + r00 * rx + r01 * ry + r02 * rz
+                    hub_y = py + r10 * rx + r11 * ry + r12 * rz
+                    if planar:
+                        d = hub_x * t_ch + hub_y * t_sh - t_d0
+                        zr = hub_z - (t_tan * d if d > 0.0 else 0.0)
+                    else:
+                        zr = hub_z - surface(hub_x, hub_y)[0]
                 if zr < z_min:
                     zr = z_min
-                ge = 1.0 / (1.0 - r4sq / (zr * zr) / (1.0 + vh2))
-                t = c_t * o * o * ge
+                t = c_t * o * o * (1.0 / (1.0 - r4sq / (zr * zr) / vh1))
                 thrust[i] = t
                 fbx += t * nx
                 fby += t * ny
                 fbz += t * nz
-                sgn = spin[i]
-                react = -sgn * (q_aero + jr * acc)
-                mbx += ry * t * nz - rz * t * ny + react * nx
-                mby += rz * t * nx - rx * t * nz + react * ny
-                mbz += rx * t * ny - ry * t * nx + react * nz
-                hj = jr * sgn * o
+                react = nsgn * tq
+                rtx, rty, rtz = rx * t, ry * t, rz * t
+                mbx += rty * nz - rtz * ny + react * nx
+                mby += rtz * nx - rtx * nz + react * ny
+                mbz += rtx * ny - rty * nx + react * nz
+                hj = jr_sgn * o
                 hx += hj * nx
                 hy += hj * ny
                 hz += hj * nz
+                if not evaluate:
+                    o += acc * dt
+                    om[i] = o if o > 0.0 else 0.0
             # gyroscopic torque of the spinning rotors: -w x h
             mbx -= wy * hz - wz * hy
             mby -= wz * hx - wx * hz
@@ -1059,9 +1135,9 @@ class Plant:
                 elif dd < -steer_step:
                     dd = -steer_step
                 delta += dd
-                steer_l, steer_r = geometry.ackermann_angles(P, delta)
-                heading = ((math.cos(steer_l), math.sin(steer_l)),
-                           (math.cos(steer_r), math.sin(steer_r)), (1.0, 0.0), (1.0, 0.0))
+                steer_l, steer_r = geometry.ackermann_angles(self.params, delta)
+                cos_l, sin_l, cos_r, sin_r = (math.cos(steer_l), math.sin(steer_l),
+                                              math.cos(steer_r), math.sin(steer_r))
             # ---- drive torque (rear axle, open differential)
             w_rear = 0.5 * (wheel[2] + wheel[3])
             if mode == DRIVE_WHEEL_SPEED:
@@ -1087,9 +1163,9 @@ class Plant:
             # ---- wheels, suspension, tires
             e0, e1, e2 = r02, r12, r22
             wr2 = wx * wx + wy * wy + wz * wz
-            q_sum = qc_x = qc_y = sd_sum = 0.0
-            for i in range(4):
-                ax, ay, az = wa[i]
+            mgr = mug * r22
+            q_sum = qc_x = qc_y = 0.0
+            for (ax, ay, az), i in wheel_idx:
                 si = s[i]
                 sdi = sd[i]
                 # wheel centre relative to the CoM, world axes
@@ -1104,11 +1180,21 @@ class Plant:
                 elif si > s_max:
                     fs += k_stop * (si - s_max) + c_stop * sdi
                 # generalised force on the stroke: -spring, gravity, centripetal (tire below)
-                qi = -fs - mu_w * g * r22 - mu_w * (wz * (wx * ax + wy * ay + wz * cz_b)
-                                                    - cz_b * wr2)
-                sd_sum += sdi
-                h, gx, gy, mu = surface(px + rcx, py + rcy)
-                inv = 1.0 / sqrt(1.0 + gx * gx + gy * gy)
+                qi = -fs - mgr - mu_w * (wz * (wx * ax + wy * ay + wz * cz_b) - cz_b * wr2)
+                # terrain below the wheel centre: height, unit normal, inverse normal z
+                # component, friction
+                if planar:
+                    d = (px + rcx) * t_ch + (py + rcy) * t_sh - t_d0
+                    if d > 0.0:
+                        h = t_tan * d
+                        inv, nx, ny, nz, mu = slope_c
+                    else:
+                        h = 0.0
+                        inv, nx, ny, nz, mu = flat_c
+                else:
+                    h, gx, gy, mu = surface(px + rcx, py + rcy)
+                    inv = 1.0 / sqrt(1.0 + gx * gx + gy * gy)
+                    nx, ny, nz = -gx * inv, -gy * inv, inv
                 dist = (pz + rcz - h) * inv
                 pen = rw - dist
                 if pen <= 0.0:
@@ -1123,7 +1209,6 @@ class Plant:
                     qc_x += ay * qi
                     qc_y -= ax * qi
                     continue
-                nx, ny, nz = -gx * inv, -gy * inv, inv
                 # contact-point velocity (wheel centre: body point + strut motion)
                 vcx = vx + owy * rcz - owz * rcy + e0 * sdi
                 vcy = vy + owz * rcx - owx * rcz + e1 * sdi
@@ -1136,11 +1221,18 @@ class Plant:
                 # than it springs back)
                 contact[i] = fn > 0.0
                 fn_out[i] = fn
-                # wheel heading in the world, projected on the terrain plane
-                cs, sn = heading[i]
-                fx_ = r00 * cs + r01 * sn
-                fy_ = r10 * cs + r11 * sn
-                fz_ = r20 * cs + r21 * sn
+                # wheel heading in the world (rear wheels: body x), projected on the terrain
+                # plane
+                if i >= 2:
+                    fx_, fy_, fz_ = r00, r10, r20
+                elif i == 0:
+                    fx_ = r00 * cos_l + r01 * sin_l
+                    fy_ = r10 * cos_l + r11 * sin_l
+                    fz_ = r20 * cos_l + r21 * sin_l
+                else:
+                    fx_ = r00 * cos_r + r01 * sin_r
+                    fy_ = r10 * cos_r + r11 * sin_r
+                    fz_ = r20 * cos_r + r21 * sin_r
                 fdn = fx_ * nx + fy_ * ny + fz_ * nz
                 lx, ly, lz = fx_ - fdn * nx, fy_ - fdn * ny, fz_ - fdn * nz
                 ln = lx * lx + ly * ly + lz * lz
@@ -1243,12 +1335,24 @@ class Plant:
                             break
                     else:
                         continue                  # above every bounding plane
-                    h, gx, gy, mu = surface(qx_, qy_)
-                    inv = 1.0 / sqrt(1.0 + gx * gx + gy * gy)
-                    pen = (h - qz_) * inv
-                    if pen <= 0.0:
-                        continue
-                    nx, ny, nz = -gx * inv, -gy * inv, inv
+                    if planar:
+                        d = qx_ * t_ch + qy_ * t_sh - t_d0
+                        if d > 0.0:
+                            h = t_tan * d
+                            inv, nx, ny, nz, mu = slope_c
+                        else:
+                            h = 0.0
+                            inv, nx, ny, nz, mu = flat_c
+                        pen = (h - qz_) * inv
+                        if pen <= 0.0:
+                            continue
+                    else:
+                        h, gx, gy, mu = surface(qx_, qy_)
+                        inv = 1.0 / sqrt(1.0 + gx * gx + gy * gy)
+                        pen = (h - qz_) * inv
+                        if pen <= 0.0:
+                            continue
+                        nx, ny, nz = -gx * inv, -gy * inv, inv
                     vpx = vx + owy * rz - owz * ry
                     vpy = vy + owz * rx - owx * rz
                     vpz = vz + owx * ry - owy * rx
@@ -1283,18 +1387,17 @@ class Plant:
             #   [[m I, 0, m_u z], [0, I, m_u c_i], [m_u z^T, m_u c_i^T, m_u]],
             # c_i = r_i x z = (y_i, -x_i, 0); the strokes are eliminated exactly, leaving the
             # constant 4x4 block K (body z translation + rotation) inverted at geometry refresh.
-            fbx += r00 * fwx + r10 * fwy + r20 * fwz - m * g * r20
-            fby += r01 * fwx + r11 * fwy + r21 * fwz - m * g * r21
-            fbz += r02 * fwx + r12 * fwy + r22 * fwz - m * g * r22
+            fbx += r00 * fwx + r10 * fwy + r20 * fwz - mg * r20
+            fby += r01 * fwx + r11 * fwy + r21 * fwz - mg * r21
+            fbz += r02 * fwx + r12 * fwy + r22 * fwz - mg * r22
             mbx += r00 * mwx + r10 * mwy + r20 * mwz
             mby += r01 * mwx + r11 * mwy + r21 * mwz
             mbz += r02 * mwx + r12 * mwy + r22 * mwz
             # relative momentum of the strokes: m_u sum(s') z and m_u sum(c_i s'_i)
-            pz_rel = mu_w * sd_sum
-            hcx = mu_w * (sd[0] * wa[0][1] + sd[1] * wa[1][1] + sd[2] * wa[2][1]
-                          + sd[3] * wa[3][1])
-            hcy = -mu_w * (sd[0] * wa[0][0] + sd[1] * wa[1][0] + sd[2] * wa[2][0]
-                           + sd[3] * wa[3][0])
+            sd0, sd1, sd2, sd3 = sd
+            pz_rel = mu_w * (0.0 + sd0 + sd1 + sd2 + sd3)
+            hcx = mu_w * (sd0 * a0y + sd1 * a1y + sd2 * a2y + sd3 * a3y)
+            hcy = -mu_w * (sd0 * a0x + sd1 * a1x + sd2 * a2x + sd3 * a3x)
             fbx -= wy * pz_rel
             fby += wx * pz_rel
             lwx = i00 * wx + i01 * wy + i02 * wz + hcx
@@ -1331,18 +1434,20 @@ class Plant:
             owy = r10 * wx + r11 * wy + r12 * wz
             owz = r20 * wx + r21 * wy + r22 * wz
             wr2 = wx * wx + wy * wy + wz * wz
-            for i in range(4):
-                rax_, ray_ = wa[i][0], wa[i][1]
+            t_half = 0.5 * t_drive
+            for (rax_, ray_, _), i in wheel_idx:
                 sdd = q_l[i] / mu_w - abz - (ray_ * dwx - rax_ * dwy)
-                sd[i] += sdd * dt
-                s[i] += sd[i] * dt
+                sdi = sd[i] + sdd * dt
+                sd[i] = sdi
+                s[i] += sdi * dt
                 # wheel spin: drive, rolling resistance, tire, brake (stiction)
                 t_w = -fx_w[i] * rw
                 if i >= 2:
-                    t_w += 0.5 * t_drive
-                if contact[i] and c_rr > 0.0:
-                    t_w -= c_rr * fn_out[i] * rw * tanh(wheel[i] * rw / v_eps)
-                w_free = wheel[i] + t_w * dt / jw
+                    t_w += t_half
+                w_old = wheel[i]
+                if c_rr > 0.0 and contact[i]:
+                    t_w -= c_rr * fn_out[i] * rw * tanh(w_old * rw / v_eps)
+                w_free = w_old + t_w * dt / jw
                 if t_brake > 0.0:
                     hold = t_brake * dt / jw
                     if abs(w_free) <= hold:
@@ -1358,7 +1463,6 @@ class Plant:
                 # carcass deflections with the new contact-point velocities (implicit decay):
                 # wheel-centre velocity from the new body and stroke velocities, same geometry
                 lx, ly, lz, tx, ty, tz, rcx, rcy, rcz = geo
-                sdi = sd[i]
                 vcx = vx + owy * rcz - owz * rcy + e0 * sdi
                 vcy = vy + owz * rcx - owx * rcz + e1 * sdi
                 vcz = vz + owx * rcy - owy * rcx + e2 * sdi
@@ -1383,10 +1487,6 @@ class Plant:
                                   qw * dqw - qx * dqx - qy * dqy - qz * dqz)
                 qn = 1.0 / sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
                 qx, qy, qz, qw = qx * qn, qy * qn, qz * qn, qw * qn
-            for i in rotor_range:
-                if om[i] != 0.0 or om_cmd[i] != 0.0:
-                    o = om[i] + omd[i] * dt
-                    om[i] = o if o > 0.0 else 0.0
             # ---- arms and lock pins
             if not arms_static:
                 gab = (-(r00 * ax_ + r10 * ay_ + r20 * (az_ + g)),
@@ -1486,13 +1586,38 @@ class Plant:
     # ------------------------------------------------------------------ outputs
     def _make_output(self):
         P = self.params
+        ic = self._ic
         px, py, pz = self._p
         q = self._q
         (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = _rot(q)
         vx, vy, vz = self._v
-        vb = [r00 * vx + r10 * vy + r20 * vz, r01 * vx + r11 * vy + r21 * vz,
-              r02 * vx + r12 * vy + r22 * vz]
         surface = self.terrain.surface
+        planar, t_ch, t_sh, t_d0, t_tan = ic[-8], ic[-4], ic[-3], ic[-2], ic[-1]
+        # one flat list of every float field in PlantOutput order of the views below
+        flat = [*self._phi, *self._phid]
+        fold_tau, tilt_tau = [], []
+        sv = P.servos
+        kp, kv, r_max, t_max = sv.position_gain, sv.velocity_gain, sv.rate_max, sv.torque_max
+        folded, folded_tilt = self._folded, self._folded_tilt
+        for i in range(4):
+            # what the servo loop (see _step_arms) commands now, also while the pin holds the
+            # arm
+            phi = self._phi[i]
+            beta_t = folded_tilt[i] * min(max(phi / folded[i], 0.0), 1.0)
+            wd = kp * (self._fold_target[i] - phi)
+            wd = r_max if wd > r_max else (-r_max if wd < -r_max else wd)
+            tau = kv * (wd - self._phid[i])
+            fold_tau.append(t_max if tau > t_max else (-t_max if tau < -t_max else tau))
+            wd = kp * (beta_t - self._beta[i])
+            wd = r_max if wd > r_max else (-r_max if wd < -r_max else wd)
+            tau = kv * (wd - self._betad[i])
+            tilt_tau.append(t_max if tau > t_max else (-t_max if tau < -t_max else tau))
+        pin = self._pin
+        flat += fold_tau
+        flat += pin
+        flat += self._om
+        # rotor hubs in the world, their height above the terrain below them, ground effect
+        # and thrust of the current state
         rotor_pos, rotor_h, ge, thrust = [], [], [], []
         s2 = (vx * vx + vy * vy) / (self._v_i * self._v_i)
         z_min, r4 = P.rotors.ground_effect_z_min, P.rotors.radius / 4.0
@@ -1501,84 +1626,85 @@ class Plant:
             wx = px + r00 * rx + r01 * ry + r02 * rz
             wy = py + r10 * rx + r11 * ry + r12 * rz
             wz = pz + r20 * rx + r21 * ry + r22 * rz
-            rotor_pos.append((wx, wy, wz))
-            zr = wz - surface(wx, wy)[0]
+            rotor_pos += (wx, wy, wz)
+            if planar:
+                d = wx * t_ch + wy * t_sh - t_d0
+                zr = wz - (t_tan * d if d > 0.0 else 0.0)
+            else:
+                zr = wz - surface(wx, wy)[0]
             rotor_h.append(zr)
             q_ = r4 / (zr if zr > z_min else z_min)
             ratio = 1.0 / (1.0 - q_ * q_ / (1.0 + s2))
             ge.append(ratio)
             thrust.append(c_t * om * om * ratio)
-        wheel_pos = []
+        flat += thrust
+        flat += rotor_h
+        flat += ge
+        flat += self._wheel
+        flat += self._s
+        flat += self._sd
+        flat += self._fn
+        flat += self._beta
+        flat += self._betad
+        flat += tilt_tau
+        flat += self._p
+        flat += (r00 * vx + r10 * vy + r20 * vz, r01 * vx + r11 * vy + r21 * vz,
+                 r02 * vx + r12 * vy + r22 * vz)
+        flat += self._wv
+        flat += self._v
+        flat += self._f_spec
+        h, gx, gy, _ = surface(px, py)
+        inv = 1.0 / math.sqrt(1.0 + gx * gx + gy * gy)
+        flat += (-gx * inv, -gy * inv, inv)
+        flat += self._dist_f
+        flat += self._dist_t
+        flat += q
+        flat += self._steer
+        flat += rotor_pos
         strut = P.suspension.strut_length
         for (ax, ay, az), si in zip(self._wa, self._s):
             cz = az - (strut - si)
-            wheel_pos.append((px + r00 * ax + r01 * ay + r02 * cz,
-                              py + r10 * ax + r11 * ay + r12 * cz,
-                              pz + r20 * ax + r21 * ay + r22 * cz))
-        h, gx, gy, _ = surface(px, py)
-        inv = 1.0 / math.sqrt(1.0 + gx * gx + gy * gy)
+            flat += (px + r00 * ax + r01 * ay + r02 * cz, py + r10 * ax + r11 * ay + r12 * cz,
+                     pz + r20 * ax + r21 * ay + r22 * cz)
         cos_tilt = (-gx * r02 - gy * r12 + r22) * inv
         tilt = math.acos(max(-1.0, min(1.0, cos_tilt)))
-        # ZYX Euler angles from R
-        roll = math.atan2(r21, r22)
-        pitch = math.asin(max(-1.0, min(1.0, -r20)))
-        yaw = math.atan2(r10, r00)
-        sv = P.servos
-        fold_tau, tilt_tau = [], []
-        kp, kv, r_max, t_max = sv.position_gain, sv.velocity_gain, sv.rate_max, sv.torque_max
-        for i in range(4):
-            # what the servo loop (see _step_arms) commands now, also while the pin holds the
-            # arm
-            phi = self._phi[i]
-            beta_t = self._folded_tilt[i] * min(max(phi / self._folded[i], 0.0), 1.0)
-            for target, angle, rate, out in ((self._fold_target[i], phi, self._phid[i],
-                                              fold_tau),
-                                             (beta_t, self._beta[i], self._betad[i], tilt_tau)):
-                wd = kp * (target - angle)
-                wd = r_max if wd > r_max else (-r_max if wd < -r_max else wd)
-                tau = kv * (wd - rate)
-                out.append(t_max if tau > t_max else (-t_max if tau < -t_max else tau))
-        pin = self._pin
-        tmax = sv.torque_max
-        # One flat float array and one bool array, the fields are views into them: nested
-        # lists cost numpy ~2 us per row to convert, a flat list ~2 us in all (built in one
-        # display: chained list + copies it ~20 times)
-        flat = [*self._phi, *self._phid, *fold_tau, *pin, *self._om, *thrust, *rotor_h, *ge,
-                *self._wheel, *self._s, *self._sd, *self._fn, *self._beta, *self._betad,
-                *tilt_tau, *self._p, *vb, *self._wv, *self._v, *self._f_spec,
-                -gx * inv, -gy * inv, inv, *self._dist_f, *self._dist_t, *q, *self._steer,
-                *rotor_pos[0], *rotor_pos[1], *rotor_pos[2], *rotor_pos[3],
-                *wheel_pos[0], *wheel_pos[1], *wheel_pos[2], *wheel_pos[3]]
-        arr = np.array(flat)
-        f4 = arr[:60].reshape(15, 4)
-        v3 = arr[60:84].reshape(8, 3)
-        m43 = arr[90:114].reshape(2, 4, 3)
-        b4 = np.array(self._contact + [v >= 1.0 for v in pin] + [v <= 0.0 for v in pin]
-                      + [abs(fold_tau[i]) >= tmax or abs(tilt_tau[i]) >= tmax
-                         for i in range(4)]).reshape(4, 4)
+        # One flat float array and one bool array, the fields are views into them (slices:
+        # numpy builds the array from a list of floats fastest with fromiter, and a basic
+        # slice is the cheapest view)
+        a = np.fromiter(flat, float, 114)
+        tmax = t_max
+        b = np.array(self._contact + [v >= 1.0 for v in pin] + [v <= 0.0 for v in pin]
+                     + [abs(fold_tau[i]) >= tmax or abs(tilt_tau[i]) >= tmax
+                        for i in range(4)])
+        # positional, in PlantOutput's field order (a keyword call of the 46-field dataclass
+        # costs ~7 us more)
         return PlantOutput(
-            t=self.time, step=self.step_index,
-            position=v3[0], quaternion=arr[84:88],
-            velocity_body=v3[1], angular_velocity_body=v3[2],
-            velocity_world=v3[3], specific_force=v3[4],
-            arm_fold_angle=f4[0], arm_fold_rate=f4[1],
-            arm_servo_torque=f4[2], lock_pin=f4[3],
-            rotor_speed=f4[4], rotor_thrust=f4[5],
-            rotor_height=f4[6], ground_effect_ratio=f4[7],
-            rotor_position=m43[0], wheel_speed=f4[8],
-            steering_angle=self._delta, front_wheel_steer=arr[88:90],
-            suspension_stroke=f4[9], suspension_rate=f4[10],
-            tire_normal_force=f4[11], wheel_contact=b4[0],
-            height_above_ground=pz - h, terrain_height=h,
-            terrain_normal=v3[5],
-            span=self._span, projected_area=self._area, total_mass=P.mass,
-            disturbance_force=v3[6], disturbance_torque=v3[7],
-            roll=roll, pitch=pitch, yaw=yaw,
-            pin_engaged=b4[1], pin_retracted=b4[2], fold_saturated=b4[3],
-            arm_tilt_angle=f4[12], arm_tilt_rate=f4[13],
-            arm_tilt_servo_torque=f4[14], wheel_position=m43[1],
-            body_contact=self._body_contact, body_contact_force=self._body_force,
-            tilt=tilt, upright=tilt < UPRIGHT_TILT)
+            self.time, self.step_index,
+            a[60:63], a[84:88],                     # position, quaternion
+            a[63:66], a[66:69],                     # velocity_body, angular_velocity_body
+            a[69:72], a[72:75],                     # velocity_world, specific_force
+            a[0:4], a[4:8],                         # arm_fold_angle, arm_fold_rate
+            a[8:12], a[12:16],                      # arm_servo_torque, lock_pin
+            a[16:20], a[20:24],                     # rotor_speed, rotor_thrust
+            a[24:28], a[28:32],                     # rotor_height, ground_effect_ratio
+            a[90:102].reshape(4, 3),                # rotor_position
+            a[32:36],                               # wheel_speed
+            self._delta, a[88:90],                  # steering_angle, front_wheel_steer
+            a[36:40], a[40:44],                     # suspension_stroke, suspension_rate
+            a[44:48], b[0:4],                       # tire_normal_force, wheel_contact
+            pz - h, h,                              # height_above_ground, terrain_height
+            a[75:78],                               # terrain_normal
+            self._span, self._area, P.mass,         # span, projected_area, total_mass
+            a[78:81], a[81:84],                     # disturbance_force, disturbance_torque
+            math.atan2(r21, r22),                   # roll (ZYX Euler angles from R)
+            math.asin(max(-1.0, min(1.0, -r20))),   # pitch
+            math.atan2(r10, r00),                   # yaw
+            b[4:8], b[8:12], b[12:16],              # pin_engaged, pin_retracted, fold_saturated
+            a[48:52], a[52:56],                     # arm_tilt_angle, arm_tilt_rate
+            a[56:60],                               # arm_tilt_servo_torque
+            a[102:114].reshape(4, 3),               # wheel_position
+            self._body_contact, self._body_force,   # body_contact, body_contact_force
+            tilt, tilt < UPRIGHT_TILT)              # tilt, upright
 
     # ------------------------------------------------------------------ energy
     def energy(self):

@@ -257,6 +257,17 @@ class Terrain:
             return h + t * d, gx + t * self._ch, gy + t * self._sh, self._mu_slope
         return h, gx, gy, self._mu_flat
 
+    def planar(self):
+        """None on rough ground; on smooth ground the constants of its two planar pieces,
+        (cos(heading), sin(heading), slope_start, tan(slope), friction_flat, friction_slope):
+        with d = x cos(heading) + y sin(heading) - slope_start, the surface is h = tan(slope) d,
+        gradient tan(slope) (cos, sin), friction_slope where d > 0, else h = 0, gradient 0,
+        friction_flat (what surface() computes, in the same float operations). The plant
+        inlines this evaluation in its physics step."""
+        if self._rough:
+            return None
+        return self._ch, self._sh, self._d0, self._tan, self._mu_flat, self._mu_slope
+
     def bounding_planes(self):
         """Planes that bound the terrain from above: a tuple of (a, b, c) with
         h(x, y) <= max over the planes of (a x + b y + c) everywhere (a, b: 1, c: m).
