@@ -57,6 +57,7 @@ from landair_control import flatness
 from landair_control.segments import JerkSegments, sample_many
 
 _MERGE_TOL = 1e-9  # s, breakpoints closer than this are the same instant
+_NOT_CHECKED = 'not checked: a cheaper candidate is feasible'
 
 
 class PlannerConfigError(ValueError):
@@ -221,6 +222,17 @@ class CandidateReport:
     min_clearance: float = math.nan
     checked: bool = False
 
+    @classmethod
+    def _quick(cls, label, feasible, reason, duration=math.nan, jerk_cost=math.nan,
+               checked=False):
+        """The same report as the constructor gives, without the frozen dataclass's per-field
+        ``object.__setattr__`` (a plan makes dozens of these)."""
+        report = object.__new__(cls)
+        report.__dict__.update(label=label, feasible=feasible, reason=reason, duration=duration,
+                               jerk_cost=jerk_cost, min_thrust=math.nan, max_thrust=math.nan,
+                               max_body_rate=math.nan, min_clearance=math.nan, checked=checked)
+        return report
+
 
 @dataclass(frozen=True, eq=False)
 class Plan:
@@ -261,20 +273,39 @@ def ruckig_phases(trajectory):
     and (post-)accel phases, zero-length phases dropped; an axis that finishes before the common
     duration rests with zero jerk for the remainder.
     """
-    total = trajectory.duration
+    return raw_phases(ruckig_raw(trajectory), trajectory.duration)
+
+
+def ruckig_raw(trajectory):
+    """Per axis (durations, jerks) of a calculated ruckig Trajectory(3) as read from it: the
+    brake, main and accel phases in order, zero-length ones included. What the planner keeps of
+    every candidate (the Trajectory object is reused); ``raw_phases`` makes phases of it."""
     axes = []
     for profile in trajectory.profiles[0]:
         brake, accel = profile.brake, profile.accel
         if brake.duration > 0.0 or accel.duration > 0.0:
-            parts = ((brake.t, brake.j), (profile.t, profile.j), (accel.t, accel.j))
+            axes.append((brake.t + profile.t + accel.t, brake.j + profile.j + accel.j))
         else:  # the usual case: only the main profile (nanobind attribute access is costly)
-            parts = ((profile.t, profile.j),)
-        phases = [(d, j) for ts, js in parts for d, j in zip(ts, js) if d > 0.0]
+            axes.append((profile.t, profile.j))
+    return axes
+
+
+def raw_phases(raw, total):
+    """ruckig_phases from ruckig_raw and the trajectory's duration."""
+    axes = []
+    for ts, js in raw:
+        phases = [(d, j) for d, j in zip(ts, js) if d > 0.0]
         pad = total - math.fsum(d for d, _ in phases)
         if pad > _MERGE_TOL:
             phases.append((pad, 0.0))
         axes.append(phases)
     return axes
+
+
+def raw_jerk_cost(raw, total):
+    """phases_jerk_cost(raw_phases(raw, ...), total) without building the phases: the same
+    terms summed in the same order (the zero-jerk padding adds exact zeros)."""
+    return sum(d * j * j for ts, js in raw for d, j in zip(ts, js) if d > 0.0) / total
 
 
 def phases_jerk_cost(axes, total):
@@ -291,22 +322,35 @@ def merge_phases(axes, total, start, tail=0.0):
     (KinematicState).
     """
     starts, jerks = [], []
-    index = [0, 0, 0]
-    ends = [phases[0][0] if phases else math.inf for phases in axes]
+    ax0, ax1, ax2 = axes
+    n0, n1, n2 = len(ax0), len(ax1), len(ax2)
+    i0 = i1 = i2 = 0
+    inf = math.inf
+    e0 = ax0[0][0] if n0 else inf
+    e1 = ax1[0][0] if n1 else inf
+    e2 = ax2[0][0] if n2 else inf
+    last = None
     t = 0.0
-    while t < total - _MERGE_TOL:
-        jerk = tuple(axes[k][index[k]][1] if index[k] < len(axes[k]) else 0.0
-                     for k in range(3))
-        if not jerks or jerk != jerks[-1]:
+    stop = total - _MERGE_TOL
+    while t < stop:
+        jerk = (ax0[i0][1] if i0 < n0 else 0.0, ax1[i1][1] if i1 < n1 else 0.0,
+                ax2[i2][1] if i2 < n2 else 0.0)
+        if jerk != last:
             starts.append(t)
             jerks.append(jerk)
-        t = min(min(ends), total)
-        for k in range(3):
-            # Advance every axis whose phase ends at t (within the merge tolerance).
-            while index[k] < len(axes[k]) and ends[k] <= t + _MERGE_TOL:
-                index[k] += 1
-                ends[k] = (ends[k] + axes[k][index[k]][0] if index[k] < len(axes[k])
-                           else math.inf)
+            last = jerk
+        t = min(e0, e1, e2, total)
+        reach = t + _MERGE_TOL
+        # Advance every axis whose phase ends at t (within the merge tolerance).
+        while i0 < n0 and e0 <= reach:
+            i0 += 1
+            e0 = e0 + ax0[i0][0] if i0 < n0 else inf
+        while i1 < n1 and e1 <= reach:
+            i1 += 1
+            e1 = e1 + ax1[i1][0] if i1 < n1 else inf
+        while i2 < n2 and e2 <= reach:
+            i2 += 1
+            e2 = e2 + ax2[i2][0] if i2 < n2 else inf
     durations = [b - a for a, b in zip(starts, starts[1:] + [total])]
     if tail > 0.0:
         if jerks and jerks[-1] == (0.0, 0.0, 0.0):
@@ -316,17 +360,22 @@ def merge_phases(axes, total, start, tail=0.0):
             jerks.append((0.0, 0.0, 0.0))
             durations.append(tail)
     pos, vel, acc = [], [], []
-    p = list(start.position)
-    v = list(start.velocity)
-    a = list(start.acceleration)
-    for d, j in zip(durations, jerks):
-        pos.append(tuple(p))
-        vel.append(tuple(v))
-        acc.append(tuple(a))
-        for k in range(3):
-            p[k] += d * (v[k] + d * (a[k] / 2.0 + d * j[k] / 6.0))
-            v[k] += d * (a[k] + d * j[k] / 2.0)
-            a[k] += d * j[k]
+    px, py, pz = start.position.tolist()
+    vx, vy, vz = start.velocity.tolist()
+    ax, ay, az = start.acceleration.tolist()
+    for d, (jx, jy, jz) in zip(durations, jerks):
+        pos.append((px, py, pz))
+        vel.append((vx, vy, vz))
+        acc.append((ax, ay, az))
+        px += d * (vx + d * (ax / 2.0 + d * jx / 6.0))
+        py += d * (vy + d * (ay / 2.0 + d * jy / 6.0))
+        pz += d * (vz + d * (az / 2.0 + d * jz / 6.0))
+        vx += d * (ax + d * jx / 2.0)
+        vy += d * (ay + d * jy / 2.0)
+        vz += d * (az + d * jz / 2.0)
+        ax += d * jx
+        ay += d * jy
+        az += d * jz
     return JerkSegments(starts, durations, pos, vel, acc, jerks)
 
 
@@ -528,14 +577,20 @@ class JltPlanner:
         inp.max_acceleration = list(self.config.max_acceleration)
         inp.min_acceleration = list(self.config.min_acceleration)
         self._limits_key = None
+        self._target_key = None
 
     def _calculate(self, p, v, a, vs, js, min_duration):
         """ruckig from the start set by _set_start; (trajectory, '') or (None, reason)."""
         cfg = self.config
         inp = self._input
-        inp.target_position = p.tolist()
-        inp.target_velocity = v.tolist()
-        inp.target_acceleration = a.tolist()
+        # A stretched variant follows its time-optimal base: the same target arrays (the key is
+        # by identity, the arrays live as long as the candidate list, one _generate call).
+        target_key = (id(p), id(v), id(a))
+        if self._target_key != target_key:
+            inp.target_position = p.tolist()
+            inp.target_velocity = v.tolist()
+            inp.target_acceleration = a.tolist()
+            self._target_key = target_key
         if self._limits_key != (vs, js):  # candidates come grouped by their limit scalings
             inp.max_velocity = [vs * x for x in cfg.max_velocity]
             inp.min_velocity = [vs * x for x in cfg.min_velocity]
@@ -564,14 +619,18 @@ class JltPlanner:
     def _generate(self, start, candidates):
         """ruckig for every candidate.
 
-        Returns [(label, why, phases, ruckig duration, tail, cost, final target)], phases None
-        when ruckig gave no trajectory (why says so).
+        Returns [(label, why, raw, ruckig duration, tail, cost, final target)], raw (ruckig_raw)
+        None when ruckig gave no trajectory (why says so).
         """
         out = []
         base = {}
+        limits = {}
         self._set_start(start)
         for label, p, v, a, vs, js, ds, tail, final in candidates:
-            why = self._target_within_limits(v, a, vs)
+            lkey = (id(v), id(a), vs)  # the arrays outlive this call: identity is a safe key
+            why = limits.get(lkey)
+            if why is None:
+                why = limits[lkey] = self._target_within_limits(v, a, vs)
             if why:
                 out.append((label, why, None, math.nan, tail, math.nan, final))
                 continue
@@ -579,25 +638,25 @@ class JltPlanner:
             if key not in base:  # the time-optimal duration, shared by the stretched variants
                 traj, why = self._calculate(p, v, a, vs, js, None)
                 base[key] = (why, None if traj is None else traj.duration,
-                             None if traj is None else ruckig_phases(traj))
-            why, t_opt, phases = base[key]
-            if phases is not None and ds > 1.0:
+                             None if traj is None else ruckig_raw(traj))
+            why, t_opt, raw = base[key]
+            if raw is not None and ds > 1.0:
                 traj, why = self._calculate(p, v, a, vs, js, ds * t_opt)
-                phases = None if traj is None else ruckig_phases(traj)
+                raw = None if traj is None else ruckig_raw(traj)
                 t_opt = None if traj is None else traj.duration
-            if phases is not None and t_opt < _MERGE_TOL:
-                phases, why = None, 'already at the target state (zero-length trajectory)'
-            if phases is None:
+            if raw is not None and t_opt < _MERGE_TOL:
+                raw, why = None, 'already at the target state (zero-length trajectory)'
+            if raw is None:
                 out.append((label, why, None, math.nan, tail, math.nan, final))
                 continue
             # The zero-jerk tail adds time but no jerk to the cost.
-            cost = phases_jerk_cost(phases, t_opt + tail)
-            out.append((label, '', phases, t_opt, tail, cost, final))
+            cost = raw_jerk_cost(raw, t_opt + tail)
+            out.append((label, '', raw, t_opt, tail, cost, final))
         return out
 
-    def _check(self, start, label, phases, duration, tail, cost, planes):
+    def _check(self, start, label, raw, duration, tail, cost, planes):
         cfg = self.config
-        segments = merge_phases(phases, duration, start, tail)
+        segments = merge_phases(raw_phases(raw, duration), duration, start, tail)
         duration = segments.end_time
         f_lo, f_hi, rate, clearance = check_segments(segments, cfg.mass, cfg.gravity, planes)
         failures = []
@@ -638,12 +697,11 @@ class JltPlanner:
         for i in order:
             label, why, phases, duration, tail, cost, target = generated[i]
             if phases is None:
-                reports[i] = CandidateReport(label, False, why, checked=True)
+                reports[i] = CandidateReport._quick(label, False, why, checked=True)
                 continue
             if best is not None and not cfg.check_all_candidates:
-                reports[i] = CandidateReport(label, False, 'not checked: a cheaper candidate '
-                                             'is feasible', duration + tail, cost,
-                                             checked=False)
+                reports[i] = CandidateReport._quick(label, False, _NOT_CHECKED, duration + tail,
+                                                    cost, checked=False)
                 continue
             report, segments = self._check(start, label, phases, duration, tail, cost, planes)
             reports[i] = report

@@ -28,7 +28,7 @@ def _frozen(array, shape, name):
     out = np.array(array, dtype=float)
     if out.shape != shape:
         raise SegmentError(f'{name} must have shape {shape}, got {out.shape}')
-    if not np.all(np.isfinite(out)):
+    if not np.isfinite(out).all():
         raise SegmentError(f'{name} must be finite')
     out.setflags(write=False)
     return out
@@ -61,13 +61,13 @@ class JerkSegments:
         object.__setattr__(self, 'duration', _frozen(self.duration, (n,), 'duration'))
         for name in ('position', 'velocity', 'acceleration', 'jerk'):
             object.__setattr__(self, name, _frozen(getattr(self, name), (n, 3), name))
-        if np.any(self.duration <= 0.0):
+        if (self.duration <= 0.0).any():
             raise SegmentError('duration: every segment must last > 0 s')
         if abs(self.t_start[0]) > _CONTIGUITY_TOL:
             raise SegmentError(f't_start[0] must be 0, got {self.t_start[0]}')
         ends = self.t_start + self.duration
         gap = np.abs(ends[:-1] - self.t_start[1:])
-        if np.any(gap > _CONTIGUITY_TOL * max(1.0, float(ends[-1]))):
+        if (gap > _CONTIGUITY_TOL * max(1.0, float(ends[-1]))).any():
             raise SegmentError('t_start: segments must be contiguous (each starts where the '
                                'previous one ends)')
 
