@@ -54,7 +54,7 @@ import numpy as np
 from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
 
 from landair_control import flatness
-from landair_control.segments import JerkSegments, sample_many
+from landair_control.segments import JerkSegments
 
 _MERGE_TOL = 1e-9  # s, breakpoints closer than this are the same instant
 _NOT_CHECKED = 'not checked: a cheaper candidate is feasible'
@@ -457,31 +457,42 @@ def wheel_clearance(segments, planes, points, gravity, yaw, t_end, step):
     if t_end <= 0.0:
         return math.inf
     n = max(2, int(math.ceil(t_end / step)) + 1)
-    times = np.concatenate([np.linspace(0.0, t_end, n),
-                            segments.t_start[segments.t_start < t_end]])
-    p, _, a, _ = sample_many(segments, times)
+    t_start = segments.t_start
+    times = np.concatenate([np.linspace(0.0, t_end, n), t_start[t_start < t_end]])
+    # segments.sample_many's arithmetic for p (all samples) and a (the expanded ones only);
+    # the times lie in [0, t_end] within the trajectory, so its clipping changes nothing.
+    index = np.searchsorted(t_start, times, side='right') - 1
+    np.clip(index, 0, len(segments) - 1, out=index)
+    tau = (times - t_start[index])[:, None]
+    jerk = segments.jerk[index]
+    a0 = segments.acceleration[index]
+    p = segments.position[index] + tau * (segments.velocity[index] + tau * (
+        a0 / 2.0 + tau * jerk / 6.0))
     pts = np.asarray(points, dtype=float)
-    reach = float(np.max(np.linalg.norm(pts, axis=1)))
+    # max |point| (the same sums as np.linalg.norm(pts, axis=1))
+    reach = max(math.sqrt(x * x + y * y + z * z) for x, y, z in pts.tolist())
     qs = np.array([q for q, _ in planes], dtype=float)
     ns = np.array([nrm for _, nrm in planes], dtype=float)
-    com = np.einsum('mk,pk->mp', p, ns) - np.sum(qs * ns, axis=1)   # (M, planes)
-    near = np.min(com, axis=1) < reach + 0.5
-    best = float(np.min(com[~near])) - reach if np.any(~near) else math.inf
-    if not np.any(near):
+    qn = (qs * ns).sum(axis=1)
+    com = np.einsum('mk,pk->mp', p, ns) - qn   # (M, planes)
+    near = com.min(axis=1) < reach + 0.5
+    far = ~near
+    best = float(com[far].min()) - reach if far.any() else math.inf
+    if not near.any():
         return best
-    p, a = p[near], a[near]
-    c = a.copy()
+    p = p[near]
+    c = a0[near] + tau[near] * jerk[near]
     c[:, 2] += gravity
-    z = c / np.linalg.norm(c, axis=1)[:, None]
+    z = c / np.sqrt((c * c).sum(axis=1))[:, None]   # np.linalg.norm(c, axis=1)
+    z0, z1, z2 = z[:, 0], z[:, 1], z[:, 2]
     cy, sy = math.cos(yaw), math.sin(yaw)
     # y = z x (cos yaw, sin yaw, 0), normalised; x = y x z.
-    y = np.column_stack((-z[:, 2] * sy, z[:, 2] * cy, z[:, 0] * sy - z[:, 1] * cy))
-    y /= np.maximum(np.linalg.norm(y, axis=1), 1e-9)[:, None]
-    x = np.column_stack((y[:, 1] * z[:, 2] - y[:, 2] * z[:, 1],
-                         y[:, 2] * z[:, 0] - y[:, 0] * z[:, 2],
-                         y[:, 0] * z[:, 1] - y[:, 1] * z[:, 0]))
+    y = np.column_stack((-z2 * sy, z2 * cy, z0 * sy - z1 * cy))
+    y /= np.maximum(np.sqrt((y * y).sum(axis=1)), 1e-9)[:, None]
+    y0, y1, y2 = y[:, 0], y[:, 1], y[:, 2]
+    x = np.column_stack((y1 * z2 - y2 * z1, y2 * z0 - y0 * z2, y0 * z1 - y1 * z0))
     # Distance of point k to plane j: (p + x b_x + y b_y + z b_z - q_j) . n_j.
-    dist = (np.einsum('mk,pk->mp', p, ns)[:, None, :] - np.sum(qs * ns, axis=1)
+    dist = (np.einsum('mk,pk->mp', p, ns)[:, None, :] - qn
             + pts[None, :, 0:1] * (x @ ns.T)[:, None, :]
             + pts[None, :, 1:2] * (y @ ns.T)[:, None, :]
             + pts[None, :, 2:3] * (z @ ns.T)[:, None, :])
@@ -500,6 +511,15 @@ class JltPlanner:
         self._trajectory = Trajectory(3)
         self._yaw_now = 0.0
         self._limits_key = None
+        self._target_key = None
+        # Candidate labels (formatting them per plan costs more than some checks).
+        cfg = config
+        self._labels = {(mode, speed, tau): f'{mode}/approach{speed:g}/settle{tau:g}'
+                        for mode in cfg.touchdown_modes for speed in cfg.approach_speeds
+                        for tau in cfg.settle_times}
+        self._suffixes = {(vs, js, ds): f'/v{vs:g}/j{js:g}/T{ds:g}'
+                          for vs in cfg.velocity_scales for js in cfg.jerk_scales
+                          for ds in cfg.duration_scales}
 
     # -- public API -------------------------------------------------------------------------
     def plan_to_point(self, start, target_position, yaw=0.0):
@@ -529,20 +549,30 @@ class JltPlanner:
             raise PlanningInputError(f'slope_heading must be finite, got {slope_heading!r}')
         cfg = self.config
         n = flatness.slope_normal(slope_angle, slope_heading)
-        target_p = point + cfg.touchdown_height * n
+        nx, ny, nz = n.tolist()
+        h = cfg.touchdown_height
+        px, py, pz = point.tolist()
+        tpx, tpy, tpz = px + h * nx, py + h * ny, pz + h * nz  # point + h n
+        target_p = np.array((tpx, tpy, tpz))
         targets = []
+        # Element-wise on floats, the same operations as on the (3,) arrays.
         for mode in cfg.touchdown_modes:
             target_a = flatness.touchdown_acceleration(n, cfg.gravity, mode)
+            tax, tay, taz = target_a.tolist()
             for speed in cfg.approach_speeds:
-                v_t = -speed * n
+                vtx, vty, vtz = -speed * nx, -speed * ny, -speed * nz  # v_t = -speed n
+                v_t = np.array((vtx, vty, vtz))
                 for tau in cfg.settle_times:
-                    p_pre = target_p - v_t * tau + 0.5 * target_a * tau * tau
-                    v_pre = v_t - target_a * tau
-                    targets.append((f'{mode}/approach{speed:g}/settle{tau:g}', p_pre, v_pre,
+                    # p_pre = target_p - v_t tau + a_t tau^2 / 2, v_pre = v_t - a_t tau
+                    p_pre = np.array((tpx - vtx * tau + 0.5 * tax * tau * tau,
+                                      tpy - vty * tau + 0.5 * tay * tau * tau,
+                                      tpz - vtz * tau + 0.5 * taz * tau * tau))
+                    v_pre = np.array((vtx - tax * tau, vty - tay * tau, vtz - taz * tau))
+                    targets.append((self._labels[(mode, speed, tau)], p_pre, v_pre,
                                     target_a, tau, (target_p, v_t, target_a)))
         # Grouped by limit scalings: ruckig's limits are set once per group.
-        candidates = [(f'{label}/v{vs:g}/j{js:g}/T{ds:g}', p_pre, v_pre, a_t, vs, js, ds, tau,
-                       final)
+        suffix = self._suffixes
+        candidates = [(label + suffix[(vs, js, ds)], p_pre, v_pre, a_t, vs, js, ds, tau, final)
                       for vs in cfg.velocity_scales for js in cfg.jerk_scales
                       for label, p_pre, v_pre, a_t, tau, final in targets
                       for ds in cfg.duration_scales]
