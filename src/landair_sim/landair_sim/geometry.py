@@ -219,7 +219,12 @@ def convex_hull_area(points):
     """m^2, area of the convex hull of (n,2) points (Andrew's monotone chain + shoelace).
 
     points: (n,2) array or a sequence of (x, y) pairs (plain floats: the plant's fast path)."""
-    pts = sorted(set((float(x), float(y)) for x, y in points))
+    return hull_area_floats([(float(x), float(y)) for x, y in points])
+
+
+def hull_area_floats(points):
+    """convex_hull_area of a list of (x, y) tuples of plain floats (the plant's fast path)."""
+    pts = sorted(set(points))
     if len(pts) < 3:
         return 0.0
     lower, upper = [], []

@@ -366,11 +366,16 @@ def _point_mass_bound(mass, inertia, points):
     """kg, a lower bound of the effective mass of the rigid body at any of the points in any
     direction, 1 / (1/m + r_max^2 / lambda_min(I)), with lambda_min bounded from below by
     Gershgorin's circles (eigenvalues by numpy only if that bound is not positive)."""
-    lam = min(inertia[i][i] - sum(abs(inertia[i][j]) for j in range(3) if j != i)
-              for i in range(3))
+    (i00, i01, i02), (i10, i11, i12), (i20, i21, i22) = inertia
+    lam = min(i00 - (abs(i01) + abs(i02)), i11 - (abs(i10) + abs(i12)),
+              i22 - (abs(i20) + abs(i21)))
     if lam <= 0.0:
         lam = float(np.linalg.eigvalsh(np.array(inertia))[0])
-    r2 = max(x * x + y * y + z * z for x, y, z in points)
+    r2 = 0.0
+    for x, y, z in points:
+        d = x * x + y * y + z * z
+        if d > r2:
+            r2 = d
     return 1.0 / (1.0 / mass + r2 / lam)
 
 
@@ -450,6 +455,12 @@ class Plant:
                             sv.rate_max, sv.torque_max, sv.stop_stiffness, sv.stop_damping,
                             sv.joint_damping, sv.tilt_min, sv.tilt_max, sv.lock_tolerance,
                             p.rotors.c_Q, p.rotors.rotor_inertia)
+        # per rotor for _refresh_geometry: -spin direction, J_r * spin direction
+        self._spin_jr = tuple((-sgn, p.rotors.rotor_inertia * sgn) for sgn in self._spin)
+        # per arm for _step_arms: index, folded angle and tilt, fold sign, unfolded azimuth,
+        # -spin direction
+        self._arm_geo = tuple(zip(range(4), self._folded, self._folded_tilt, geometry.FOLD_SIGN,
+                                  self._psi0, [-sgn for sgn in self._spin]))
         # body box corners in the chassis frame (footprint length x width, body height)
         hx, hy, hz = p.body.length / 2.0, p.body.width / 2.0, p.body.height / 2.0
         self._box_half = (hx, hy, hz)
@@ -556,37 +567,45 @@ class Plant:
             cx += w_arm * px_ + lev * L * dx
             cy += w_arm * py_ + lev * L * dy
             cz += w_arm * pz_ + lev * L * dz
-        com = (cx / m, cy / m, cz / m)
-        self._rp = [[t[0] - com[0], t[1] - com[1], t[2] - com[2]] for t in tips]
+        c0, c1, c2 = com = (cx / m, cy / m, cz / m)
+        self._rp = rp = [[tx - c0, ty - c1, tz - c2] for tx, ty, tz in tips]
         self._ra = axes
         # per rotor for _integrate: hub, axis, -spin direction, J_r * spin direction
-        jr = p.rotors.rotor_inertia
-        self._rotor_geo = tuple((*r, *n, -sgn, jr * sgn)
-                                for r, n, sgn in zip(self._rp, axes, self._spin))
-        self._wa = [[a[0] - com[0], a[1] - com[1], a[2] - com[2]] for a in self._attach]
+        self._rotor_geo = tuple((*r, *n, *sj) for r, n, sj in zip(rp, axes, self._spin_jr))
+        self._wa = [[ax - c0, ay - c1, az - c2] for ax, ay, az in self._attach]
         # body contact points relative to the CoM: the body box corners and the rotor hubs,
         # and their bounding box (centre, half extents) for the quick all-clear test
         # (the points themselves are listed only when needed: _contact_points)
         self._com = com
         self._cpts = None
-        box = []
-        for k, half in enumerate(self._box_half):
-            vals = [r[k] for r in self._rp]
-            lo = min(min(vals), -half - com[k])
-            hi = max(max(vals), half - com[k])
-            box.append((0.5 * (lo + hi), 0.5 * (hi - lo)))
-        self._cbox = tuple(b[0] for b in box), tuple(b[1] for b in box)
+        centre, half_ext = [], []
+        (r0x, r0y, r0z), (r1x, r1y, r1z), (r2x, r2y, r2z), (r3x, r3y, r3z) = rp
+        for vals, half, ck in (((r0x, r1x, r2x, r3x), self._box_half[0], c0),
+                               ((r0y, r1y, r2y, r3y), self._box_half[1], c1),
+                               ((r0z, r1z, r2z, r3z), self._box_half[2], c2)):
+            lo = min(min(vals), -half - ck)
+            hi = max(max(vals), half - ck)
+            centre.append(0.5 * (lo + hi))
+            half_ext.append(0.5 * (hi - lo))
+        self._cbox = tuple(centre), tuple(half_ext)
         hx, hy = p.body.length / 2.0, p.body.width / 2.0
-        xs = [hx, -hx] + [t[0] for t in tips]
-        ys = [hy, -hy] + [t[1] for t in tips]
+        (t0x, t0y, _), (t1x, t1y, _), (t2x, t2y, _), (t3x, t3y, _) = tips
+        xs = (hx, -hx, t0x, t1x, t2x, t3x)
+        ys = (hy, -hy, t0y, t1y, t2y, t3y)
         self._span = max(max(xs) - min(xs), max(ys) - min(ys))
-        self._area = geometry.convex_hull_area(
-            [(hx, hy), (hx, -hy), (-hx, -hy), (-hx, hy)] + [(t[0], t[1]) for t in tips])
+        self._area = geometry.hull_area_floats(
+            [(hx, hy), (hx, -hy), (-hx, -hy), (-hx, hy), (t0x, t0y), (t1x, t1y), (t2x, t2y),
+             (t3x, t3y)])
         key = tuple(phi) + tuple(beta)
-        if self._geom_key is not None and not force:
-            moved = max(abs(a - b) for a, b in zip(key, self._geom_key))
-            resting = not any(self._phid) and not any(self._betad)
-            if moved < GEOMETRY_TOLERANCE and not (resting and moved > 0.0):
+        old_key = self._geom_key
+        if old_key is not None and not force:
+            moved = 0.0
+            for a, b in zip(key, old_key):
+                d = abs(a - b)
+                if d > moved:
+                    moved = d
+            if moved < GEOMETRY_TOLERANCE and not (moved > 0.0 and not any(self._phid)
+                                                   and not any(self._betad)):
                 return
         self._geom_key = key
         # inertia about the CoM: own inertias + second moment about the chassis origin, shifted
@@ -986,6 +1005,26 @@ class Plant:
         on smooth ground. Every float operation is the one the model's equations prescribe, in
         the same order (see the equivalence note in the README's Performance section).
         """
+        # Local-variable numbering, for speed: CPython numbers a function's locals in order of
+        # first appearance and prefixes every access to one numbered 256 or more with
+        # EXTENDED_ARG (~40 % slower); this function has ~380, so the 252 most accessed in the
+        # substep loop (counted over the bench cases) are named here first. A new local goes
+        # to the end of the numbering: add it here if it is used per wheel or per rotor.
+        (i, sdi, dt, lz, ly, lx, wz, nx, ny, nz, fx, rcx, rcy, rcz, wx, wy, fn, qi, ax, ay, cz_b,
+         xs, fy, r20, r22, si, r21, rw, vcx, vcy, vcz, ln, d_peak, vx, vy, t_w, r00, r10, dist, tz,
+         ty, tx, lim, vz, r01, r11, r02, r12, owx, owy, owz, atan, ftx, fty, ftz, sd, qx, qy, qz,
+         wheel, pen, inv, mu_w, qw, fwx, fwy, fwz, mwx, mwy, mwz, w_old, w_free, geo, fdn, u, yv,
+         pz, sqrt, q_sum, qc_x, qc_y, ub, yb, fs, h, e2, e1, e0, px, py, rx, ry, rz, d, vn, s,
+         contact, tl, fx_w, q_l, abz, o, az, mu, rax_, ray_, sdd, fx_, fy_, fz_, vlong, avx, fade,
+         cpz, cpy, cpx, vl, avl, cbx, cby, cbz, fbx, fby, mbx, mby, mbz, wr2, c_rr, fn_out, _, dwx,
+         dwy, sig_x, sig_y, u_lim, y_lim, v_low, sin, fbz, t, vlat, vt, mgr, tqx, tqy, tqz, rz_,
+         planar, pa, pb, qz_, qy_, qx_, th, hx, hy, hz, pc, jw, k_s, c_s, strut, t_ch, t_sh, t_d0,
+         t_brake, abx, aby, dqx, dqy, dqz, dqw, qn, kv, t_req, sd0, sd1, sd2, sd3, s_max, flat_c,
+         avail, k, fcx, fcy, fcz, mg, d_rot, clear, zz, yy, xx, yz, xz, xy, zw, yw, xw, w_rear,
+         pz_rel, lwx, lwy, lwz, t_half, k_t, c_tire, bx, cx, ex, by, cy, ey, cdx, cdy, v_eps, tanh,
+         bcx_, bcy_, bcz_, planes, acc, tq, zr, react, hj, gx, gy, vtz, vty, vtx, eps, ff, n_body,
+         ax_, ay_, az_, m, d_xy, cos_l, sin_l, cos_r, sin_r, wheel_idx, oz, vbx, vby, vbz, rtz,
+         rty, rtx, t_drive, hcx) = (None,) * 252
         (om_cmd, mode, torque_cmd, wspeed_cmd, steer_cmd, brake, fold_target, lock_engage,
          dist_f, dist_t) = cmd
         (dt, m, mu_w, g, mug, mg, c_q, jr, tq_max, alpha_r, r4sq, z_min, inv_vi2, d_xy, d_z,
@@ -1170,8 +1209,6 @@ class Plant:
                 sdi = sd[i]
                 # wheel centre relative to the CoM, world axes
                 cz_b = az - (strut - si)
-                rcx = r00 * ax + r01 * ay + r02 * cz_b
-                rcy = r10 * ax + r11 * ay + r12 * cz_b
                 rcz = r20 * ax + r21 * ay + r22 * cz_b
                 # suspension force (compression positive), with end stops
                 fs = k_s * si + c_s * sdi
@@ -1181,22 +1218,29 @@ class Plant:
                     fs += k_stop * (si - s_max) + c_stop * sdi
                 # generalised force on the stroke: -spring, gravity, centripetal (tire below)
                 qi = -fs - mgr - mu_w * (wz * (wx * ax + wy * ay + wz * cz_b) - cz_b * wr2)
-                # terrain below the wheel centre: height, unit normal, inverse normal z
-                # component, friction
-                if planar:
-                    d = (px + rcx) * t_ch + (py + rcy) * t_sh - t_d0
-                    if d > 0.0:
-                        h = t_tan * d
-                        inv, nx, ny, nz, mu = slope_c
-                    else:
-                        h = 0.0
-                        inv, nx, ny, nz, mu = flat_c
+                if flat0 and pz + rcz >= rw:
+                    # flat ground (h = 0, normal z) and the wheel clears it: the rest of the
+                    # wheel's geometry is needed only in contact
+                    pen = 0.0
                 else:
-                    h, gx, gy, mu = surface(px + rcx, py + rcy)
-                    inv = 1.0 / sqrt(1.0 + gx * gx + gy * gy)
-                    nx, ny, nz = -gx * inv, -gy * inv, inv
-                dist = (pz + rcz - h) * inv
-                pen = rw - dist
+                    rcx = r00 * ax + r01 * ay + r02 * cz_b
+                    rcy = r10 * ax + r11 * ay + r12 * cz_b
+                    # terrain below the wheel centre: height, unit normal, inverse normal z
+                    # component, friction
+                    if planar:
+                        d = (px + rcx) * t_ch + (py + rcy) * t_sh - t_d0
+                        if d > 0.0:
+                            h = t_tan * d
+                            inv, nx, ny, nz, mu = slope_c
+                        else:
+                            h = 0.0
+                            inv, nx, ny, nz, mu = flat_c
+                    else:
+                        h, gx, gy, mu = surface(px + rcx, py + rcy)
+                        inv = 1.0 / sqrt(1.0 + gx * gx + gy * gy)
+                        nx, ny, nz = -gx * inv, -gy * inv, inv
+                    dist = (pz + rcz - h) * inv
+                    pen = rw - dist
                 if pen <= 0.0:
                     contact[i] = False
                     fn_out[i] = 0.0
@@ -1417,9 +1461,12 @@ class Plant:
                 self._f_spec = [abx + g * r20, aby + g * r21, abz + g * r22]
                 self._body_contact = n_body > 0
                 self._body_force = sqrt(bcx_ * bcx_ + bcy_ * bcy_ + bcz_ * bcz_)
+                ql0, ql1, ql2, ql3 = q_l
                 return ((abx, aby, abz, dwx, dwy, dwz),
-                        [q_l[i] / mu_w - abz - (wa[i][1] * dwx - wa[i][0] * dwy)
-                         for i in range(4)])
+                        [ql0 / mu_w - abz - (a0y * dwx - a0x * dwy),
+                         ql1 / mu_w - abz - (a1y * dwx - a1x * dwy),
+                         ql2 / mu_w - abz - (a2y * dwx - a2x * dwy),
+                         ql3 / mu_w - abz - (a3y * dwx - a3x * dwy)])
             ax_ = r00 * abx + r01 * aby + r02 * abz
             ay_ = r10 * abx + r11 * aby + r12 * abz
             az_ = r20 * abx + r21 * aby + r22 * abz
@@ -1515,21 +1562,26 @@ class Plant:
         """
         (pin_time, pb, L, J, lump, kp, kv, r_max, t_max, k_stop, c_stop, c_joint, tilt_min,
          tilt_max, tol, c_q, j_r) = self._arm_consts
+        L_lump = L * lump
         pin_rate = dt / pin_time
         cos, sin = math.cos, math.sin
         gx, gy, gz = gab
         pins, phis, betas = self._pin, self._phi, self._beta
         phids, betads = self._phid, self._betad
-        for i in range(4):
+        oms, omds, thrusts = self._om, self._omd, self._thrust
+        free = False
+        for i, f_end, f_tilt, fsign, psi0, nspin in self._arm_geo:
             pin = pins[i]
-            phi, beta = phis[i], betas[i]
             # lock pin travel
             if lock_engage[i]:
                 if pin < 1.0:
-                    new = min(1.0, pin + pin_rate)
+                    new = pin + pin_rate
+                    if new > 1.0:
+                        new = 1.0
                     if pin <= pb < new:
+                        phi, beta = phis[i], betas[i]
                         lock = None
-                        for a, b in self._lock_positions(i):
+                        for a, b in ((0.0, 0.0), (f_end, f_tilt)):   # _lock_positions
                             if abs(phi - a) <= tol and abs(beta - b) <= tol:
                                 lock = (a, b)
                         if lock is None:
@@ -1539,17 +1591,20 @@ class Plant:
                             phids[i] = betads[i] = 0.0
                             self._arms_dirty = True
                     pin = new
+                    pins[i] = pin
             elif pin > 0.0:
-                pin = max(0.0, pin - pin_rate)
-            pins[i] = pin
+                pin -= pin_rate
+                if pin < 0.0:
+                    pin = 0.0
+                pins[i] = pin
             if pin > pb:
                 phids[i] = betads[i] = 0.0
                 continue
-            self._arms_dirty = True
+            free = True
             phi, beta = phis[i], betas[i]
             phid, betad = phids[i], betads[i]
-            f_end = self._folded[i]
-            beta_t = self._folded_tilt[i] * min(max(phi / f_end, 0.0), 1.0)
+            c = phi / f_end
+            beta_t = f_tilt * (0.0 if c < 0.0 else (1.0 if c > 1.0 else c))
             # servo velocity loops inside the rate and torque limits
             wd = kp * (fold_target[i] - phi)
             wd = r_max if wd > r_max else (-r_max if wd < -r_max else wd)
@@ -1559,14 +1614,14 @@ class Plant:
             wd = r_max if wd > r_max else (-r_max if wd < -r_max else wd)
             tau_t = kv * (wd - betad)
             tau_t = t_max if tau_t > t_max else (-t_max if tau_t < -t_max else tau_t)
-            fsign = geometry.FOLD_SIGN[i]
-            psi = self._psi0[i] + fsign * phi
+            psi = psi0 + fsign * phi
             cp, spn, cb, sb = cos(psi), sin(psi), cos(beta), sin(beta)
-            g_n = gx * (-sb * cp) + gy * (-sb * spn) + gz * cb
+            nsb = -sb
+            g_n = gx * (nsb * cp) + gy * (nsb * spn) + gz * cb
             g_l = gx * (-spn) + gy * cp
-            om = self._om[i]
-            react = -self._spin[i] * (c_q * om ** 2 + j_r * self._omd[i])
-            q_tilt = L * self._thrust[i] + L * lump * g_n
+            om = oms[i]
+            react = nspin * (c_q * om ** 2 + j_r * omds[i])
+            q_tilt = L * thrusts[i] + L_lump * g_n
             q_fold = fsign * (L * cb * lump * g_l + react * cb)
             # end stops
             if phi < 0.0:
@@ -1582,6 +1637,8 @@ class Plant:
             phids[i], betads[i] = phid, betad
             phis[i] = phi + dt * phid
             betas[i] = beta + dt * betad
+        if free:
+            self._arms_dirty = True
 
     # ------------------------------------------------------------------ outputs
     def _make_output(self):
