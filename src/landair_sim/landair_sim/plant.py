@@ -1652,23 +1652,27 @@ class Plant:
         planar, t_ch, t_sh, t_d0, t_tan = ic[-8], ic[-4], ic[-3], ic[-2], ic[-1]
         # one flat list of every float field in PlantOutput order of the views below
         flat = [*self._phi, *self._phid]
-        fold_tau, tilt_tau = [], []
+        fold_tau, tilt_tau, saturated = [], [], []
         sv = P.servos
         kp, kv, r_max, t_max = sv.position_gain, sv.velocity_gain, sv.rate_max, sv.torque_max
-        folded, folded_tilt = self._folded, self._folded_tilt
-        for i in range(4):
+        for phi, phid, beta, betad, target, f_end, f_tilt in zip(
+                self._phi, self._phid, self._beta, self._betad, self._fold_target, self._folded,
+                self._folded_tilt):
             # what the servo loop (see _step_arms) commands now, also while the pin holds the
             # arm
-            phi = self._phi[i]
-            beta_t = folded_tilt[i] * min(max(phi / folded[i], 0.0), 1.0)
-            wd = kp * (self._fold_target[i] - phi)
+            c = phi / f_end
+            beta_t = f_tilt * (0.0 if c < 0.0 else (1.0 if c > 1.0 else c))
+            wd = kp * (target - phi)
             wd = r_max if wd > r_max else (-r_max if wd < -r_max else wd)
-            tau = kv * (wd - self._phid[i])
-            fold_tau.append(t_max if tau > t_max else (-t_max if tau < -t_max else tau))
-            wd = kp * (beta_t - self._beta[i])
+            tau = kv * (wd - phid)
+            tau_f = t_max if tau > t_max else (-t_max if tau < -t_max else tau)
+            wd = kp * (beta_t - beta)
             wd = r_max if wd > r_max else (-r_max if wd < -r_max else wd)
-            tau = kv * (wd - self._betad[i])
-            tilt_tau.append(t_max if tau > t_max else (-t_max if tau < -t_max else tau))
+            tau = kv * (wd - betad)
+            tau_t = t_max if tau > t_max else (-t_max if tau < -t_max else tau)
+            fold_tau.append(tau_f)
+            tilt_tau.append(tau_t)
+            saturated.append(abs(tau_f) >= t_max or abs(tau_t) >= t_max)
         pin = self._pin
         flat += fold_tau
         flat += pin
@@ -1729,10 +1733,9 @@ class Plant:
         # numpy builds the array from a list of floats fastest with fromiter, and a basic
         # slice is the cheapest view)
         a = np.fromiter(flat, float, 114)
-        tmax = t_max
-        b = np.array(self._contact + [v >= 1.0 for v in pin] + [v <= 0.0 for v in pin]
-                     + [abs(fold_tau[i]) >= tmax or abs(tilt_tau[i]) >= tmax
-                        for i in range(4)])
+        p0, p1, p2, p3 = pin
+        b = np.array([*self._contact, p0 >= 1.0, p1 >= 1.0, p2 >= 1.0, p3 >= 1.0,
+                      p0 <= 0.0, p1 <= 0.0, p2 <= 0.0, p3 <= 0.0, *saturated])
         # positional, in PlantOutput's field order (a keyword call of the 46-field dataclass
         # costs ~7 us more)
         return PlantOutput(
