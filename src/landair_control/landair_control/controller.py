@@ -352,12 +352,12 @@ class Controller:
                      and v.shape == (3,) and w.shape == (3,) and arms.shape == (4,)
                      and pins.shape == (4,) and rotor.shape == (4,) and rotor_h.shape == (4,))
         if shapes_ok:
-            lists = (pl, ql, vl, wl, al, pinl, rl, rhl) = (
-                p.tolist(), q.tolist(), v.tolist(), w.tolist(), arms.tolist(), pins.tolist(),
-                rotor.tolist(), rotor_h.tolist())
+            pl, ql, vl, wl = p.tolist(), q.tolist(), v.tolist(), w.tolist()
+            al, pinl, rl, rhl = arms.tolist(), pins.tolist(), rotor.tolist(), rotor_h.tolist()
             # One finiteness test for everything (the common case): the sum is finite if every
             # value is (a finite sum that overflows only sends us to the detailed check).
-            total = h + sum(sum(x) for x in lists)
+            total = (h + sum(pl) + sum(ql) + sum(vl) + sum(wl) + sum(al) + sum(pinl) + sum(rl)
+                     + sum(rhl))
         if not shapes_ok or not (total - total == 0.0):
             # Name the culprit.
             if contact.shape != (4,):
@@ -554,8 +554,8 @@ class Controller:
         collective = self._mass * float(c @ rot[:, 2]) * ramp
         thrust_ff = [t / k for t, k in zip(self.mixer.allocate_floats(collective, _ZERO3),
                                            kappa)]
-        out = self.lqr.step(dt, h, error, thrust_state, thrust_ff, vz_ref=float(v_ref[2]),
-                            contact=tuple(contact) if in_contact else False)
+        out = self.lqr.step_floats(dt, h, error, thrust_state, thrust_ff, float(v_ref[2]),
+                                   tuple(contact) if in_contact else None)
         law = 'lqr-contact' if in_contact else 'lqr'
         active = out.active_constraints
         self._set_status(law, lambda: (

@@ -333,6 +333,10 @@ class LqrController:
                                         self._g_gammas.reshape(len(heights), -1)], axis=1)
         self._splits = (n_k, n_k + n_phi)
         self._heights_list = heights.tolist()
+        # Per contact set: [K; G Phi] (13, 13) stacked (one matrix-vector product gives both,
+        # row by row the same as two) and G Gamma.
+        self._contact_stacked = {mask: (np.vstack([self.contact_gains[mask], g_phi]), g_gamma)
+                                 for mask, (g_phi, g_gamma) in self._contact_pred.items()}
         self.u_max = model.max_rotor_thrust
         self.reset()
 
@@ -371,7 +375,8 @@ class LqrController:
         return (1.0 - w) * table[i] + w * table[i + 1]
 
     def _interp_airborne(self, height):
-        """(K (4, 13), G Phi (9, 13), G Gamma (9, 4)) interpolated at ``height`` (as _interp)."""
+        """([K; G Phi] (13, 13), G Gamma (9, 4)) interpolated at ``height``: the same element-wise
+        arithmetic as _interp on each table."""
         hs = self._heights_list
         table = self._stacked
         if height <= hs[0]:
@@ -382,9 +387,8 @@ class LqrController:
             i = bisect_left(hs, height) - 1
             w = (height - hs[i]) / (hs[i + 1] - hs[i])
             row = (1.0 - w) * table[i] + w * table[i + 1]
-        a, b = self._splits
-        return (row[:a].reshape(N_INPUT, N_STATE), row[a:b].reshape(-1, N_STATE),
-                row[b:].reshape(-1, N_INPUT))
+        b = self._splits[1]
+        return row[:b].reshape(-1, N_STATE), row[b:].reshape(-1, N_INPUT)
 
     def step(self, dt, height, error, thrust_state, thrust_ff, vz_ref=0.0, contact=False):
         """One control step.
@@ -398,30 +402,37 @@ class LqrController:
         """
         if not (math.isfinite(dt) and dt > 0.0):
             raise ValueError(f'dt must be finite and > 0, got {dt!r}')
-        cfg = self.config
-        ff = np.array(thrust_ff, dtype=float)
-        error = [float(e) for e in error]
-        x = np.array(error + [self.integral]
-                     + [a - b for a, b in zip(np.asarray(thrust_state, dtype=float).tolist(),
-                                              ff.tolist())])
         wheels = _wheels(contact)
-        if wheels:
-            mask = tuple(i in wheels for i in range(4))
-            k = self.contact_gains[mask]
-            g_phi, m_all = self._contact_pred[mask]
+        return self.step_floats(dt, height, [float(e) for e in error],
+                                [float(t) for t in thrust_state], [float(f) for f in thrust_ff],
+                                float(vz_ref),
+                                tuple(i in wheels for i in range(4)) if wheels else None)
+
+    def step_floats(self, dt, height, error, thrust_state, thrust_ff, vz_ref, contact_set):
+        """``step`` with its arguments as Python floats: error a list of 8, thrust_state and
+        thrust_ff lists of 4, vz_ref a float; contact_set None (airborne) or the 4 booleans of
+        the wheels in contact (at least one True). The controller's per-tick path."""
+        cfg = self.config
+        ff = np.array(thrust_ff)
+        x = np.array(error + [self.integral]
+                     + [a - b for a, b in zip(thrust_state, thrust_ff)])
+        if contact_set is not None:
+            kg, m_all = self._contact_stacked[contact_set]
         else:
-            k, g_phi, m_all = self._interp_airborne(height)
-        du = -(k @ x)
-        u_lqr = ff + du
+            kg, m_all = self._interp_airborne(height)
+        kgx = kg @ x  # [K x; G Phi x]
+        u_lqr = ff + -kgx[:N_INPUT]
         # Soft state constraints on the prediction (see the module docstring).
         limits = self._limits.copy()
         limits[8] += vz_ref
-        base = g_phi @ x - m_all @ ff  # G x+ with U = 0 in deviation coords
+        base = kgx[N_INPUT:] - m_all @ ff  # G x+ with U = 0 in deviation coords
         active = ()
         max_slack = 0.0
-        correction = np.zeros(4)
+        # The first pass has no correction yet (u_lqr + 0 is u_lqr, up to the sign of a zero,
+        # which no comparison or product below can see).
+        u = u_lqr
         for _ in range(2):
-            viol = base + m_all @ (u_lqr + correction) - limits
+            viol = base + m_all @ u - limits
             rows = viol > 0.0
             if not rows.any():
                 break
@@ -429,11 +440,11 @@ class LqrController:
             m_a = m_all[rows]
             g_a = base[rows] + m_a @ u_lqr - limits[rows]
             lhs = self._r_diag * np.eye(4) + cfg.slack_weight * m_a.T @ m_a
-            correction = np.linalg.solve(lhs, -cfg.slack_weight * m_a.T @ g_a)
+            u = u_lqr + np.linalg.solve(lhs, -cfg.slack_weight * m_a.T @ g_a)
         if active:
-            s = base + m_all @ (u_lqr + correction) - limits
+            s = base + m_all @ u - limits
             max_slack = float(max(0.0, np.max(s)))
-        u = (u_lqr + correction).tolist()
+        u = u.tolist()
         # Rate limits and saturation, a box projection (element-wise, on floats).
         u_max = self.u_max
         if self._u_prev_list is not None:
