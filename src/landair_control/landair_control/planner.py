@@ -459,10 +459,13 @@ def wheel_clearance(segments, planes, points, gravity, yaw, t_end, step):
     n = max(2, int(math.ceil(t_end / step)) + 1)
     t_start = segments.t_start
     times = np.concatenate([np.linspace(0.0, t_end, n), t_start[t_start < t_end]])
-    # segments.sample_many's arithmetic for p (all samples) and a (the expanded ones only);
-    # the times lie in [0, t_end] within the trajectory, so its clipping changes nothing.
+    # segments.sample_many's arithmetic for p (all samples) and a (the expanded ones only).
+    # Its clipping of the times to [0, T] changes nothing unless t_end > T (or t_start[0],
+    # allowed within 1e-9 of 0, is negative); its index clipping only lifts -1 to 0.
+    if t_end > segments.end_time or t_start[0] < 0.0:
+        times = np.clip(times, 0.0, segments.end_time)
     index = np.searchsorted(t_start, times, side='right') - 1
-    np.clip(index, 0, len(segments) - 1, out=index)
+    np.maximum(index, 0, out=index)
     tau = (times - t_start[index])[:, None]
     jerk = segments.jerk[index]
     a0 = segments.acceleration[index]
@@ -487,10 +490,16 @@ def wheel_clearance(segments, planes, points, gravity, yaw, t_end, step):
     z0, z1, z2 = z[:, 0], z[:, 1], z[:, 2]
     cy, sy = math.cos(yaw), math.sin(yaw)
     # y = z x (cos yaw, sin yaw, 0), normalised; x = y x z.
-    y = np.column_stack((-z2 * sy, z2 * cy, z0 * sy - z1 * cy))
+    y = np.empty_like(z)
+    y[:, 0] = -z2 * sy
+    y[:, 1] = z2 * cy
+    y[:, 2] = z0 * sy - z1 * cy
     y /= np.maximum(np.sqrt((y * y).sum(axis=1)), 1e-9)[:, None]
     y0, y1, y2 = y[:, 0], y[:, 1], y[:, 2]
-    x = np.column_stack((y1 * z2 - y2 * z1, y2 * z0 - y0 * z2, y0 * z1 - y1 * z0))
+    x = np.empty_like(z)
+    x[:, 0] = y1 * z2 - y2 * z1
+    x[:, 1] = y2 * z0 - y0 * z2
+    x[:, 2] = y0 * z1 - y1 * z0
     # Distance of point k to plane j: (p + x b_x + y b_y + z b_z - q_j) . n_j.
     dist = (np.einsum('mk,pk->mp', p, ns)[:, None, :] - qn
             + pts[None, :, 0:1] * (x @ ns.T)[:, None, :]
@@ -653,35 +662,40 @@ class JltPlanner:
         None when ruckig gave no trajectory (why says so).
         """
         out = []
+        append = out.append
         base = {}
         limits = {}
         self._set_start(start)
+        calculate = self._calculate
+        nan = math.nan
         for label, p, v, a, vs, js, ds, tail, final in candidates:
             lkey = (id(v), id(a), vs)  # the arrays outlive this call: identity is a safe key
             why = limits.get(lkey)
             if why is None:
                 why = limits[lkey] = self._target_within_limits(v, a, vs)
             if why:
-                out.append((label, why, None, math.nan, tail, math.nan, final))
+                append((label, why, None, nan, tail, nan, final))
                 continue
             key = (p.tobytes(), v.tobytes(), vs, js)
-            if key not in base:  # the time-optimal duration, shared by the stretched variants
-                traj, why = self._calculate(p, v, a, vs, js, None)
-                base[key] = (why, None if traj is None else traj.duration,
-                             None if traj is None else ruckig_raw(traj))
-            why, t_opt, raw = base[key]
+            known = base.get(key)
+            if known is None:  # the time-optimal duration, shared by the stretched variants
+                traj, why = calculate(p, v, a, vs, js, None)
+                known = base[key] = (why, None, None) if traj is None else (
+                    why, traj.duration, ruckig_raw(traj))
+            why, t_opt, raw = known
             if raw is not None and ds > 1.0:
-                traj, why = self._calculate(p, v, a, vs, js, ds * t_opt)
-                raw = None if traj is None else ruckig_raw(traj)
-                t_opt = None if traj is None else traj.duration
+                traj, why = calculate(p, v, a, vs, js, ds * t_opt)
+                if traj is None:
+                    raw = t_opt = None
+                else:
+                    raw, t_opt = ruckig_raw(traj), traj.duration
             if raw is not None and t_opt < _MERGE_TOL:
                 raw, why = None, 'already at the target state (zero-length trajectory)'
             if raw is None:
-                out.append((label, why, None, math.nan, tail, math.nan, final))
+                append((label, why, None, nan, tail, nan, final))
                 continue
             # The zero-jerk tail adds time but no jerk to the cost.
-            cost = raw_jerk_cost(raw, t_opt + tail)
-            out.append((label, '', raw, t_opt, tail, cost, final))
+            append((label, '', raw, t_opt, tail, raw_jerk_cost(raw, t_opt + tail), final))
         return out
 
     def _check(self, start, label, raw, duration, tail, cost, planes):
@@ -720,8 +734,8 @@ class JltPlanner:
         self._yaw_now = yaw
         generated = self._generate(start, candidates)
         # Check in order of increasing cost: the first feasible one is the cheapest feasible.
-        order = sorted(range(len(generated)), key=lambda i: (
-            generated[i][2] is None, generated[i][5] if generated[i][2] is not None else 0.0))
+        keys = [(g[2] is None, g[5] if g[2] is not None else 0.0) for g in generated]
+        order = sorted(range(len(generated)), key=keys.__getitem__)
         reports = [None] * len(generated)
         best = None
         for i in order:
