@@ -222,40 +222,23 @@ class ControllerStatus:
 
 
 def static_ride_height(params):
-    """m, CoM height above flat ground with the robot resting on its wheels (unfolded arms).
-
-    Spring balance per corner as the plant places the robot (landair_sim.plant.Plant.reset): the
-    sprung weight split front/rear by the lever arms compresses each strut, the tire deflects
-    under the whole corner load.
+    """m, CoM height above flat ground with the robot resting on its wheels (unfolded arms):
+    landair_sim.geometry.static_ride_height (the lever-rule placement Plant.reset starts from).
     """
-    wa = geometry.wheel_positions_body(params, np.zeros(4))
-    xf = 0.5 * (wa[0, 0] + wa[1, 0])
-    xr = 0.5 * (wa[2, 0] + wa[3, 0])
-    w_s = params.sprung_mass * params.gravity
-    share = [-xr / (xf - xr) / 2.0] * 2 + [xf / (xf - xr) / 2.0] * 2
-    sp = params.suspension
-    heights = []
-    for i in range(4):
-        fs = w_s * share[i]
-        s = min(max(fs / sp.stiffness, 0.0), sp.stroke_max)
-        delta = (fs + sp.unsprung_mass * params.gravity) / params.tires.vertical_stiffness
-        heights.append(params.chassis.wheel_radius - delta + sp.strut_length - s - wa[i, 2])
-    return float(np.mean(heights))
+    return geometry.static_ride_height(params)
 
 
 def contact_height(params):
     """m, CoM height above flat ground at the instant the wheels touch (struts fully extended,
-    tires undeflected, unfolded arms): what a landing trajectory aims at."""
-    wa = geometry.wheel_positions_body(params, np.zeros(4))
-    return float(np.mean(params.suspension.strut_length + params.chassis.wheel_radius
-                         - wa[:, 2]))
+    tires undeflected, unfolded arms): what a landing trajectory aims at.
+    landair_sim.geometry.contact_height."""
+    return geometry.contact_height(params)
 
 
 def contact_points(params):
-    """(4, 3) m, the wheel bottoms relative to the CoM, body axes, struts fully extended."""
-    wa = geometry.wheel_positions_body(params, np.zeros(4)).copy()
-    wa[:, 2] -= params.suspension.strut_length + params.chassis.wheel_radius
-    return wa
+    """(4, 3) m, the wheel bottoms relative to the CoM, body axes, struts fully extended:
+    landair_sim.geometry.wheel_contact_points."""
+    return geometry.wheel_contact_points(params)
 
 
 class Controller:
