@@ -28,7 +28,8 @@ Laws by mode (kind 'fusion' or 'pid'):
   ground (height-scheduled, no ground-effect model, level attitude: no slope alignment).
 - Contact: from the first wheel contact the integrators hold and the collective ramps to zero.
   fusion (its plan puts all four wheels down together with the attitude of the slope): the LQR
-  with the gain of the wheels in contact goes on, the ramp is short (``fusion_contact_ramp_time``):
+  with the gain of the wheels in contact goes on, its attitude reference from the plan alone (the
+  horizontal position loops no longer tilt it), the ramp is short (``fusion_contact_ramp_time``):
   with the thrust along the slope normal nothing balances g sin(angle) down the slope, so the
   ground must take over at once. pid (level, so on a slope the uphill axle touches first): the
   position loops stop, the collective ramps over ``pid_contact_ramp_time`` down to
@@ -519,9 +520,15 @@ class Controller:
             # Bumpless entry: the rate limiter starts from the present rotor thrusts.
             self.lqr.reset(thrust_state)
             self._lqr_active = True
-        # Thrust direction from the horizontal loops, vertical acceleration from the plan.
+        # Thrust direction from the horizontal loops, vertical acceleration from the plan. Once
+        # a wheel touches, the plan alone gives the attitude (the slope normal at touchdown): the
+        # horizontal loops would tilt the body to push on towards a touchdown point the robot
+        # missed, nose into the slope, resting on one axle with the rotors running.
         g = self._g
-        cx, cy, cz = a_cmd[0], a_cmd[1], a_ref[2] + g
+        if in_contact:
+            cx, cy, cz = a_ref[0], a_ref[1], a_ref[2] + g
+        else:
+            cx, cy, cz = a_cmd[0], a_cmd[1], a_ref[2] + g
         c = np.array((cx, cy, cz))
         c_norm = math.sqrt(float(c.dot(c)))  # np.linalg.norm, without its overhead
         r_ref = flatness.rotation_from_thrust((cx / c_norm, cy / c_norm, cz / c_norm), yaw)
