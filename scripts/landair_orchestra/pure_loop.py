@@ -181,6 +181,7 @@ class PureStack:
         self.planned_goal = None
         self.in_force = 0
         self.trajectories = {}
+        self.trajectory_refs = cconv.TrajectoryRefCache()
         self.rejected = 0
 
     # -- the nodes, one step each ---------------------------------------------------------------
@@ -230,8 +231,8 @@ class PureStack:
         setpoint = cconv.setpoint_from_mode(mode_msg)
         trajectory = None
         if status.revision:
-            trajectory = cconv.trajectory_ref_from_msg(self.trajectories[int(status.revision)],
-                                                       setpoint.yaw)
+            trajectory = self.trajectory_refs.get(self.trajectories[int(status.revision)],
+                                                  setpoint.yaw)
         command = self.controller.step(state.t, self.dt, state, Mode(mode_msg.mode), setpoint,
                                        trajectory)
         return cconv.actuator_msg(command, int(state_msg.step), state_msg.header.stamp)

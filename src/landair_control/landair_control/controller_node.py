@@ -128,6 +128,7 @@ class ControllerNode(Node):
         self.dt = 1.0 / self.cfg.control_rate_hz
         self.join = StepJoin(('state', 'mode', 'status'))
         self.trajectories = {}       # revision -> Trajectory message (latched, kept a few)
+        self.trajectory_refs = conversions.TrajectoryRefCache()
         self.pending = None          # inputs of a step waiting for its trajectory
         self.last_step = -1
         self.cache = None            # ActuatorCommand of the last answered step
@@ -191,7 +192,7 @@ class ControllerNode(Node):
             setpoint = conversions.setpoint_from_mode(mode_msg)
             trajectory = None
             if status.revision:
-                trajectory = conversions.trajectory_ref_from_msg(
+                trajectory = self.trajectory_refs.get(
                     self.trajectories[int(status.revision)], setpoint.yaw)
             command = self.controller.step(state.t, self.dt, state, mode, setpoint, trajectory)
         except (ControllerInputError, SegmentError, ValueError) as exc:

@@ -101,6 +101,25 @@ def trajectory_ref_from_msg(msg, yaw):
                          int(msg.goal_id), float(yaw))
 
 
+class TrajectoryRefCache:
+    """trajectory_ref_from_msg once per Trajectory message and yaw instead of once per control
+    step (the controller node and the pure loop look the trajectory in force up every step; the
+    conversion costs ~80 us, and the segments' cached floats would be rebuilt with it)."""
+
+    def __init__(self):
+        self._key = None
+        self._ref = None
+
+    def get(self, msg, yaw):
+        """trajectory_ref_from_msg(msg, yaw), converted again only for another message object
+        or another yaw."""
+        yaw = float(yaw)
+        if self._key is None or self._key[0] is not msg or self._key[1] != yaw:
+            self._ref = trajectory_ref_from_msg(msg, yaw)
+            self._key = (msg, yaw)
+        return self._ref
+
+
 def planner_status_msg(step, stamp, revision, planning, reason):
     msg = PlannerStatus()
     msg.header.stamp = stamp
