@@ -148,7 +148,7 @@ def run_one(name, quick, workdir):
     if name == 'sweep':
         argv = [sys.executable, os.path.join(SCRIPTS, 'experiments.py'), '--pure',
                 '--workers', '2', '--scenarios', 'slope_landing_10', 'slope_landing_30',
-                'disturbance_sweep', '--out', os.path.join(workdir, 'runs')]
+                'disturbance_sweep', '--out', os.path.join(ROOT, 'runs')]
         if quick:
             argv += ['--seeds', '1']
         t0 = time.monotonic()
@@ -160,8 +160,13 @@ def run_one(name, quick, workdir):
             pass
         finally:
             status = proc.stop()
+        log = proc.read_log()
+        report = [line[len('report: '):] for line in log.splitlines()
+                  if line.startswith('report: ')]
         return {'wall_s': time.monotonic() - t0, 'exit_status': status,
-                'log_tail': proc.read_log()[-1500:]}
+                'runs': sum(1 for line in log.splitlines() if line.startswith('[')
+                            and '/' in line.split(']')[0]),
+                'report': report[-1] if report else None, 'log_tail': log[-1500:]}
     raise ValueError(name)
 
 
@@ -211,7 +216,10 @@ def table(results):
         rows.append((f'stack RTF at {hz} Hz physics', _fmt(v['rtf'])))
     sw = results.get('sweep', {})
     if sw:
-        rows.append(('sweep SPEC 5.1-5.2, pure, 2 workers, wall s', _fmt(sw.get('wall_s'), '.0f')))
+        rows.append((f"sweep SPEC 5.1-5.2 ({sw.get('runs')} runs), pure, 2 workers, wall s",
+                     _fmt(sw.get('wall_s'), '.0f')))
+        if sw.get('report'):
+            rows.append(('sweep report', sw['report']))
     width = max((len(a) for a, _ in rows), default=10)
     return '\n'.join(f'{a:<{width}}  {b}' for a, b in rows)
 
