@@ -1005,26 +1005,6 @@ class Plant:
         on smooth ground. Every float operation is the one the model's equations prescribe, in
         the same order (see the equivalence note in the README's Performance section).
         """
-        # Local-variable numbering, for speed: CPython numbers a function's locals in order of
-        # first appearance and prefixes every access to one numbered 256 or more with
-        # EXTENDED_ARG (~40 % slower); this function has ~380, so the 252 most accessed in the
-        # substep loop (counted over the bench cases) are named here first. A new local goes
-        # to the end of the numbering: add it here if it is used per wheel or per rotor.
-        (i, sdi, dt, lz, ly, lx, wz, nx, ny, nz, fx, rcx, rcy, rcz, wx, wy, fn, qi, ax, ay, cz_b,
-         xs, fy, r20, r22, si, r21, rw, vcx, vcy, vcz, ln, d_peak, vx, vy, t_w, r00, r10, dist, tz,
-         ty, tx, lim, vz, r01, r11, r02, r12, owx, owy, owz, atan, ftx, fty, ftz, sd, qx, qy, qz,
-         wheel, pen, inv, mu_w, qw, fwx, fwy, fwz, mwx, mwy, mwz, w_old, w_free, geo, fdn, u, yv,
-         pz, sqrt, q_sum, qc_x, qc_y, ub, yb, fs, h, e2, e1, e0, px, py, rx, ry, rz, d, vn, s,
-         contact, tl, fx_w, q_l, abz, o, az, mu, rax_, ray_, sdd, fx_, fy_, fz_, vlong, avx, fade,
-         cpz, cpy, cpx, vl, avl, cbx, cby, cbz, fbx, fby, mbx, mby, mbz, wr2, c_rr, fn_out, _, dwx,
-         dwy, sig_x, sig_y, u_lim, y_lim, v_low, sin, fbz, t, vlat, vt, mgr, tqx, tqy, tqz, rz_,
-         planar, pa, pb, qz_, qy_, qx_, th, hx, hy, hz, pc, jw, k_s, c_s, strut, t_ch, t_sh, t_d0,
-         t_brake, abx, aby, dqx, dqy, dqz, dqw, qn, kv, t_req, sd0, sd1, sd2, sd3, s_max, flat_c,
-         avail, k, fcx, fcy, fcz, mg, d_rot, clear, zz, yy, xx, yz, xz, xy, zw, yw, xw, w_rear,
-         pz_rel, lwx, lwy, lwz, t_half, k_t, c_tire, bx, cx, ex, by, cy, ey, cdx, cdy, v_eps, tanh,
-         bcx_, bcy_, bcz_, planes, acc, tq, zr, react, hj, gx, gy, vtz, vty, vtx, eps, ff, n_body,
-         ax_, ay_, az_, m, d_xy, cos_l, sin_l, cos_r, sin_r, wheel_idx, oz, vbx, vby, vbz, rtz,
-         rty, rtx, t_drive, hcx) = (None,) * 252
         (om_cmd, mode, torque_cmd, wspeed_cmd, steer_cmd, brake, fold_target, lock_engage,
          dist_f, dist_t) = cmd
         (dt, m, mu_w, g, mug, mg, c_q, jr, tq_max, alpha_r, r4sq, z_min, inv_vi2, d_xy, d_z,
