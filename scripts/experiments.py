@@ -110,6 +110,11 @@ def serve(opts):
     end of stdin. A run that raises is logged with its traceback and answered with status 1."""
     import traceback
     signal.signal(signal.SIGTERM, _interrupt)
+    # Replies go to the original stdout only; anything else that writes to file descriptor 1
+    # (a library's print, C-level logging) lands in stderr, this worker's log, instead of the
+    # protocol.
+    replies = os.fdopen(os.dup(1), 'w', buffering=1)
+    os.dup2(2, 1)
     runs = {}
     for line in sys.stdin:
         job = json.loads(line)
@@ -124,7 +129,8 @@ def serve(opts):
             except Exception:  # noqa: BLE001 - the run failed as a run; the worker goes on
                 log.write(traceback.format_exc())
                 status = 1
-        print(json.dumps({'run_id': run_id, 'status': status}), flush=True)
+        replies.write(json.dumps({'run_id': run_id, 'status': status}) + '\n')
+        replies.flush()
     return 0
 
 
@@ -217,11 +223,17 @@ def main(argv=None):
             with lock:
                 live.pop(run.run_id, None)
         if reply:
-            return json.loads(reply)['status']
+            try:
+                answer = json.loads(reply)
+                if answer['run_id'] == run.run_id:
+                    return int(answer['status'])
+            except (ValueError, KeyError, TypeError):
+                pass
+            reply = f'unexpected reply {reply.strip()[:200]!r}'
         status = srv.stop(sigint_timeout=5.0, sigterm_timeout=5.0)   # it died mid-run
         with open(os.path.join(run_dir, 'worker.log'), 'a', encoding='utf-8') as log:
-            log.write(f'{srv.name} (pid {srv.pid}) exited with status {status} during this run; '
-                      f'its stderr: {srv.log_path}\n')
+            log.write(f'{srv.name} (pid {srv.pid}) stopped with status {status} during this run'
+                      f'{" after an " + reply if reply else ""}; its stderr: {srv.log_path}\n')
         return status if status else 1
 
     def one(scenario, run):

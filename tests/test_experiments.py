@@ -29,8 +29,8 @@ def _run(args, timeout):
                               text=True, timeout=timeout)
 
 
-def _processes_mentioning(text):
-    """PIDs of live processes whose command line contains ``text``."""
+def _processes_mentioning(text, *more):
+    """PIDs of live processes whose command line contains ``text`` (and every one of ``more``)."""
     found = []
     for pid in os.listdir('/proc'):
         if not pid.isdigit():
@@ -40,7 +40,7 @@ def _processes_mentioning(text):
                 cmdline = f.read().decode(errors='replace')
         except OSError:
             continue
-        if text in cmdline:
+        if text in cmdline and all(m in cmdline for m in more):
             found.append(int(pid))
     return found
 
@@ -98,3 +98,41 @@ def test_dry_run_lists_the_sweep(args, expected):
     assert proc.returncode == 0, proc.stderr
     listed = [line for line in proc.stdout.splitlines() if line.startswith('  ')]
     assert len(listed) == expected
+
+
+def test_a_serving_worker_killed_mid_run_fails_that_run_only(tmp_path):
+    # One worker, four runs; the worker is killed (by its PID) during its first run: that run
+    # is reported without a result, a new worker takes the other three, the exit status is 1.
+    import signal
+    import time
+    out = str(tmp_path / 'killed')
+    with DomainLease() as lease:
+        proc = subprocess.Popen(
+            [sys.executable, SCRIPT, '--scenarios', 'slope_landing_10', 'slope_landing_30',
+             '--controllers', 'fusion', 'pid', '--pure', '--workers', '1', '--out', out],
+            env=lease.env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        try:
+            deadline = time.monotonic() + 120.0
+            workers = []
+            while not workers and time.monotonic() < deadline and proc.poll() is None:
+                workers = _processes_mentioning(out, '--serve')
+                time.sleep(0.2)
+            assert workers, 'no serving worker appeared'
+            time.sleep(1.0)                     # it is inside its first run now
+            os.kill(workers[0], signal.SIGKILL)
+            stdout, _ = proc.communicate(timeout=600)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    assert proc.returncode == 1, stdout[-3000:]
+    lines = [line for line in stdout.splitlines() if line.startswith('[')]
+    assert len(lines) == 4
+    assert sum('no result (status -9)' in line for line in lines) == 1, lines
+    assert sum(line.endswith(': ok') for line in lines) == 3, lines
+    assert not _processes_mentioning(out)
+    (root,) = [os.path.join(out, d) for d in os.listdir(out)]
+    killed = [line.split(']')[1].split(':')[0].strip() for line in lines if 'no result' in line]
+    (run_dir,) = [os.path.join(dp, killed[0]) for dp, dn, _ in os.walk(root) if killed[0] in dn]
+    with open(os.path.join(run_dir, 'worker.log'), encoding='utf-8') as f:
+        assert 'stopped with status -9 during this run' in f.read()
