@@ -10,7 +10,7 @@ Per control step k, exactly what the nodes do with the messages of step k:
    state (landair_control.conversions) to the Mode's target, a Trajectory with the next revision;
    PlannerStatus k names the revision in force;
 4. controller: ``Controller.step(t_k, dt, state, mode, setpoint, trajectory)`` -> ActuatorCommand;
-5. plant: the commands pass the plant node's checks (landair_sim.command_check) and
+5. plant: the commands pass the plant node's checks (landair_sim.held_inputs, the same object) and
    ``Plant.step`` integrates [t_k, t_k+1) with the scenario disturbance in force.
 
 The messages are the same message objects the nodes exchange (built without any middleware), and
@@ -44,9 +44,9 @@ from landair_fsm.machine import ModeMachine
 from landair_fsm.modes import Mode
 from landair_sim import conversions as sconv
 from landair_sim.command_check import CommandRejected
+from landair_sim.held_inputs import HeldInputs
 from landair_sim.params import load_plant_params
 from landair_sim.plant import Disturbance, Plant
-from landair_sim.held_inputs import HeldInputs
 from landair_sim.terrain import Terrain, TerrainParams
 
 GOAL_TYPES = {'DRIVE_TO': 0, 'TAKEOFF': 1, 'FLY_TO': 2, 'HOVER': 3, 'LAND': 4}

@@ -33,12 +33,12 @@ from sensor_msgs.msg import Imu, JointState
 
 from landair_sim import conversions, qos, topics
 from landair_sim.command_check import CommandRejected, check_disturbance
+from landair_sim.held_inputs import HeldInputs
 from landair_sim.lockstep import LockstepError, StepGate
 from landair_sim.node_main import run_node
 from landair_sim.params import ParameterError, load_plant_params
 from landair_sim.params_ros import ConfigError, Param, declare
 from landair_sim.plant import ActuatorInput, Disturbance, Plant
-from landair_sim.held_inputs import HeldInputs
 from landair_sim.terrain import Terrain, TerrainParams
 
 ROUGHNESS = ('none', 'A', 'B', 'C', 'D', 'E', 'F', 'G', 'H')
