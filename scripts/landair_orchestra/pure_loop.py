@@ -10,8 +10,8 @@ Per control step k, exactly what the nodes do with the messages of step k:
    state (landair_control.conversions) to the Mode's target, a Trajectory with the next revision;
    PlannerStatus k names the revision in force;
 4. controller: ``Controller.step(t_k, dt, state, mode, setpoint, trajectory)`` -> ActuatorCommand;
-5. plant: the commands pass the plant node's checks (landair_sim.held_inputs, the same object) and
-   ``Plant.step`` integrates [t_k, t_k+1) with the scenario disturbance in force.
+5. plant: the commands pass the plant node's checks (landair_sim.held_inputs.HeldInputs, as in
+   the node) and ``Plant.step`` integrates [t_k, t_k+1) with the scenario disturbance in force.
 
 The messages are the same message objects the nodes exchange (built without any middleware), and
 the time of every core call is the message stamp read back (``time_of``), so a lockstep ROS run of
