@@ -478,8 +478,8 @@ class Controller:
         if False not in contact and (use_traj
                                      or math.hypot(wl[0], wl[1]) < cfg.pid_touchdown_rate):
             self._touchdown = now
-            self._set_status('touchdown', 'touchdown (all four wheels, settled): rotors idle, '
-                             'brake on')
+            self._set_status('touchdown', 'touchdown (all four wheels' + (
+                '' if use_traj else ', body rate settled') + '): rotors idle, brake on')
             return self._idle()
         ramp = 1.0
         if in_contact:
