@@ -676,7 +676,7 @@ class JltPlanner:
             if why:
                 append((label, why, None, nan, tail, nan, final))
                 continue
-            key = (p.tobytes(), v.tobytes(), vs, js)
+            key = (p.tobytes(), v.tobytes(), a.tobytes(), vs, js)
             known = base.get(key)
             if known is None:  # the time-optimal duration, shared by the stretched variants
                 traj, why = calculate(p, v, a, vs, js, None)

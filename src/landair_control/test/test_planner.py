@@ -263,3 +263,33 @@ def test_bad_arguments_raise_typed_errors_naming_the_field():
         planner.plan_landing(KinematicState([0.0, 0.0, 5.0]), [1.0, 0.0, 0.0], 2.0, 0.0)
     with pytest.raises(PlanningInputError, match='touchdown_point'):
         planner.plan_landing(KinematicState([0.0, 0.0, 5.0]), [1.0, 0.0], 0.1, 0.0)
+
+
+@pytest.mark.parametrize('modes', [('level', 'glide'), ('glide', 'level')])
+def test_candidates_differing_only_in_target_acceleration_get_their_own_trajectory(modes):
+    # With a zero settle time the pre-settle state of both touchdown modes has the same position
+    # and velocity; only the target acceleration differs. Each candidate's trajectory must end
+    # at its own target acceleration (a cache keyed without it handed one mode's trajectory to
+    # the other).
+    from landair_control.closed_loop import planner_config_for
+    from landair_control.segments import sample
+    from landair_sim.params import load_plant_params
+    # (contact points above the CoM: the zero-length settle segment leaves no clearance margin
+    # for the wheels, which this test is not about)
+    cfg = planner_config_for(load_plant_params(), settle_times=(0.0,), touchdown_modes=modes,
+                             check_all_candidates=True, contact_points=((0.0, 0.0, 0.5),))
+    planner = JltPlanner(cfg)
+    plan = planner.plan_landing(KinematicState((-6.0, 0.0, 3.0), (0.0, 0.0, 0.0)),
+                                (2.0, 0.0, 1.0), math.radians(30.0), 0.0, 0.0)
+    assert plan.feasible, plan.reason
+    _, _, a_end = sample(plan.segments, plan.segments.end_time)[:3]
+    assert np.allclose(a_end, plan.target_acceleration, atol=1e-6), (a_end,
+                                                                     plan.target_acceleration)
+    # The two modes' otherwise equal candidates have different trajectories, so different costs.
+    costs = {}
+    for r in plan.reports:
+        if r.feasible:
+            mode, knobs = r.label.split('/', 1)
+            costs.setdefault(knobs, {})[mode] = r.jerk_cost
+    pairs = [c for c in costs.values() if len(c) == 2]
+    assert pairs and all(c['level'] != c['glide'] for c in pairs)
