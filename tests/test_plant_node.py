@@ -8,6 +8,7 @@
   /diagnostics, and the node keeps running and stepping.
 """
 import math
+import os
 
 import numpy as np
 import pytest
@@ -21,6 +22,8 @@ from landair_sim import qos, topics
 from landair_sim.conversions import FOLD_JOINTS, LOCK_JOINTS, time_of
 from landair_sim.process import ManagedProcess, executable_path
 from support.rosprobe import Probe
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 STREAMS = {
     topics.CLOCK: (Clock, qos.CLOCK, lambda m: time_of(m.clock)),
@@ -159,6 +162,7 @@ def _rejections(diag):
     ('slope_deg:=50.0', 'slope_deg'),
     ('stepping:=sometimes', 'stepping'),
     ('control_rate_hz:=300.0', 'rate'),   # 1000 Hz physics is not an integer multiple of 300 Hz
+    ('slope_dge:=30.0', "'slope_dge': not a parameter of node 'plant'"),   # a typo
 ])
 def test_bad_node_parameter_stops_the_plant_naming_it(override, expected, tmp_path, ros_domain):
     proc = ManagedProcess('plant', [executable_path('landair_sim', 'plant'), '--ros-args', '-p',
@@ -186,3 +190,43 @@ def test_bad_plant_parameter_file_stops_the_plant_naming_it(tmp_path, ros_domain
     log = proc.read_log()
     assert status == 2, log
     assert 'rotors.c_T' in log and 'Traceback' not in log, log
+
+
+def _plant_with_params_file(path, tmp_path, ros_domain):
+    proc = ManagedProcess('plant', [executable_path('landair_sim', 'plant'), '--ros-args',
+                                    '--params-file', str(path), '-p', 'stepping:=free_run'],
+                          env=ros_domain.env(), log_path=str(tmp_path / 'plant.log'))
+    return proc
+
+
+def test_terrain_yaml_is_a_params_file_of_the_plant(tmp_path, ros_domain):
+    import time
+    text = open(os.path.join(ROOT, 'config', 'terrain.yaml'), encoding='utf-8').read()
+    assert '    slope_deg: 0.0' in text
+    custom = tmp_path / 'terrain.yaml'
+    custom.write_text(text.replace('    slope_deg: 0.0', '    slope_deg: 20.0'))
+    proc = _plant_with_params_file(custom, tmp_path, ros_domain).start()
+    try:
+        deadline = time.monotonic() + 60.0
+        while 'plant up' not in proc.read_log() and proc.running() \
+                and time.monotonic() < deadline:
+            time.sleep(0.1)
+        log = proc.read_log()
+    finally:
+        status = proc.stop()
+    assert 'plant up' in log and 'slope 20 deg' in log, log
+    assert status == 0, log
+
+
+def test_another_nodes_file_is_refused_naming_its_parameters(tmp_path, ros_domain):
+    # config/plant.yaml is the plant_config file (physical parameters), not node parameters.
+    proc = _plant_with_params_file(os.path.join(ROOT, 'config', 'plant.yaml'), tmp_path,
+                                   ros_domain).start()
+    try:
+        status = proc.proc.wait(timeout=60)
+    finally:
+        proc.stop()
+    log = proc.read_log()
+    assert status == 2, log
+    assert "not a parameter of node 'plant'" in log and "'body.total_mass'" in log, log
+    assert 'Traceback' not in log, log

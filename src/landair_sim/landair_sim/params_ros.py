@@ -57,8 +57,22 @@ class Param:
         return desc
 
 
+# Parameters rclpy itself declares or reads on every node.
+ROS_OWN = ('use_sim_time', 'start_type_description_service')
+
+
 def declare(node, params):
-    """Declare every Param on ``node``; return {name: validated value}."""
+    """Declare every Param on ``node``; return {name: validated value}. A parameter given on
+    the command line or in a --params-file that the node does not have (a typo, another node's
+    file) raises ConfigError naming it, instead of being ignored."""
+    known = {p.name for p in params}
+    overrides = getattr(node, '_parameter_overrides', None) or {}
+    unknown = sorted(name for name in overrides
+                     if name not in known and name not in ROS_OWN
+                     and not name.startswith('qos_overrides.'))
+    if unknown:
+        raise ConfigError(f"{', '.join(repr(n) for n in unknown)}: not a parameter of node "
+                          f"'{node.get_name()}' (its parameters: {', '.join(sorted(known))})")
     values = {}
     for p in params:
         p.check(p.default)

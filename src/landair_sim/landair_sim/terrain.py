@@ -115,12 +115,15 @@ def terrain_params_from_flat(flat):
 
 
 def load_terrain_params(path=None, overrides=None):
-    """TerrainParams from defaults, then the 'terrain' sub-tree of the plant node's YAML file
-    ({'plant': {'ros__parameters': {'terrain': {...}}}}, nested or dotted), then overrides."""
+    """TerrainParams from defaults, then the plant node's YAML file: its terrain parameters
+    ({'plant': {'ros__parameters': {'slope_deg': ..., ...}}}, the names the plant node
+    declares, as in config/terrain.yaml) or a 'terrain' sub-tree (nested or dotted); other
+    parameters of the node in the file are not terrain and are left out. Then overrides."""
+    names = {f.name for f in dataclasses.fields(TerrainParams)}
     flat = {}
     if path is not None:
         for key, value in read_ros_yaml(path).items():
-            if key.startswith('terrain.'):
+            if key.startswith('terrain.') or key in names:
                 flat[key] = value
     if overrides:
         if not isinstance(overrides, dict):
