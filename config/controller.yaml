@@ -84,5 +84,4 @@ controller:
     lqr.slack_weight: 10000.0
     lqr.horizon: 0.12
     lqr.integrator_limit: 0.3
-    # LqrConfig constant, not a node parameter (the node declares no list parameters):
-    #   lqr.heights: [0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.3, 1.7, 2.2, 3.0]  # m, gain schedule
+    lqr.heights: [0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.3, 1.7, 2.2, 3.0]  # m, CoM heights of the gain schedule

@@ -18,11 +18,9 @@ planner:
     clearance_tolerance: 0.02  # allowed CoM dip below the touchdown height, m
     wheel_clearance: 0.03  # least wheel clearance before the settle segment, m
     check_all_candidates: false  # check every candidate, not only up to the winner
-    # The candidate sets are PlannerConfig constants, not node parameters (the node does not
-    # declare list parameters; a key here that the node lacks stops it):
-    #   approach_speeds: [0.2, 0.3]  # candidate touchdown speeds along the normal, m/s
-    #   settle_times: [0.4]  # candidate durations of the final zero-jerk segment, s
-    #   velocity_scales: [1.0, 0.6]  # candidate scalings of the velocity limits
-    #   jerk_scales: [1.0, 0.5, 0.25]  # candidate scalings of the jerk limits
-    #   duration_scales: [1.0, 1.5]  # candidate stretches of the time-optimal duration
-    #   touchdown_modes: ['level', 'glide']  # candidate terminal accelerations (level, glide)
+    approach_speeds: [0.2, 0.3]  # candidate touchdown speeds along the normal, m/s
+    settle_times: [0.4]  # candidate durations of the final zero-jerk segment, s
+    velocity_scales: [1.0, 0.6]  # candidate scalings of the velocity limits
+    jerk_scales: [1.0, 0.5, 0.25]  # candidate scalings of the jerk limits
+    duration_scales: [1.0, 1.5]  # candidate stretches of the time-optimal duration
+    touchdown_modes: ['level', 'glide']  # candidate terminal accelerations (level, glide)

@@ -113,7 +113,8 @@ class ControllerNode(Node):
         super().__init__('controller', **kwargs)
         if 'use_sim_time' not in self._parameter_overrides:
             self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
-        values = declare(self, BASE_PARAMS + CONTROLLER_PARAMS + CASCADE_PARAMS + LQR_PARAMS)
+        values = declare(self, BASE_PARAMS + CONTROLLER_PARAMS + CASCADE_PARAMS + LQR_PARAMS,
+                         also=('lqr.heights',))
         heights = self.declare_parameter('lqr.heights', list(LqrConfig().heights)).value
         try:
             params = load_plant_params(values['plant_config'] or None)

@@ -115,7 +115,7 @@ class PlannerNode(Node):
         super().__init__('planner', **kwargs)
         if 'use_sim_time' not in self._parameter_overrides:
             self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
-        values = declare(self, PARAMS)
+        values = declare(self, PARAMS, also=[n for n, _, _ in LIST_PARAMS + MODE_PARAMS])
         lists = declare_lists(self, LIST_PARAMS, float)
         lists.update(declare_lists(self, MODE_PARAMS, str))
         try:

@@ -61,11 +61,12 @@ class Param:
 ROS_OWN = ('use_sim_time', 'start_type_description_service')
 
 
-def declare(node, params):
+def declare(node, params, also=()):
     """Declare every Param on ``node``; return {name: validated value}. A parameter given on
     the command line or in a --params-file that the node does not have (a typo, another node's
-    file) raises ConfigError naming it, instead of being ignored."""
-    known = {p.name for p in params}
+    file) raises ConfigError naming it, instead of being ignored. ``also``: names of the
+    parameters the node declares itself (lists, for instance)."""
+    known = {p.name for p in params} | set(also)
     overrides = getattr(node, '_parameter_overrides', None) or {}
     unknown = sorted(name for name in overrides
                      if name not in known and name not in ROS_OWN
