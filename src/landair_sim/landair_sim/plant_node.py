@@ -331,6 +331,8 @@ def spin_taking_failures(node):
         try:
             executor.spin_once(timeout_sec=0.5)
         except RuntimeError as exc:
+            if not rclpy.ok():
+                break   # shutting down: a publish on the invalidated context, not bad input
             node.take_failed(exc)
 
 
