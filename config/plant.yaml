@@ -10,6 +10,7 @@ plant:
       width: 0.47                    # estimate: footprint width so that the folded outline 0.70 x 0.47 is 79 % smaller than 1.25 x 1.25
       height: 0.25                   # estimate: body cuboid height for the inertia; whole robot 552 mm tall (paper) incl. wheels
       flight_electronics_mass: 3.0   # estimate: flight module 7.81 kg (paper) minus 4 x (arm 0.35 + tip 0.85) kg
+      core_com_z: -0.06              # estimate: chassis + battery (9.8 kg) 6 cm below the cuboid centre, battery tray on the chassis floor
     arms:
       span_unfolded: 1.25            # paper Table I: 1250 mm length and width, X with 45 deg half angle
       pivot_x: 0.22                  # estimate: pivots inside the footprint so the folded tips stay inside it

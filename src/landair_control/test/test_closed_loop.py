@@ -73,18 +73,22 @@ def _upright_on_slope(result, slope_deg):
     return math.degrees(math.acos(min(1.0, float(body_z @ terrain_n)))) < 8.0
 
 
-def test_pid_on_30_deg_needs_the_settled_touchdown_rule():
+def test_pid_on_30_deg_settled_touchdown_rule_limits_the_overshoot_past_the_slope():
     # The level baseline's downhill axle hits the 30 deg slope while the body still rotates
-    # (~1.6 rad/s): idling the rotors at that first four-wheel contact lets the robot tip over
-    # the downhill axle; waiting until the rate is below pid_touchdown_rate (the rate loop
-    # brakes the rotation meanwhile) leaves it upright on four wheels.
+    # (~1.6 rad/s). Idling the rotors at that first four-wheel contact lets the body rotate on
+    # over the downhill axle (measured 12.8 deg past the slope, 4.9 deg short of this chassis'
+    # tipping angle; with the chassis + battery at the body centre it tipped over); waiting until
+    # the rate is below pid_touchdown_rate, the rate loop braking it meanwhile, stops it 8.2 deg
+    # past the slope.
     scenario = LandingScenario(kind='pid', slope_deg=30.0)
-    cut_at_contact = run_landing(scenario, record=True, controller_config=ControllerConfig(
+    cut = run_landing(scenario, record=True, controller_config=ControllerConfig(
         kind='pid', pid_touchdown_rate=1e6))
-    assert not (cut_at_contact.all_wheels_down and cut_at_contact.at_rest
-                and _upright_on_slope(cut_at_contact, 30.0))
     settled = run_landing(scenario, record=True)
     assert settled.all_wheels_down and settled.at_rest and _upright_on_slope(settled, 30.0)
+
+    def overshoot(result):
+        return -math.degrees(float(np.min(result.trace['pitch']))) - 30.0
+    assert overshoot(settled) < overshoot(cut) - 3.0, (overshoot(settled), overshoot(cut))
 
 
 def test_ride_and_contact_heights_match_the_plant():

@@ -120,12 +120,15 @@ def _point_masses(params, arm_angles, arm_tilts):
     d, lat, n = _arm_frames(params, arm_angles, arm_tilts)
     piv = pivot_positions_chassis(params)
     masses, pos, local = [], [], []
-    # Body cuboid (core + flight electronics) at the chassis origin.
-    mb = params.body_core_mass + body.flight_electronics_mass
+    # Body cuboid: the core (chassis + battery) body.core_com_z above the chassis origin, the
+    # flight electronics at the origin; the cuboid's own inertia split between them by mass.
     lx, ly, lz = body.length, body.width, body.height
-    masses.append(mb)
-    pos.append(np.zeros(3))
-    local.append(mb / 12.0 * np.diag([ly ** 2 + lz ** 2, lx ** 2 + lz ** 2, lx ** 2 + ly ** 2]))
+    cuboid = np.diag([ly ** 2 + lz ** 2, lx ** 2 + lz ** 2, lx ** 2 + ly ** 2]) / 12.0
+    for mass, z in ((params.body_core_mass, body.core_com_z),
+                    (body.flight_electronics_mass, 0.0)):
+        masses.append(mass)
+        pos.append(np.array([0.0, 0.0, z]))
+        local.append(mass * cuboid)
     w, h = ar.section_width, ar.section_height
     arm_local = ar.arm_mass / 12.0 * np.diag([w ** 2 + h ** 2, length ** 2 + h ** 2,
                                               length ** 2 + w ** 2])

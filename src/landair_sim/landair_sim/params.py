@@ -102,6 +102,10 @@ class BodyParams:
     # Extra mass of the flight module beyond the arms (servos, ESCs, flight controller), lumped
     # into the body cuboid; the rest of the body mass is the remainder of total_mass.
     flight_electronics_mass: float = _p(3.0, 0.0, 50.0, 'kg')
+    # Height of the body core's centre of mass (chassis + battery: total_mass less the arms,
+    # the flight electronics and the unsprung masses) above the body cuboid's centre; the
+    # electronics stay at the centre, both share the cuboid's inertia by their masses.
+    core_com_z: float = _p(-0.06, -1.0, 1.0, 'm')
 
     def __post_init__(self):
         _validate(self, 'body.')

@@ -473,10 +473,14 @@ class Plant:
         mu = p.suspension.unsprung_mass
         strut = p.suspension.strut_length
         wheels = [(a[0], a[1], a[2] - strut) for a in self._attach]
-        self._fixed_moment = tuple(mu * sum(w[k] for w in wheels) for k in range(3))
+        # and the body core (chassis + battery) body.core_com_z above the chassis origin
+        core, cz0 = p.body_core_mass, p.body.core_com_z
+        self._fixed_moment = tuple(mu * sum(w[k] for w in wheels) + (core * cz0 if k == 2 else 0.0)
+                                   for k in range(3))
         # ... and its second moment sum(m p p^T), plus the body cuboid's own inertia (diagonal),
         # for the inertia tensor in floats (same sums as geometry.inertia_tensor)
-        self._fixed_second = [[mu * sum(w[r] * w[c] for w in wheels) for c in range(3)]
+        self._fixed_second = [[mu * sum(w[r] * w[c] for w in wheels)
+                               + (core * cz0 * cz0 if r == c == 2 else 0.0) for c in range(3)]
                               for r in range(3)]
         mb = p.body_core_mass + p.body.flight_electronics_mass
         lx, ly, lz = p.body.length, p.body.width, p.body.height

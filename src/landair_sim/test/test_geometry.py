@@ -81,9 +81,10 @@ def sampled_inertia(params, angles, tilts, n=12):
     pts, ms = [], []
     grid = (np.arange(n) + 0.5) / n - 0.5
     cube = np.stack(np.meshgrid(grid, grid, grid, indexing='ij'), axis=-1).reshape(-1, 3)
-    mb = params.body_core_mass + body.flight_electronics_mass
-    pts.append(cube * [body.length, body.width, body.height])
-    ms.append(np.full(len(cube), mb / len(cube)))
+    for mass, z in ((params.body_core_mass, body.core_com_z),
+                    (body.flight_electronics_mass, 0.0)):
+        pts.append(cube * [body.length, body.width, body.height] + [0.0, 0.0, z])
+        ms.append(np.full(len(cube), mass / len(cube)))
     length = g.arm_length(params)
     piv = g.pivot_positions_chassis(params)
     ar = params.arms

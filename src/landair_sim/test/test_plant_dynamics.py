@@ -173,13 +173,15 @@ def test_energy_is_conserved_without_damping_and_friction():
 
 def test_energy_error_stays_bounded_while_rocking():
     # released with 1.2 deg pitch: it rocks and bounces on the wheels; bounded error (measured
-    # 3.9 % of the drop energy at 1 kHz), shrinking with the step, no drift
+    # 2.8 % of the drop energy after 2 s, 4.7 % after 6 s, 5.1 % after 12 s and the same after
+    # 24 s at 1 kHz), shrinking with the step, no drift
     worst_2s, scale, contacts = energy_drift(1000.0, 0.03, 0.02, 500)
     worst_6s, _, _ = energy_drift(1000.0, 0.03, 0.02, 1500)
+    worst_24s, _, _ = energy_drift(1000.0, 0.03, 0.02, 6000)
     worst_4k, _, _ = energy_drift(4000.0, 0.03, 0.02, 500)
     assert len(contacts) >= 3                                      # wheels lift and land
-    assert worst_2s < 0.05 * scale
-    assert worst_6s < 1.5 * worst_2s
+    assert worst_6s < 0.06 * scale
+    assert worst_24s < 1.2 * worst_6s
     assert worst_4k < 0.4 * worst_2s
 
 
