@@ -76,8 +76,8 @@ def _upright_on_slope(result, slope_deg):
 def test_pid_on_30_deg_settled_touchdown_rule_limits_the_overshoot_past_the_slope():
     # The level baseline's downhill axle hits the 30 deg slope while the body still rotates
     # (~1.6 rad/s). Idling the rotors at that first four-wheel contact lets the body rotate on
-    # over the downhill axle (measured 12.8 deg past the slope, 4.9 deg short of this chassis'
-    # tipping angle; with the chassis + battery at the body centre it tipped over); waiting until
+    # over the downhill axle (measured 12.8 deg past the slope; the rigid tipping angle is 15.4
+    # deg past it, and with the chassis + battery at the body centre it tipped over); waiting until
     # the rate is below pid_touchdown_rate, the rate loop braking it meanwhile, stops it 8.2 deg
     # past the slope.
     scenario = LandingScenario(kind='pid', slope_deg=30.0)
