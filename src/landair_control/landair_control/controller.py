@@ -40,7 +40,8 @@ Laws by mode (kind 'fusion' or 'pid'):
   exceeds the differential thrust), so the downhill axle still hits rotating at ~1.6 rad/s.
   pid touchdown therefore needs all four wheels in contact *and* a roll/pitch rate below
   ``pid_touchdown_rate`` (PX4's land detector rule): until then the rate loop brakes the rotation;
-  cutting the rotors at the first four-wheel contact let the robot tip over the downhill axle.
+  cutting the rotors at the first four-wheel contact let the robot rotate on over the downhill
+  axle (12.8 deg past the slope instead of 8.2; with a higher CoM it tipped over).
   fusion touches down at the first four-wheel contact. At touchdown the rotors go to idle and
   the brake is applied, latched until the goal or the mode changes.
 """
