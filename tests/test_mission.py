@@ -151,7 +151,9 @@ def test_killing_a_node_mid_run_fails_naming_it_and_leaves_no_process(tmp_path, 
         assert 'recovered' in text
         assert data.t[-1] > 0.2
     else:
-        assert data.t[-1] >= 1.5, 'the bag does not reach the kill time'
+        # The kill comes when the monitor sees /clock pass 1.5 s, which the plant publishes
+        # just before that step's state: the bag may end one control step (4 ms) earlier.
+        assert data.t[-1] >= 1.5 - 0.004 - 1e-9, 'the bag does not reach the kill time'
         assert drop_report(data)['missing'] == {}
     with open(out.glob('*/summary.json').__next__(), encoding='utf-8') as f:
         summary = json.load(f)
