@@ -20,7 +20,7 @@ from sensor_msgs.msg import Imu, JointState
 
 from landair_sim import qos, topics
 from landair_sim.conversions import FOLD_JOINTS, LOCK_JOINTS, time_of
-from landair_sim.process import ManagedProcess, executable_path
+from landair_sim.process import ManagedProcess, executable_path, wait_until
 from support.rosprobe import Probe
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -158,6 +158,23 @@ def _rejections(diag):
     return out
 
 
+def _plant(tmp_path, ros_domain, *ros_args):
+    """The plant executable with these --ros-args, its output in tmp_path/plant.log."""
+    return ManagedProcess('plant', [executable_path('landair_sim', 'plant'), '--ros-args',
+                                    *ros_args], env=ros_domain.env(),
+                          log_path=str(tmp_path / 'plant.log'))
+
+
+def _exit_of(proc):
+    """Start proc, wait (bounded) for it to exit by itself; (exit status, its log)."""
+    proc.start()
+    try:
+        status = proc.proc.wait(timeout=60)
+    finally:
+        proc.stop()
+    return status, proc.read_log()
+
+
 @pytest.mark.parametrize('override,expected', [
     ('slope_deg:=50.0', 'slope_deg'),
     ('stepping:=sometimes', 'stepping'),
@@ -165,14 +182,7 @@ def _rejections(diag):
     ('slope_dge:=30.0', "'slope_dge': not a parameter of node 'plant'"),   # a typo
 ])
 def test_bad_node_parameter_stops_the_plant_naming_it(override, expected, tmp_path, ros_domain):
-    proc = ManagedProcess('plant', [executable_path('landair_sim', 'plant'), '--ros-args', '-p',
-                                    override], env=ros_domain.env(),
-                          log_path=str(tmp_path / 'plant.log')).start()
-    try:
-        status = proc.proc.wait(timeout=60)
-    finally:
-        proc.stop()
-    log = proc.read_log()
+    status, log = _exit_of(_plant(tmp_path, ros_domain, '-p', override))
     assert status == 2, log
     assert expected in log and 'Traceback' not in log, log
 
@@ -180,37 +190,21 @@ def test_bad_node_parameter_stops_the_plant_naming_it(override, expected, tmp_pa
 def test_bad_plant_parameter_file_stops_the_plant_naming_it(tmp_path, ros_domain):
     bad = tmp_path / 'plant.yaml'
     bad.write_text('plant:\n  ros__parameters:\n    rotors:\n      c_T: -1.0\n')
-    proc = ManagedProcess('plant', [executable_path('landair_sim', 'plant'), '--ros-args', '-p',
-                                    f'plant_config:={bad}'], env=ros_domain.env(),
-                          log_path=str(tmp_path / 'plant.log')).start()
-    try:
-        status = proc.proc.wait(timeout=60)
-    finally:
-        proc.stop()
-    log = proc.read_log()
+    status, log = _exit_of(_plant(tmp_path, ros_domain, '-p', f'plant_config:={bad}'))
     assert status == 2, log
     assert 'rotors.c_T' in log and 'Traceback' not in log, log
 
 
-def _plant_with_params_file(path, tmp_path, ros_domain):
-    proc = ManagedProcess('plant', [executable_path('landair_sim', 'plant'), '--ros-args',
-                                    '--params-file', str(path), '-p', 'stepping:=free_run'],
-                          env=ros_domain.env(), log_path=str(tmp_path / 'plant.log'))
-    return proc
-
-
 def test_terrain_yaml_is_a_params_file_of_the_plant(tmp_path, ros_domain):
-    import time
     text = open(os.path.join(ROOT, 'config', 'terrain.yaml'), encoding='utf-8').read()
     assert '    slope_deg: 0.0' in text
     custom = tmp_path / 'terrain.yaml'
     custom.write_text(text.replace('    slope_deg: 0.0', '    slope_deg: 20.0'))
-    proc = _plant_with_params_file(custom, tmp_path, ros_domain).start()
+    proc = _plant(tmp_path, ros_domain, '--params-file', str(custom), '-p',
+                  'stepping:=free_run').start()
     try:
-        deadline = time.monotonic() + 60.0
-        while 'plant up' not in proc.read_log() and proc.running() \
-                and time.monotonic() < deadline:
-            time.sleep(0.1)
+        wait_until(lambda: 'plant up' in proc.read_log() or not proc.running(), 60.0,
+                   "the plant's start-up line")
         log = proc.read_log()
     finally:
         status = proc.stop()
@@ -220,13 +214,8 @@ def test_terrain_yaml_is_a_params_file_of_the_plant(tmp_path, ros_domain):
 
 def test_another_nodes_file_is_refused_naming_its_parameters(tmp_path, ros_domain):
     # config/plant.yaml is the plant_config file (physical parameters), not node parameters.
-    proc = _plant_with_params_file(os.path.join(ROOT, 'config', 'plant.yaml'), tmp_path,
-                                   ros_domain).start()
-    try:
-        status = proc.proc.wait(timeout=60)
-    finally:
-        proc.stop()
-    log = proc.read_log()
+    status, log = _exit_of(_plant(tmp_path, ros_domain, '--params-file',
+                                  os.path.join(ROOT, 'config', 'plant.yaml')))
     assert status == 2, log
     assert "not a parameter of node 'plant'" in log and "'body.total_mass'" in log, log
     assert 'Traceback' not in log, log
