@@ -198,15 +198,15 @@ class PureStack:
     def planner_step(self, state_msg, mode_msg):
         """planner_node.on_step: returns (PlannerStatus, Trajectory or None)."""
         k, stamp = int(state_msg.step), state_msg.header.stamp
-        state = cconv.state_from_msg(state_msg)
         mode = Mode(mode_msg.mode)
-        setpoint = cconv.setpoint_from_mode(mode_msg)
         traj = None
         if mode not in PLANNING_MODES:
             self.in_force, self.planned_goal = 0, None
             return cconv.planner_status_msg(k, stamp, 0, False, f'not planning in {mode.name}'), \
                 None
+        setpoint = cconv.setpoint_from_mode(mode_msg)
         if mode == Mode.TRAJECTORY_PLANNING and setpoint.goal_id != self.planned_goal:
+            state = cconv.state_from_msg(state_msg)
             start = KinematicState(state.position, state.velocity_world)
             try:
                 plan = self.planner.plan_landing(
