@@ -1,8 +1,10 @@
 """Metrics of a run, recomputed from its MCAP recording alone. Pure: no rclpy, no landair code.
 
-The reader is independent of the stack: ``mcap`` reads the file and ``mcap_ros2``'s
-DecoderFactory decodes every message from the ``ros2msg`` definitions stored in the file itself,
-so anyone with those two libraries can recompute these numbers from a bag.
+The reader is independent of the stack: ``mcap`` reads the file and landair_orchestra.cdr (a
+self-contained XCDR1 decoder, numpy and the standard library only) decodes every message from
+the ``ros2msg`` definitions stored in the file itself, so anyone with ``mcap`` and these two
+modules can recompute these numbers from a bag. (mcap_ros2's DecoderFactory gives the same
+values, tests/test_cdr.py checks it on every message of a run's bag, at about 5x the cost.)
 
 Definitions (times are simulation seconds from the message stamps; "state" = one
 /landair/plant_state message per control step, re-sent duplicates of a step dropped):
@@ -50,7 +52,8 @@ import os
 
 import numpy as np
 from mcap.reader import make_reader
-from mcap_ros2.decoder import DecoderFactory
+
+from landair_orchestra.cdr import CdrError, MessageDecoder
 
 PLANT_STATE = '/landair/plant_state'
 MODE = '/landair/mode'
@@ -73,11 +76,9 @@ class MetricsError(ValueError):
 
 
 def _t(stamp):
-    return stamp.sec + stamp.nanosec * 1e-9
-
-
-def _xyz(v):
-    return (v.x, v.y, v.z)
+    """(sec, nanosec) of a decoded builtin_interfaces/Time -> seconds."""
+    sec, nanosec = stamp
+    return sec + nanosec * 1e-9
 
 
 @dataclasses.dataclass
@@ -145,15 +146,13 @@ class BagData:
 def read_bag(path):
     """Read a finished MCAP (file, or a rosbag2 folder holding one) into BagData."""
     path = _mcap_file(os.fspath(path))
-    states = {}
-    modes, trajectories, joint_rows = [], [], []
-    joint_names = None
-    steps = {topic: [] for topic in STEP_TOPICS}
+    raw = {topic: [] for topic in READ_TOPICS}
+    decoders = {}
     counts = {}
     stats = None
     try:
         with open(path, 'rb') as f:
-            reader = make_reader(f, decoder_factories=[DecoderFactory()])
+            reader = make_reader(f)
             for meta in reader.iter_metadata():
                 if meta.name == STATS_METADATA and 'json' in meta.metadata:
                     stats = json.loads(meta.metadata['json'])
@@ -162,70 +161,111 @@ def read_bag(path):
                 names = {cid: ch.topic for cid, ch in summary.channels.items()}
                 counts = {names[cid]: n for cid, n in
                           summary.statistics.channel_message_counts.items() if cid in names}
-            # Only the topics the metrics need are decoded (others may use definitions this
-            # decoder cannot parse, e.g. action feedback types named Mission_FeedbackMessage).
-            for _, channel, message, msg in reader.iter_decoded_messages(
-                    topics=list(READ_TOPICS), log_time_order=False):
+            # Only the topics the metrics need are decoded.
+            for schema, channel, message in reader.iter_messages(topics=list(READ_TOPICS),
+                                                                 log_time_order=False):
                 topic = channel.topic
-                if topic in steps:
-                    steps[topic].append(int(msg.step))
-                if topic == PLANT_STATE:
-                    states.setdefault(int(msg.step), msg)
-                elif topic == MODE:
-                    modes.append((_t(msg.header.stamp), int(msg.step), int(msg.mode), msg.name,
-                                  msg.fault, msg.last_transition))
-                elif topic == TRAJECTORY:
-                    trajectories.append({
-                        't': _t(msg.header.stamp), 'revision': int(msg.revision),
-                        'goal_id': int(msg.goal_id), 'feasible': bool(msg.feasible),
-                        'touchdown_point': _xyz(msg.touchdown_point),
-                        'touchdown_pitch': float(msg.touchdown_pitch),
-                        'duration': float(msg.duration), 'start_time': _t(msg.start_time)})
-                elif topic == JOINT_STATES:
-                    if joint_names is None:
-                        joint_names = tuple(msg.name)
-                    if tuple(msg.name) == joint_names:
-                        joint_rows.append((_t(msg.header.stamp), list(msg.position)))
-    except MetricsError:
-        raise
+                if topic not in decoders:
+                    decoders[topic] = _decoder(path, topic, schema, channel)
+                raw[topic].append(decoders[topic].decode(message.data))
+    except (MetricsError, CdrError) as exc:
+        raise MetricsError(f'{path}: {exc}') from None
     except Exception as exc:  # noqa: BLE001 - mcap raises many types for a damaged file
         raise MetricsError(f'{path}: cannot read as MCAP ({type(exc).__name__}: {exc}); '
                            'if its recorder was killed, run recover on it') from None
-    if not states:
+    if not raw[PLANT_STATE]:
         raise MetricsError(f'{path}: no {PLANT_STATE} messages')
+    steps = {}
+    for topic in STEP_TOPICS:
+        if raw[topic]:
+            at = decoders[topic].field('step').start
+            steps[topic] = sorted(int(m[at]) for m in raw[topic])
+        else:
+            steps[topic] = []
+    modes = []
+    if raw[MODE]:
+        get = _getter(decoders[MODE], 'header.stamp', 'step', 'mode', 'name', 'fault',
+                      'last_transition')
+        for m in raw[MODE]:
+            stamp, step, mode, name, fault, last = get(m)
+            modes.append((_t(stamp), int(step), int(mode), name, fault, last))
+    trajectories = []
+    if raw[TRAJECTORY]:
+        get = _getter(decoders[TRAJECTORY], 'header.stamp', 'revision', 'goal_id', 'feasible',
+                      'touchdown_point', 'touchdown_pitch', 'duration', 'start_time')
+        for m in raw[TRAJECTORY]:
+            stamp, rev, goal, feasible, point, pitch, duration, start = get(m)
+            trajectories.append({
+                't': _t(stamp), 'revision': int(rev), 'goal_id': int(goal),
+                'feasible': bool(feasible), 'touchdown_point': tuple(point),
+                'touchdown_pitch': float(pitch), 'duration': float(duration),
+                'start_time': _t(start)})
+    joint_rows, joint_names = [], None
+    if raw[JOINT_STATES]:
+        get = _getter(decoders[JOINT_STATES], 'header.stamp', 'name', 'position')
+        for m in raw[JOINT_STATES]:
+            stamp, name, position = get(m)
+            if joint_names is None:
+                joint_names = name
+            if name == joint_names:
+                joint_rows.append((_t(stamp), list(position)))
+    # One state per step: the first message of a step (re-sent duplicates dropped).
+    dec = decoders[PLANT_STATE]
+    at = dec.field('step').start
+    states = {}
+    for m in raw[PLANT_STATE]:
+        states.setdefault(int(m[at]), m)
     order = sorted(states)
-    s = [states[k] for k in order]
+    rows = [states[k] for k in order]
 
-    def arr(fn):
-        return np.array([fn(m) for m in s], dtype=float)
+    def arr(name, dtype=float):
+        sl = dec.field(name)
+        if sl.stop - sl.start == 1:
+            return np.array([r[sl.start] for r in rows], dtype=dtype)
+        return np.array([r[sl] for r in rows], dtype=dtype)
 
+    sec, nanosec = dec.field('header.stamp.sec').start, dec.field('header.stamp.nanosec').start
+    rotor = dec.field('rotor_position')
     modes.sort(key=lambda m: (m[0], m[1]))
     trajectories.sort(key=lambda d: d['t'])
     joint_rows.sort(key=lambda r: r[0])
-    for topic in steps:
-        steps[topic].sort()
     return BagData(
         path=path,
-        t=arr(lambda m: _t(m.header.stamp)),
+        t=np.array([r[sec] + r[nanosec] * 1e-9 for r in rows], dtype=float),
         step=np.array(order, dtype=np.int64),
-        position=arr(lambda m: _xyz(m.pose.position)),
-        quaternion=arr(lambda m: (m.pose.orientation.x, m.pose.orientation.y,
-                                  m.pose.orientation.z, m.pose.orientation.w)),
-        velocity_world=arr(lambda m: _xyz(m.velocity_world)),
-        angular_velocity=arr(lambda m: _xyz(m.twist.angular)),
-        arm_fold_angle=arr(lambda m: list(m.arm_fold_angle)),
-        lock_pin=arr(lambda m: list(m.lock_pin)),
-        suspension_stroke=arr(lambda m: list(m.suspension_stroke)),
-        tire_normal_force=arr(lambda m: list(m.tire_normal_force)),
-        wheel_contact=np.array([list(m.wheel_contact) for m in s], dtype=bool),
-        rotor_z=arr(lambda m: [p.z for p in m.rotor_position]),
-        terrain_normal=arr(lambda m: _xyz(m.terrain_normal)),
-        height_above_ground=arr(lambda m: m.height_above_ground),
-        disturbance_force=arr(lambda m: _xyz(m.disturbance_force)),
+        position=arr('pose.position'),
+        quaternion=arr('pose.orientation'),
+        velocity_world=arr('velocity_world'),
+        angular_velocity=arr('twist.angular'),
+        arm_fold_angle=arr('arm_fold_angle'),
+        lock_pin=arr('lock_pin'),
+        suspension_stroke=arr('suspension_stroke'),
+        tire_normal_force=arr('tire_normal_force'),
+        wheel_contact=arr('wheel_contact', bool),
+        rotor_z=np.array([r[rotor.start + 2:rotor.stop:3] for r in rows], dtype=float),
+        terrain_normal=arr('terrain_normal'),
+        height_above_ground=arr('height_above_ground'),
+        disturbance_force=arr('disturbance_force'),
         modes=modes, trajectories=trajectories,
         joints=(np.array([r[0] for r in joint_rows]), joint_names or (),
                 np.array([r[1] for r in joint_rows], dtype=float)),
         steps=steps, counts=counts, stats=stats)
+
+
+def _decoder(path, topic, schema, channel):
+    if channel.message_encoding != 'cdr' or schema is None or schema.encoding != 'ros2msg':
+        raise MetricsError(f'{topic}: expected CDR messages with a ros2msg schema, got '
+                           f'{channel.message_encoding!r} / '
+                           f'{getattr(schema, "encoding", None)!r}')
+    return MessageDecoder(schema.data.decode('utf-8'), schema.name)
+
+
+def _getter(decoder, *names):
+    """Function of a decoded tuple -> its fields: the value of a one-element field (a scalar, a
+    string or a sequence), the tuple of a wider one."""
+    slices = [decoder.field(n) for n in names]
+    index = [sl.start if sl.stop - sl.start == 1 else sl for sl in slices]
+    return lambda m: [m[i] for i in index]
 
 
 def _mcap_file(path):

@@ -1,0 +1,286 @@
+"""A small XCDR1 (ROS 2 CDR) decoder built from ``ros2msg`` definitions alone. No rclpy, no
+landair code: what the metrics reader needs to decode a bag from the schemas stored in it.
+
+``MessageDecoder(definition, type_name)`` compiles a complete message definition (the MCAP
+``ros2msg`` schema text: the top-level .msg text, then per dependency a line of 80 ``=``, a line
+``MSG: pkg/Name`` and its text) into a plan. ``decode(data)`` returns the message as one flat
+tuple of its leaves in definition order:
+
+- a primitive field is one element (bool, int or float, as struct gives them);
+- a fixed array ``T[N]`` of primitives or messages is flattened in place (N, or N times the
+  message's element count, elements);
+- a string is one ``str``; a sequence ``T[]`` / ``T[<=N]`` is one element: a tuple (of values,
+  of strings, or of flat tuples of a message type), ``bytes`` for byte / char / uint8.
+
+``field(name)`` gives the slice of a field in that tuple (``'pose.position'``, ``'step'``,
+``'header.stamp.sec'``, ``'rotor_position[2]'``...), which is fixed for a type whatever the
+message contents (every sequence and string is one element).
+
+Runs of consecutive fixed-size primitives are read with one precompiled ``struct.Struct`` each
+(one per start alignment and byte order), so a message of fixed size after its header's
+frame_id, such as landair_msgs/PlantState, is read with three calls. Alignment follows XCDR1
+as Fast DDS writes it for ROS 2: every primitive aligned to its own size (8 at most) counted
+from the end of the 4-byte encapsulation header. ``wstring`` is refused (CdrError).
+"""
+import struct
+
+DELIMITER = '=' * 80
+# name: (struct code, size)
+PRIMITIVES = {
+    'bool': ('?', 1), 'byte': ('B', 1), 'char': ('B', 1), 'uint8': ('B', 1), 'int8': ('b', 1),
+    'int16': ('h', 2), 'uint16': ('H', 2), 'int32': ('i', 4), 'uint32': ('I', 4),
+    'int64': ('q', 8), 'uint64': ('Q', 8), 'float32': ('f', 4), 'float64': ('d', 8),
+}
+BYTE_TYPES = ('byte', 'char', 'uint8')
+
+
+class CdrError(ValueError):
+    """A definition this decoder cannot compile, or data that does not match it."""
+
+
+def split_definitions(definition, type_name):
+    """{'pkg/Name': field text} of a complete definition; the top level is ``type_name``."""
+    sections = {}
+    name = _short(type_name)
+    lines = []
+    for line in definition.split('\n'):
+        if line.strip() == DELIMITER:
+            sections[name] = '\n'.join(lines)
+            name, lines = None, []
+        elif name is None:
+            if not line.startswith('MSG:'):
+                raise CdrError(f'{type_name}: expected "MSG: pkg/Name" after a delimiter, '
+                               f'got {line!r}')
+            name = _short(line[4:].strip())
+        else:
+            lines.append(line)
+    if name is None:
+        raise CdrError(f'{type_name}: definition ends with a delimiter')
+    sections[name] = '\n'.join(lines)
+    return sections
+
+
+def _short(type_name):
+    """'pkg/msg/Name' or 'pkg/Name' -> 'pkg/Name'."""
+    parts = type_name.split('/')
+    if len(parts) == 3:
+        return f'{parts[0]}/{parts[2]}'
+    return type_name
+
+
+def _fields(text):
+    """[(type, name)] of a .msg text; constants and comments skipped."""
+    out = []
+    for line in text.split('\n'):
+        line = line.split('#', 1)[0].strip()
+        if not line:
+            continue
+        parts = line.split(None, 1)
+        if len(parts) < 2:
+            raise CdrError(f'cannot read field line {line!r}')
+        ftype, rest = parts
+        rest = rest.strip()
+        if '=' in rest.split(None, 1)[0] or (len(rest.split()) > 1 and
+                                              rest.split()[1].startswith('=')):
+            continue     # constant: NAME=value or NAME = value
+        out.append((ftype, rest.split()[0]))
+    return out
+
+
+def _parse_type(ftype):
+    """'float64[4]' -> ('float64', 4); 'T[]' / 'T[<=N]' -> ('T', -1); 'string<=N' -> 'string'."""
+    count = None
+    if ftype.endswith(']'):
+        base, _, dim = ftype[:-1].partition('[')
+        if dim == '' or dim.startswith('<='):
+            count = -1
+        else:
+            try:
+                count = int(dim)
+            except ValueError:
+                raise CdrError(f'bad array size in field type {ftype!r}') from None
+        ftype = base
+    if ftype.startswith('string<=') or ftype.startswith('wstring<='):
+        ftype = ftype.split('<=', 1)[0]
+    return ftype, count
+
+
+class _Segment:
+    """A run of fixed-size primitives [(code, size, count)], read with one Struct per
+    (byte order, start offset mod 8)."""
+
+    __slots__ = ('items', '_cache')
+
+    def __init__(self):
+        self.items = []
+        self._cache = {}
+
+    def compiled(self, endian, pos):
+        key = (endian, (pos - 4) & 7)
+        s = self._cache.get(key)
+        if s is None:
+            off = key[1]
+            fmt = [endian]
+            for code, size, count in self.items:
+                pad = -off % size
+                if pad:
+                    fmt.append(f'{pad}x')
+                fmt.append(f'{count}{code}')
+                off += pad + size * count
+            s = self._cache[key] = struct.Struct(''.join(fmt))
+        return s
+
+
+class MessageDecoder:
+    """Compiled decoder of one message type (see the module docstring)."""
+
+    def __init__(self, definition, type_name, _sections=None, _depth=0):
+        if _depth > 50:
+            raise CdrError(f'{type_name}: definitions nest deeper than 50 levels')
+        self.type_name = _short(type_name)
+        self._sections = _sections if _sections is not None else split_definitions(
+            definition, type_name)
+        self._depth = _depth
+        self._ops = []        # ('seg', _Segment) | ('str',) | ('seq', kind, arg)
+        self._names = {}
+        self._width = 0
+        self._compile(self.type_name, '')
+        del self._sections
+
+    # -- compile -----------------------------------------------------------------------------
+    def _section(self, name, within):
+        if name == 'Header':
+            name = 'std_msgs/Header'
+        elif '/' not in name:
+            name = within.split('/')[0] + '/' + name
+        name = _short(name)
+        if name not in self._sections:
+            raise CdrError(f'{self.type_name}: no definition of {name} in the schema')
+        return name
+
+    def _fixed(self, code, size, count):
+        if not self._ops or self._ops[-1][0] != 'seg':
+            self._ops.append(('seg', _Segment()))
+        items = self._ops[-1][1].items
+        if items and items[-1][0] == code:
+            items[-1] = (code, size, items[-1][2] + count)
+        else:
+            items.append((code, size, count))
+        self._width += count
+
+    def _compile(self, type_name, prefix):
+        fields = _fields(self._sections[type_name])
+        if not fields:       # an empty struct is serialized as one uint8 (rosidl's rule)
+            self._fixed('B', 1, 1)
+        for ftype, fname in fields:
+            base, count = _parse_type(ftype)
+            path = prefix + fname
+            start = self._width
+            if base == 'wstring':
+                raise CdrError(f'{self.type_name}: field {path} is a wstring (not supported)')
+            if count == -1:
+                if base in PRIMITIVES:
+                    self._ops.append(('seq', 'prim', base))
+                elif base == 'string':
+                    self._ops.append(('seq', 'str', None))
+                else:
+                    sub = MessageDecoder(None, self._section(base, type_name),
+                                         _sections=self._sections, _depth=self._depth + 1)
+                    self._ops.append(('seq', 'msg', sub))
+                self._width += 1
+            elif base in PRIMITIVES:
+                code, size = PRIMITIVES[base]
+                self._fixed(code, size, count or 1)
+            elif base == 'string':
+                for _ in range(count or 1):
+                    self._ops.append(('str',))
+                    self._width += 1
+            else:
+                sub_name = self._section(base, type_name)
+                for i in range(count or 1):
+                    sub_prefix = f'{path}[{i}].' if count else path + '.'
+                    sub_start = self._width
+                    self._compile(sub_name, sub_prefix)
+                    if count:
+                        self._names[f'{path}[{i}]'] = slice(sub_start, self._width)
+            self._names[path] = slice(start, self._width)
+
+    # -- use ---------------------------------------------------------------------------------
+    @property
+    def width(self):
+        """Number of elements in a decoded tuple."""
+        return self._width
+
+    def field(self, name):
+        """slice of field ``name`` in a decoded tuple (CdrError if the type has no such field)."""
+        try:
+            return self._names[name]
+        except KeyError:
+            raise CdrError(f'{self.type_name} has no field {name!r}') from None
+
+    def decode(self, data):
+        """Flat tuple of one serialized message (with its 4-byte encapsulation header)."""
+        if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
+            raise CdrError(f'{self.type_name}: not a plain CDR message (encapsulation '
+                           f'{bytes(data[:4]).hex() or "missing"})')
+        endian = '<' if data[1] == 1 else '>'
+        try:
+            out, _ = self._read(data, 4, endian)
+        except (struct.error, IndexError, UnicodeDecodeError) as exc:
+            raise CdrError(f'{self.type_name}: data does not match the definition '
+                           f'({len(data)} bytes: {exc})') from None
+        return tuple(out)
+
+    def _read(self, data, pos, endian):
+        out = []
+        for op in self._ops:
+            kind = op[0]
+            if kind == 'seg':
+                s = op[1].compiled(endian, pos)
+                out.extend(s.unpack_from(data, pos))
+                pos += s.size
+            elif kind == 'str':
+                text, pos = _string(data, pos, endian)
+                out.append(text)
+            else:
+                pos += -(pos - 4) % 4
+                (n,) = struct.unpack_from(endian + 'I', data, pos)
+                pos += 4
+                _, what, arg = op
+                if what == 'prim':
+                    code, size = PRIMITIVES[arg]
+                    if n:
+                        pos += -(pos - 4) % size
+                    end = pos + n * size
+                    if end > len(data):
+                        raise CdrError(f'{self.type_name}: sequence of {n} {arg} runs past '
+                                       f'the end of the data')
+                    if arg in BYTE_TYPES:
+                        out.append(bytes(data[pos:end]))
+                    else:
+                        out.append(struct.unpack_from(f'{endian}{n}{code}', data, pos))
+                    pos = end
+                elif what == 'str':
+                    items = []
+                    for _ in range(n):
+                        text, pos = _string(data, pos, endian)
+                        items.append(text)
+                    out.append(tuple(items))
+                else:
+                    items = []
+                    for _ in range(n):
+                        sub, pos = arg._read(data, pos, endian)
+                        items.append(tuple(sub))
+                    out.append(tuple(items))
+        return out, pos
+
+
+def _string(data, pos, endian):
+    pos += -(pos - 4) % 4
+    (n,) = struct.unpack_from(endian + 'I', data, pos)
+    pos += 4
+    end = pos + n
+    if end > len(data):
+        raise CdrError(f'string of {n} bytes runs past the end of the data')
+    text = bytes(data[pos:end - 1 if n else end]).decode('utf-8')
+    return text, end
