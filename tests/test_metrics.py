@@ -1,12 +1,14 @@
 """Metrics on synthetic bags with known answers (tests/support/synthbag.py).
 
 The bags are written with the recorder's own code and rclpy's CDR serialization; the metrics
-module reads them back with mcap + mcap_ros2 only. Every expected value is closed-form.
+module reads them back with mcap and its own XCDR1 decoder (landair_orchestra.cdr) only. Every expected value is closed-form.
 """
+import dataclasses
 import math
 
 import numpy as np
 import pytest
+from mcap.writer import CompressionType
 
 from landair_orchestra.metrics import (MetricsConfig, MetricsError, drop_report,
                                        driving_metrics, fold_events, fold_order_violations,
@@ -136,3 +138,48 @@ def test_unreadable_files_raise_a_named_error(tmp_path):
         read_bag(str(junk))
     with pytest.raises(MetricsError, match='no such file'):
         read_bag(str(tmp_path / 'missing.mcap'))
+
+
+def _copy(src, dst, **writer_options):
+    """Copy every schema, channel, message and metadata record of an MCAP into a new file."""
+    from mcap.reader import make_reader
+    from mcap.writer import Writer
+    with open(src, 'rb') as f, open(dst, 'wb') as out:
+        reader = make_reader(f)
+        writer = Writer(out, **writer_options)
+        writer.start(profile='ros2', library='test copy')
+        schemas, channels = {}, {}
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            if schema.id not in schemas:
+                schemas[schema.id] = writer.register_schema(schema.name, schema.encoding,
+                                                            schema.data)
+            if channel.id not in channels:
+                channels[channel.id] = writer.register_channel(
+                    channel.topic, channel.message_encoding, schemas[schema.id],
+                    channel.metadata)
+            writer.add_message(channels[channel.id], message.log_time, message.data,
+                               message.publish_time, message.sequence)
+        for meta in reader.iter_metadata():
+            writer.add_metadata(meta.name, meta.metadata)
+        writer.finish()
+    return str(dst)
+
+
+@pytest.mark.parametrize('options', [dict(use_chunking=False),
+                                     dict(compression=CompressionType.NONE,
+                                                         chunk_size=4096)],
+                         ids=['unchunked', 'uncompressed-small-chunks'])
+def test_bags_laid_out_otherwise_read_the_same(landing, tmp_path, options):
+    """Chunked bags are read chunk by chunk by read_bag itself; unchunked ones by mcap's
+    iter_messages: both give the same BagData as the recorder's own layout."""
+    copy = read_bag(_copy(landing.path, tmp_path / 'copy.mcap', **options))
+    for field in dataclasses.fields(landing):
+        a, b = getattr(landing, field.name), getattr(copy, field.name)
+        if field.name == 'path':
+            continue
+        if field.name == 'joints':
+            assert a[1] == b[1] and np.array_equal(a[0], b[0]) and np.array_equal(a[2], b[2])
+        elif isinstance(a, np.ndarray):
+            assert a.dtype == b.dtype and np.array_equal(a, b), field.name
+        else:
+            assert a == b, field.name

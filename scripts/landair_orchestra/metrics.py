@@ -49,9 +49,14 @@ import dataclasses
 import json
 import math
 import os
+import struct
 
 import numpy as np
+from mcap.data_stream import ReadDataStream
+from mcap.opcode import Opcode
 from mcap.reader import make_reader
+from mcap.records import Chunk
+from mcap.stream_reader import get_chunk_data_stream
 
 from landair_orchestra.cdr import CdrError, MessageDecoder
 
@@ -162,12 +167,11 @@ def read_bag(path):
                 counts = {names[cid]: n for cid, n in
                           summary.statistics.channel_message_counts.items() if cid in names}
             # Only the topics the metrics need are decoded.
-            for schema, channel, message in reader.iter_messages(topics=list(READ_TOPICS),
-                                                                 log_time_order=False):
+            for schema, channel, data in _messages(f, reader, summary, READ_TOPICS):
                 topic = channel.topic
                 if topic not in decoders:
                     decoders[topic] = _decoder(path, topic, schema, channel)
-                raw[topic].append(decoders[topic].decode(message.data))
+                raw[topic].append(decoders[topic].decode(data))
     except (MetricsError, CdrError) as exc:
         raise MetricsError(f'{path}: {exc}') from None
     except Exception as exc:  # noqa: BLE001 - mcap raises many types for a damaged file
@@ -250,6 +254,45 @@ def read_bag(path):
         joints=(np.array([r[0] for r in joint_rows]), joint_names or (),
                 np.array([r[1] for r in joint_rows], dtype=float)),
         steps=steps, counts=counts, stats=stats)
+
+
+def _messages(f, reader, summary, topics):
+    """(schema, channel, payload) of the messages on ``topics`` in file order.
+
+    With a summary and chunk indexes (every finished or recovered landair bag), the chunks are
+    read and decompressed with mcap's own Chunk reader, and the Message records inside picked
+    out directly by channel id: mcap's breakup_chunk parses every record of every topic field by
+    field, most of the cost of a reader that decodes only 7 of 11 topics. Otherwise mcap's
+    iter_messages reads the file."""
+    if summary is None or not summary.chunk_indexes:
+        for schema, channel, message in reader.iter_messages(topics=list(topics),
+                                                             log_time_order=False):
+            yield schema, channel, message.data
+        return
+    wanted = {cid: (summary.schemas.get(ch.schema_id), ch)
+              for cid, ch in summary.channels.items() if ch.topic in topics}
+    header = struct.Struct('<BQ')
+    message_head = struct.Struct('<H')
+    for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+        if not any(cid in wanted for cid in index.message_index_offsets):
+            continue
+        f.seek(index.chunk_start_offset + 1 + 8)
+        stream, size = get_chunk_data_stream(Chunk.read(ReadDataStream(f)))
+        buf = memoryview(stream.read(size))
+        pos = 0
+        while pos < size:
+            opcode, length = header.unpack_from(buf, pos)
+            pos += 9
+            if opcode == Opcode.MESSAGE:
+                (cid,) = message_head.unpack_from(buf, pos)
+                if cid in wanted:
+                    schema, channel = wanted[cid]
+                    # channel id u16, sequence u32, log time u64, publish time u64, data
+                    yield schema, channel, buf[pos + 22:pos + length]
+            pos += length
+        if pos != size:
+            raise MetricsError(f'a chunk at byte {index.chunk_start_offset} ends inside a '
+                               'record')
 
 
 def _decoder(path, topic, schema, channel):
