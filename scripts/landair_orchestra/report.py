@@ -389,7 +389,8 @@ def write_report(out_dir, title, rows, bags=None, terrain_fns=None, command='', 
         lines += [f'![{os.path.basename(p)}]({os.path.basename(p)})', '']
     lines += ['## Metric definitions', '',
               'Computed from each run\'s MCAP file alone by `landair_orchestra.metrics` '
-              '(mcap + mcap_ros2 decoding with the definitions stored in the file):', '',
+              '(mcap, and landair_orchestra.cdr decoding with the definitions stored in the '
+              'file):', '',
               _definitions_markdown(), '']
     lines += ['## Reproducing', '',
               'Every run is a lockstep simulation: the same scenario file, controller and seed '
