@@ -1,6 +1,6 @@
 """System tests of the whole stack: the real executables as separate processes, orchestrated
 without launch, each run in its own private domain, read back from the bag with an independent
-reader (mcap + mcap_ros2, definitions from the file).
+reader (mcap + landair_orchestra.cdr, definitions from the file).
 
 - The short full mission (tests/support/mission_runs.py: drive, unfold, take off, fly, hover,
   plan, land on a 10 deg slope, fold, drive on) completes with both controllers, and the bag
