@@ -4,14 +4,17 @@ Everything here is "arrays in, message out" or the reverse, with no physics. The
 the pure-core/ROS equivalence test and the metrics reader use the same functions.
 """
 import math
+from array import array
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Point, Vector3
+from geometry_msgs.msg import (Point, Pose, PoseWithCovariance, Quaternion, Twist,
+                               TwistWithCovariance, Vector3)
 from landair_msgs.msg import PlantState, ServoFeedback
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Header
 
 ARMS = ('fl', 'fr', 'rl', 'rr')
 FOLD_JOINTS = tuple(f'arm_{a}_fold' for a in ARMS)
@@ -23,10 +26,72 @@ WORLD_FRAME = 'odom'
 BODY_FRAME = 'base_link'
 
 
+# Building messages fast. The rosidl-generated __init__ of a message constructs a default for
+# every field (nested messages, numpy zeros) and runs every property setter, all of which the
+# functions here would then overwrite: ~23 us for an empty PlantState, more than filling it.
+# So the messages built here skip __init__ (_new) and write each field's slot ('_' + field name,
+# the generated classes' __slots__) directly, with exactly the Python type the generated setter
+# would store: float for double, int for integers, str, a numpy float64 array (an own copy) for
+# double[N], array.array('d') for sequence<double>, lists of bool for bool[N], a message of the
+# field's class for nested messages. Every slot must be written (an unset one makes the
+# serializer raise). With ROS_PYTHON_CHECK_FIELDS=1 the setters' checks are skipped, which is
+# harmless: the values are of those types by construction. tests/test_conversions_speed.py
+# guards the layout assumption (__slots__ = fields + _check_fields) and checks, for real and
+# random plant outputs, that every message serializes to the same bytes as one built with the
+# constructors and setters.
+_CHECK_FIELDS = Time()._check_fields    # what __init__ sets: ROS_PYTHON_CHECK_FIELDS == '1'
+_F64 = np.float64
+
+
+def _new(cls):
+    """An instance of message class cls without running __init__: no field is set yet."""
+    msg = cls.__new__(cls)
+    msg._check_fields = _CHECK_FIELDS
+    return msg
+
+
+def _vec(v, cls=Vector3):
+    """(3,) float array -> Vector3 or Point."""
+    msg = _new(cls)
+    msg._x, msg._y, msg._z = v.tolist()
+    return msg
+
+
+def _quat(q):
+    """(4,) float array xyzw -> Quaternion."""
+    msg = _new(Quaternion)
+    msg._x, msg._y, msg._z, msg._w = q.tolist()
+    return msg
+
+
+def _header(stamp, frame_id):
+    msg = _new(Header)
+    msg._stamp = stamp
+    msg._frame_id = frame_id
+    return msg
+
+
+def _pose(out):
+    msg = _new(Pose)
+    msg._position = _vec(out.position, Point)
+    msg._orientation = _quat(out.quaternion)
+    return msg
+
+
+def _twist(out):
+    msg = _new(Twist)
+    msg._linear = _vec(out.velocity_body)
+    msg._angular = _vec(out.angular_velocity_body)
+    return msg
+
+
 def time_msg(t):
     """Simulation time in seconds -> builtin_interfaces/Time (exact for integer nanoseconds)."""
-    ns = int(round(t * 1e9))
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+    sec, nanosec = divmod(int(round(t * 1e9)), 1_000_000_000)
+    msg = _new(Time)
+    msg._sec = sec
+    msg._nanosec = nanosec
+    return msg
 
 
 def time_of(stamp):
@@ -35,81 +100,77 @@ def time_of(stamp):
 
 
 def clock_msg(t):
-    return Clock(clock=time_msg(t))
-
-
-def _vec(v, cls=Vector3):
-    return cls(x=float(v[0]), y=float(v[1]), z=float(v[2]))
-
-
-def _fill_pose(pose, out):
-    pose.position = _vec(out.position, Point)
-    q = out.quaternion
-    pose.orientation.x, pose.orientation.y = float(q[0]), float(q[1])
-    pose.orientation.z, pose.orientation.w = float(q[2]), float(q[3])
+    """Simulation time in seconds -> rosgraph_msgs/Clock."""
+    msg = _new(Clock)
+    msg._clock = time_msg(t)
+    return msg
 
 
 def plant_state_msg(out, stamp=None):
-    """PlantOutput -> landair_msgs/PlantState."""
-    msg = PlantState()
-    msg.header.stamp = stamp or time_msg(out.t)
-    msg.header.frame_id = WORLD_FRAME
-    msg.step = int(out.step)
-    _fill_pose(msg.pose, out)
-    msg.twist.linear = _vec(out.velocity_body)
-    msg.twist.angular = _vec(out.angular_velocity_body)
-    msg.velocity_world = _vec(out.velocity_world)
-    msg.specific_force = _vec(out.specific_force)
-    msg.arm_fold_angle = np.asarray(out.arm_fold_angle, dtype=float)
-    msg.arm_fold_rate = np.asarray(out.arm_fold_rate, dtype=float)
-    msg.arm_servo_torque = np.asarray(out.arm_servo_torque, dtype=float)
-    msg.lock_pin = np.asarray(out.lock_pin, dtype=float)
-    msg.rotor_speed = np.asarray(out.rotor_speed, dtype=float)
-    msg.rotor_thrust = np.asarray(out.rotor_thrust, dtype=float)
-    msg.rotor_height = np.asarray(out.rotor_height, dtype=float)
-    msg.ground_effect_ratio = np.asarray(out.ground_effect_ratio, dtype=float)
-    msg.rotor_position = [_vec(p, Point) for p in out.rotor_position]
-    msg.wheel_speed = np.asarray(out.wheel_speed, dtype=float)
-    msg.steering_angle = float(out.steering_angle)
-    msg.front_wheel_steer = np.asarray(out.front_wheel_steer, dtype=float)
-    msg.suspension_stroke = np.asarray(out.suspension_stroke, dtype=float)
-    msg.suspension_rate = np.asarray(out.suspension_rate, dtype=float)
-    msg.tire_normal_force = np.asarray(out.tire_normal_force, dtype=float)
-    msg.wheel_contact = [bool(c) for c in out.wheel_contact]
-    msg.height_above_ground = float(out.height_above_ground)
-    msg.terrain_height = float(out.terrain_height)
-    msg.terrain_normal = _vec(out.terrain_normal)
-    msg.span = float(out.span)
-    msg.projected_area = float(out.projected_area)
-    msg.total_mass = float(out.total_mass)
-    msg.disturbance_force = _vec(out.disturbance_force)
-    msg.disturbance_torque = _vec(out.disturbance_torque)
+    """PlantOutput -> landair_msgs/PlantState (the arrays are copied, the stamp is not)."""
+    msg = _new(PlantState)
+    msg._header = _header(stamp or time_msg(out.t), WORLD_FRAME)
+    msg._step = int(out.step)
+    msg._pose = _pose(out)
+    msg._twist = _twist(out)
+    msg._velocity_world = _vec(out.velocity_world)
+    msg._specific_force = _vec(out.specific_force)
+    msg._arm_fold_angle = np.array(out.arm_fold_angle, _F64)
+    msg._arm_fold_rate = np.array(out.arm_fold_rate, _F64)
+    msg._arm_servo_torque = np.array(out.arm_servo_torque, _F64)
+    msg._lock_pin = np.array(out.lock_pin, _F64)
+    msg._rotor_speed = np.array(out.rotor_speed, _F64)
+    msg._rotor_thrust = np.array(out.rotor_thrust, _F64)
+    msg._rotor_height = np.array(out.rotor_height, _F64)
+    msg._ground_effect_ratio = np.array(out.ground_effect_ratio, _F64)
+    msg._rotor_position = [_vec(p, Point) for p in out.rotor_position]
+    msg._wheel_speed = np.array(out.wheel_speed, _F64)
+    msg._steering_angle = float(out.steering_angle)
+    msg._front_wheel_steer = np.array(out.front_wheel_steer, _F64)
+    msg._suspension_stroke = np.array(out.suspension_stroke, _F64)
+    msg._suspension_rate = np.array(out.suspension_rate, _F64)
+    msg._tire_normal_force = np.array(out.tire_normal_force, _F64)
+    msg._wheel_contact = [bool(c) for c in out.wheel_contact]
+    msg._height_above_ground = float(out.height_above_ground)
+    msg._terrain_height = float(out.terrain_height)
+    msg._terrain_normal = _vec(out.terrain_normal)
+    msg._span = float(out.span)
+    msg._projected_area = float(out.projected_area)
+    msg._total_mass = float(out.total_mass)
+    msg._disturbance_force = _vec(out.disturbance_force)
+    msg._disturbance_torque = _vec(out.disturbance_torque)
     return msg
 
 
 def odometry_msg(out, stamp=None):
-    """PlantOutput -> nav_msgs/Odometry: pose in odom, twist in base_link (as the msg defines)."""
-    msg = Odometry()
-    msg.header.stamp = stamp or time_msg(out.t)
-    msg.header.frame_id = WORLD_FRAME
-    msg.child_frame_id = BODY_FRAME
-    _fill_pose(msg.pose.pose, out)
-    msg.twist.twist.linear = _vec(out.velocity_body)
-    msg.twist.twist.angular = _vec(out.angular_velocity_body)
+    """PlantOutput -> nav_msgs/Odometry: pose in odom, twist in base_link (as the msg defines);
+    covariances unknown = 0."""
+    msg = _new(Odometry)
+    msg._header = _header(stamp or time_msg(out.t), WORLD_FRAME)
+    msg._child_frame_id = BODY_FRAME
+    pose = msg._pose = _new(PoseWithCovariance)
+    pose._pose = _pose(out)
+    pose._covariance = np.zeros(36, _F64)
+    twist = msg._twist = _new(TwistWithCovariance)
+    twist._twist = _twist(out)
+    twist._covariance = np.zeros(36, _F64)
     return msg
 
 
 def imu_msg(out, stamp=None):
     """PlantOutput -> sensor_msgs/Imu (ideal sensor at the CoM; covariances unknown = 0)."""
-    msg = Imu()
-    msg.header.stamp = stamp or time_msg(out.t)
-    msg.header.frame_id = BODY_FRAME
-    q = out.quaternion
-    msg.orientation.x, msg.orientation.y = float(q[0]), float(q[1])
-    msg.orientation.z, msg.orientation.w = float(q[2]), float(q[3])
-    msg.angular_velocity = _vec(out.angular_velocity_body)
-    msg.linear_acceleration = _vec(out.specific_force)
+    msg = _new(Imu)
+    msg._header = _header(stamp or time_msg(out.t), BODY_FRAME)
+    msg._orientation = _quat(out.quaternion)
+    msg._orientation_covariance = np.zeros(9, _F64)
+    msg._angular_velocity = _vec(out.angular_velocity_body)
+    msg._angular_velocity_covariance = np.zeros(9, _F64)
+    msg._linear_acceleration = _vec(out.specific_force)
+    msg._linear_acceleration_covariance = np.zeros(9, _F64)
     return msg
+
+
+_ZEROS4, _ZEROS2, _ZEROS10 = [0.0] * 4, [0.0] * 2, [0.0] * 10
 
 
 def joint_state_msg(out, stamp=None):
@@ -119,27 +180,28 @@ def joint_state_msg(out, stamp=None):
     wheel spin angles are not integrated by the plant, so wheels report velocity only
     (position 0) and steering joints report their Ackermann angles.
     """
-    msg = JointState()
-    msg.header.stamp = stamp or time_msg(out.t)
-    msg.name = list(JOINT_NAMES)
-    msg.position = ([float(a) for a in out.arm_fold_angle] + [float(p) for p in out.lock_pin]
-                    + [0.0] * 4 + [float(s) for s in out.front_wheel_steer])
-    msg.velocity = ([float(r) for r in out.arm_fold_rate] + [0.0] * 4
-                    + [float(w) for w in out.wheel_speed] + [0.0, 0.0])
-    msg.effort = ([float(e) for e in out.arm_servo_torque] + [0.0] * 10)
+    msg = _new(JointState)
+    msg._header = _header(stamp or time_msg(out.t), '')
+    msg._name = list(JOINT_NAMES)
+    msg._position = array('d', out.arm_fold_angle.tolist() + out.lock_pin.tolist() + _ZEROS4
+                          + out.front_wheel_steer.tolist())
+    msg._velocity = array('d', out.arm_fold_rate.tolist() + _ZEROS4 + out.wheel_speed.tolist()
+                          + _ZEROS2)
+    msg._effort = array('d', out.arm_servo_torque.tolist() + _ZEROS10)
     return msg
 
 
 def servo_feedback_msg(out, stamp=None):
-    msg = ServoFeedback()
-    msg.header.stamp = stamp or time_msg(out.t)
-    msg.fold_angle = np.asarray(out.arm_fold_angle, dtype=float)
-    msg.fold_rate = np.asarray(out.arm_fold_rate, dtype=float)
-    msg.fold_torque = np.asarray(out.arm_servo_torque, dtype=float)
-    msg.fold_saturated = [bool(b) for b in out.fold_saturated]
-    msg.lock_pin = np.asarray(out.lock_pin, dtype=float)
-    msg.pin_engaged = [bool(b) for b in out.pin_engaged]
-    msg.pin_retracted = [bool(b) for b in out.pin_retracted]
+    """PlantOutput -> landair_msgs/ServoFeedback (fold servos and lock pins)."""
+    msg = _new(ServoFeedback)
+    msg._header = _header(stamp or time_msg(out.t), '')
+    msg._fold_angle = np.array(out.arm_fold_angle, _F64)
+    msg._fold_rate = np.array(out.arm_fold_rate, _F64)
+    msg._fold_torque = np.array(out.arm_servo_torque, _F64)
+    msg._fold_saturated = [bool(b) for b in out.fold_saturated]
+    msg._lock_pin = np.array(out.lock_pin, _F64)
+    msg._pin_engaged = [bool(b) for b in out.pin_engaged]
+    msg._pin_retracted = [bool(b) for b in out.pin_retracted]
     return msg
 
 

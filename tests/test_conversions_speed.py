@@ -1,0 +1,297 @@
+"""landair_sim.conversions builds its messages without the generated __init__ (see the comment
+above conversions._new): the result must be the message the constructors and setters build.
+
+The reference functions below are the constructor-based implementation the fast one replaced,
+kept verbatim. For outputs of a real plant run and for random outputs (same field types and
+shapes, special floats included) every conversion must serialize (rclpy's CDR serializer, as
+publish and write_bag do) to the same bytes, and the message must hold the same Python types in
+every field at every nesting level, with no array shared with the plant output and no nested
+message shared between two messages (only the stamp passed in is shared, as before).
+"""
+import array
+import dataclasses
+import math
+import struct
+
+import numpy as np
+import pytest
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import (Point, Pose, PoseWithCovariance, Quaternion, Twist,
+                               TwistWithCovariance, Vector3)
+from landair_msgs.msg import PlantState, ServoFeedback
+from nav_msgs.msg import Odometry
+from rclpy.serialization import serialize_message
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import Header
+
+from landair_sim import conversions as conv
+from landair_sim.params import PlantParams
+from landair_sim.plant import ActuatorInput, Disturbance, Plant, PlantOutput, ServoInput
+from landair_sim.terrain import Terrain, TerrainParams
+
+BUILT = (PlantState, ServoFeedback, Odometry, Imu, JointState, Clock, Time, Header, Pose, Twist,
+         Point, Vector3, Quaternion, PoseWithCovariance, TwistWithCovariance)
+
+
+# --- the reference: the constructor-based conversions (verbatim, before the fast path) --------
+def ref_time_msg(t):
+    ns = int(round(t * 1e9))
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def ref_clock_msg(t):
+    return Clock(clock=ref_time_msg(t))
+
+
+def _ref_vec(v, cls=Vector3):
+    return cls(x=float(v[0]), y=float(v[1]), z=float(v[2]))
+
+
+def _ref_fill_pose(pose, out):
+    pose.position = _ref_vec(out.position, Point)
+    q = out.quaternion
+    pose.orientation.x, pose.orientation.y = float(q[0]), float(q[1])
+    pose.orientation.z, pose.orientation.w = float(q[2]), float(q[3])
+
+
+def ref_plant_state_msg(out, stamp=None):
+    msg = PlantState()
+    msg.header.stamp = stamp or ref_time_msg(out.t)
+    msg.header.frame_id = conv.WORLD_FRAME
+    msg.step = int(out.step)
+    _ref_fill_pose(msg.pose, out)
+    msg.twist.linear = _ref_vec(out.velocity_body)
+    msg.twist.angular = _ref_vec(out.angular_velocity_body)
+    msg.velocity_world = _ref_vec(out.velocity_world)
+    msg.specific_force = _ref_vec(out.specific_force)
+    msg.arm_fold_angle = np.asarray(out.arm_fold_angle, dtype=float)
+    msg.arm_fold_rate = np.asarray(out.arm_fold_rate, dtype=float)
+    msg.arm_servo_torque = np.asarray(out.arm_servo_torque, dtype=float)
+    msg.lock_pin = np.asarray(out.lock_pin, dtype=float)
+    msg.rotor_speed = np.asarray(out.rotor_speed, dtype=float)
+    msg.rotor_thrust = np.asarray(out.rotor_thrust, dtype=float)
+    msg.rotor_height = np.asarray(out.rotor_height, dtype=float)
+    msg.ground_effect_ratio = np.asarray(out.ground_effect_ratio, dtype=float)
+    msg.rotor_position = [_ref_vec(p, Point) for p in out.rotor_position]
+    msg.wheel_speed = np.asarray(out.wheel_speed, dtype=float)
+    msg.steering_angle = float(out.steering_angle)
+    msg.front_wheel_steer = np.asarray(out.front_wheel_steer, dtype=float)
+    msg.suspension_stroke = np.asarray(out.suspension_stroke, dtype=float)
+    msg.suspension_rate = np.asarray(out.suspension_rate, dtype=float)
+    msg.tire_normal_force = np.asarray(out.tire_normal_force, dtype=float)
+    msg.wheel_contact = [bool(c) for c in out.wheel_contact]
+    msg.height_above_ground = float(out.height_above_ground)
+    msg.terrain_height = float(out.terrain_height)
+    msg.terrain_normal = _ref_vec(out.terrain_normal)
+    msg.span = float(out.span)
+    msg.projected_area = float(out.projected_area)
+    msg.total_mass = float(out.total_mass)
+    msg.disturbance_force = _ref_vec(out.disturbance_force)
+    msg.disturbance_torque = _ref_vec(out.disturbance_torque)
+    return msg
+
+
+def ref_odometry_msg(out, stamp=None):
+    msg = Odometry()
+    msg.header.stamp = stamp or ref_time_msg(out.t)
+    msg.header.frame_id = conv.WORLD_FRAME
+    msg.child_frame_id = conv.BODY_FRAME
+    _ref_fill_pose(msg.pose.pose, out)
+    msg.twist.twist.linear = _ref_vec(out.velocity_body)
+    msg.twist.twist.angular = _ref_vec(out.angular_velocity_body)
+    return msg
+
+
+def ref_imu_msg(out, stamp=None):
+    msg = Imu()
+    msg.header.stamp = stamp or ref_time_msg(out.t)
+    msg.header.frame_id = conv.BODY_FRAME
+    q = out.quaternion
+    msg.orientation.x, msg.orientation.y = float(q[0]), float(q[1])
+    msg.orientation.z, msg.orientation.w = float(q[2]), float(q[3])
+    msg.angular_velocity = _ref_vec(out.angular_velocity_body)
+    msg.linear_acceleration = _ref_vec(out.specific_force)
+    return msg
+
+
+def ref_joint_state_msg(out, stamp=None):
+    msg = JointState()
+    msg.header.stamp = stamp or ref_time_msg(out.t)
+    msg.name = list(conv.JOINT_NAMES)
+    msg.position = ([float(a) for a in out.arm_fold_angle] + [float(p) for p in out.lock_pin]
+                    + [0.0] * 4 + [float(s) for s in out.front_wheel_steer])
+    msg.velocity = ([float(r) for r in out.arm_fold_rate] + [0.0] * 4
+                    + [float(w) for w in out.wheel_speed] + [0.0, 0.0])
+    msg.effort = ([float(e) for e in out.arm_servo_torque] + [0.0] * 10)
+    return msg
+
+
+def ref_servo_feedback_msg(out, stamp=None):
+    msg = ServoFeedback()
+    msg.header.stamp = stamp or ref_time_msg(out.t)
+    msg.fold_angle = np.asarray(out.arm_fold_angle, dtype=float)
+    msg.fold_rate = np.asarray(out.arm_fold_rate, dtype=float)
+    msg.fold_torque = np.asarray(out.arm_servo_torque, dtype=float)
+    msg.fold_saturated = [bool(b) for b in out.fold_saturated]
+    msg.lock_pin = np.asarray(out.lock_pin, dtype=float)
+    msg.pin_engaged = [bool(b) for b in out.pin_engaged]
+    msg.pin_retracted = [bool(b) for b in out.pin_retracted]
+    return msg
+
+
+PAIRS = [(conv.plant_state_msg, ref_plant_state_msg), (conv.odometry_msg, ref_odometry_msg),
+         (conv.imu_msg, ref_imu_msg), (conv.joint_state_msg, ref_joint_state_msg),
+         (conv.servo_feedback_msg, ref_servo_feedback_msg)]
+
+
+# --- outputs -----------------------------------------------------------------------------------
+def _plant_outputs():
+    """A real run: in the air on a 20 deg slope with the rotors below hover, arms folding and the
+    pins retracting, a disturbance, then touchdown (contacts, tire forces, saturated servos)."""
+    P = PlantParams()
+    plant = Plant(P, Terrain(TerrainParams(slope_deg=20.0)))
+    outs = [plant.reset(position=(0.0, 0.0, 0.6), on_ground=False,
+                        rotor_speed=[P.hover_rotor_speed] * 4)]
+    for k in range(400):
+        w = P.hover_rotor_speed * (0.9 if k < 200 else 0.3)
+        act = ActuatorInput(rotor_speed=(w, 1.01 * w, 0.99 * w, w), drive_torque=1.0,
+                            steering_angle=0.1)
+        servo = ServoInput((0.4, 0.4, 0.0, 0.0), (k < 100, k < 100, True, True))
+        outs.append(plant.step(act, servo, Disturbance(force=(2.0, -1.0, 0.0))))
+    return outs
+
+
+SPECIAL = [0.0, -0.0, 1.0, -1.5, 1e-310, -1e-310, 1.7976931348623157e308, -2.5e300, math.inf,
+           -math.inf, math.nan, math.pi, 1e-17]
+
+
+def _random_output(rng, base):
+    """base with every field replaced by random values of the same type, dtype and shape."""
+    def draw(shape):
+        x = rng.normal(0.0, 10.0 ** rng.integers(-3, 4), size=shape)
+        mask = rng.random(shape) < 0.2
+        x[mask] = rng.choice(SPECIAL, size=int(mask.sum()))
+        return x
+
+    values = {}
+    for f in dataclasses.fields(PlantOutput):
+        v = getattr(base, f.name)
+        if isinstance(v, np.ndarray):
+            values[f.name] = (rng.random(v.shape) < 0.5 if v.dtype == bool
+                              else draw(v.shape).astype(v.dtype))
+        elif isinstance(v, bool):
+            values[f.name] = bool(rng.random() < 0.5)
+        elif isinstance(v, int):
+            values[f.name] = int(rng.integers(0, 2 ** 40))
+        else:
+            values[f.name] = float(draw(()))
+    values['t'] = float(rng.integers(0, 10 ** 6)) * 0.004 + float(rng.random()) * 1e-3
+    return PlantOutput(**values)
+
+
+@pytest.fixture(scope='module')
+def outputs():
+    real = _plant_outputs()
+    rng = np.random.default_rng(20240611)
+    return real + [_random_output(rng, real[i % len(real)]) for i in range(400)]
+
+
+# --- comparisons ------------------------------------------------------------------------------
+def _same(a, b, where):
+    """a and b hold the same Python types and the same bits at every nesting level."""
+    assert type(a) is type(b), f'{where}: {type(a)} != {type(b)}'
+    if isinstance(a, np.ndarray):
+        assert a.dtype == b.dtype and a.shape == b.shape, where
+        assert a.tobytes() == b.tobytes(), where
+    elif isinstance(a, array.array):
+        assert a.typecode == b.typecode and a.tobytes() == b.tobytes(), where
+    elif isinstance(a, float):
+        assert struct.pack('<d', a) == struct.pack('<d', b), f'{where}: {a!r} != {b!r}'
+    elif isinstance(a, (list, tuple)):
+        assert len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b)):
+            _same(x, y, f'{where}[{i}]')
+    elif hasattr(type(a), 'get_fields_and_field_types'):
+        assert a._check_fields == b._check_fields, where
+        for name in type(a).get_fields_and_field_types():
+            _same(getattr(a, name), getattr(b, name), f'{where}.{name}')
+    else:
+        assert a == b, f'{where}: {a!r} != {b!r}'
+
+
+def _arrays(msg):
+    """Every numpy array held in msg, at any nesting level."""
+    if isinstance(msg, np.ndarray):
+        yield msg
+    elif isinstance(msg, list):
+        for x in msg:
+            yield from _arrays(x)
+    elif hasattr(type(msg), 'get_fields_and_field_types'):
+        for name in type(msg).get_fields_and_field_types():
+            yield from _arrays(getattr(msg, name))
+
+
+def _nested(msg):
+    """Every mutable object (message, list, array) held in msg below the top level."""
+    for name in type(msg).get_fields_and_field_types():
+        v = getattr(msg, name)
+        if isinstance(v, (list, np.ndarray, array.array)) or hasattr(v, '_check_fields'):
+            yield v
+            if hasattr(v, '_check_fields'):
+                yield from _nested(v)
+            elif isinstance(v, list):
+                for x in v:
+                    if hasattr(x, '_check_fields'):
+                        yield x
+                        yield from _nested(x)
+
+
+# --- tests ------------------------------------------------------------------------------------
+@pytest.mark.parametrize('cls', BUILT, ids=lambda c: c.__name__)
+def test_slot_layout(cls):
+    """The fast path writes '_' + field into __slots__ and sets _check_fields: the generated
+    classes' layout. A message with a new field fails here (and, unset, in the serializer)."""
+    fields = list(cls.get_fields_and_field_types())
+    assert list(cls.__slots__) == ['_' + f for f in fields] + ['_check_fields']
+    assert conv._new(cls)._check_fields == cls()._check_fields
+
+
+def test_time_and_clock_match_constructors():
+    rng = np.random.default_rng(7)
+    times = [0.0, 0.004, 1e-9, 0.5e-9, 1.5e-9, 2 ** 31 - 1.0, 21.208, 1e9 - 1e-9]
+    times += list(rng.random(300) * 1e4) + list(np.arange(0, 6000) * 0.004)
+    for t in times:
+        t = float(t)
+        _same(conv.time_msg(t), ref_time_msg(t), f'time_msg({t!r})')
+        assert serialize_message(conv.time_msg(t)) == serialize_message(ref_time_msg(t)), t
+        _same(conv.clock_msg(t), ref_clock_msg(t), f'clock_msg({t!r})')
+        assert serialize_message(conv.clock_msg(t)) == serialize_message(ref_clock_msg(t)), t
+
+
+@pytest.mark.parametrize('fast, ref', PAIRS, ids=lambda f: f.__name__)
+def test_messages_match_constructors(outputs, fast, ref):
+    for i, out in enumerate(outputs):
+        for stamp in (None, ref_time_msg(out.t + 0.25)):
+            a, b = fast(out, stamp), ref(out, stamp)
+            assert serialize_message(a) == serialize_message(b), f'output {i}, stamp {stamp}'
+            _same(a, b, f'output {i}: {type(a).__name__}')
+            if stamp is not None:
+                assert a.header.stamp is stamp
+            source = [getattr(out, f.name) for f in dataclasses.fields(PlantOutput)]
+            for arr in _arrays(a):
+                assert not any(isinstance(s, np.ndarray) and np.shares_memory(arr, s)
+                               for s in source)
+
+
+@pytest.mark.parametrize('fast, ref', PAIRS, ids=lambda f: f.__name__)
+def test_messages_share_no_mutable_parts(outputs, fast, ref):
+    out = outputs[-1]
+    stamp = conv.time_msg(out.t)
+    a, b = fast(out, stamp), fast(out, stamp)
+    ids_b = {id(x) for x in _nested(b)}
+    shared = [x for x in _nested(a) if id(x) in ids_b and x is not stamp]
+    assert not shared
+    if fast is conv.joint_state_msg:
+        a.name.append('extra')
+        assert len(b.name) == len(conv.JOINT_NAMES) == 14
