@@ -7,9 +7,15 @@ shapes, special floats included) every conversion must serialize (rclpy's CDR se
 publish and write_bag do) to the same bytes, and the message must hold the same Python types in
 every field at every nesting level, with no array shared with the plant output and no nested
 message shared between two messages (only the stamp passed in is shared, as before).
+
+"The same bytes" excludes the alignment padding: rclpy's serializer does not write the padding
+bytes of its (freshly allocated) buffer, so they hold whatever the heap held; two serializations
+of one message can differ there, and two runs of the old code did in about every message of a
+bag. cdr_padding finds those positions from the message definition; every other byte must match.
 """
 import array
 import dataclasses
+import importlib
 import math
 import struct
 
@@ -21,6 +27,8 @@ from geometry_msgs.msg import (Point, Pose, PoseWithCovariance, Quaternion, Twis
 from landair_msgs.msg import PlantState, ServoFeedback
 from nav_msgs.msg import Odometry
 from rclpy.serialization import serialize_message
+from rosidl_parser.definition import (AbstractSequence, AbstractString, Array, BasicType,
+                                      NamespacedType)
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Header
@@ -197,7 +205,69 @@ def outputs():
     return real + [_random_output(rng, real[i % len(real)]) for i in range(400)]
 
 
-# --- comparisons ------------------------------------------------------------------------------
+# --- comparisons ---------------------------------------------------------------------------
+_SIZES = {'boolean': 1, 'octet': 1, 'char': 1, 'int8': 1, 'uint8': 1, 'int16': 2, 'uint16': 2,
+          'int32': 4, 'uint32': 4, 'int64': 8, 'uint64': 8, 'float': 4, 'double': 8}
+
+
+def cdr_padding(data, cls):
+    """The positions in data (cls serialized as XCDR1 by rclpy) that are alignment padding: the
+    gap before a primitive of size n up to the next multiple of n counted from the end of the
+    4-byte encapsulation header, and a tail after the last field (< 4 bytes)."""
+    endian = '<' if data[1] == 1 else '>'
+    pad, pos = [], 4
+
+    def align(n):
+        nonlocal pos
+        new = 4 + -(-(pos - 4) // n) * n
+        pad.extend(range(pos, new))
+        pos = new
+
+    def uint32():
+        nonlocal pos
+        align(4)
+        (n,) = struct.unpack_from(endian + 'I', data, pos)
+        pos += 4
+        return n
+
+    def value(t, count=1):
+        nonlocal pos
+        if isinstance(t, BasicType):
+            if count:
+                align(_SIZES[t.typename])
+                pos += _SIZES[t.typename] * count
+        elif isinstance(t, AbstractString):
+            for _ in range(count):
+                n = uint32()                # (not pos += uint32(): uint32 moves pos)
+                pos += n                    # the length includes the terminating NUL
+        elif isinstance(t, NamespacedType):
+            nested = getattr(importlib.import_module('.'.join(t.namespaces)), t.name)
+            for _ in range(count):
+                for member in nested.SLOT_TYPES:
+                    value(member)
+        elif isinstance(t, Array):
+            value(t.value_type, count * t.size)
+        elif isinstance(t, AbstractSequence):
+            for _ in range(count):
+                value(t.value_type, uint32())
+        else:
+            raise TypeError(f'no CDR layout for {t}')
+
+    for member in cls.SLOT_TYPES:
+        value(member)
+    assert 0 <= len(data) - pos < 4, (cls.__name__, pos, len(data))
+    return set(pad) | set(range(pos, len(data)))
+
+
+def same_cdr(a, b, cls):
+    """a, b serialized messages of cls: equal length and equal bytes outside the padding."""
+    if a == b:
+        return True
+    pad = cdr_padding(a, cls)
+    return (len(a) == len(b) and pad == cdr_padding(b, cls)
+            and all(x == y for i, (x, y) in enumerate(zip(a, b)) if i not in pad))
+
+
 def _same(a, b, where):
     """a and b hold the same Python types and the same bits at every nesting level."""
     assert type(a) is type(b), f'{where}: {type(a)} != {type(b)}'
@@ -264,9 +334,11 @@ def test_time_and_clock_match_constructors():
     for t in times:
         t = float(t)
         _same(conv.time_msg(t), ref_time_msg(t), f'time_msg({t!r})')
-        assert serialize_message(conv.time_msg(t)) == serialize_message(ref_time_msg(t)), t
+        assert same_cdr(serialize_message(conv.time_msg(t)), serialize_message(ref_time_msg(t)),
+                        Time), t
         _same(conv.clock_msg(t), ref_clock_msg(t), f'clock_msg({t!r})')
-        assert serialize_message(conv.clock_msg(t)) == serialize_message(ref_clock_msg(t)), t
+        assert same_cdr(serialize_message(conv.clock_msg(t)),
+                        serialize_message(ref_clock_msg(t)), Clock), t
 
 
 @pytest.mark.parametrize('fast, ref', PAIRS, ids=lambda f: f.__name__)
@@ -274,7 +346,8 @@ def test_messages_match_constructors(outputs, fast, ref):
     for i, out in enumerate(outputs):
         for stamp in (None, ref_time_msg(out.t + 0.25)):
             a, b = fast(out, stamp), ref(out, stamp)
-            assert serialize_message(a) == serialize_message(b), f'output {i}, stamp {stamp}'
+            assert same_cdr(serialize_message(a), serialize_message(b), type(a)), \
+                f'output {i}, stamp {stamp}'
             _same(a, b, f'output {i}: {type(a).__name__}')
             if stamp is not None:
                 assert a.header.stamp is stamp
@@ -282,6 +355,23 @@ def test_messages_match_constructors(outputs, fast, ref):
             for arr in _arrays(a):
                 assert not any(isinstance(s, np.ndarray) and np.shares_memory(arr, s)
                                for s in source)
+
+
+@pytest.mark.parametrize('fast, ref', PAIRS, ids=lambda f: f.__name__)
+def test_padding_finder(outputs, fast, ref):
+    """cdr_padding covers the alignment gaps only: it ends at the message's end, and changing
+    any one data byte of a field is seen outside it."""
+    out = outputs[0]
+    data = serialize_message(ref(out))
+    pad = cdr_padding(data, type(ref(out)))
+    for i in range(4, len(data)):
+        if i not in pad:
+            changed = data[:i] + bytes([data[i] ^ 0x01]) + data[i + 1:]
+            try:
+                cdr_padding(changed, type(ref(out)))
+            except (AssertionError, struct.error):
+                continue                # a string or sequence length: the layout breaks
+            assert not same_cdr(data, changed, type(ref(out))), i
 
 
 @pytest.mark.parametrize('fast, ref', PAIRS, ids=lambda f: f.__name__)
