@@ -79,7 +79,8 @@ def _vector(name, value, n, dtype=float):
     arr = np.asarray(value, dtype=dtype)
     if arr.shape != (n,):
         raise InputError(f'{name} must have shape ({n},), got {arr.shape}')
-    if dtype is float and not np.all(np.isfinite(arr)):
+    # math.isfinite on the elements: np.all(np.isfinite(arr)) without numpy's per-call overhead.
+    if dtype is float and not all(map(math.isfinite, arr.tolist())):
         raise InputError(f'{name} must be finite, got {arr.tolist()}')
     return arr
 
@@ -115,13 +116,15 @@ class LandDetector:
         if self._last_now is not None and now < self._last_now:
             raise InputError(f'now = {now:.9f} s is before the previous sample '
                              f'({self._last_now:.9f} s); time must not go backwards')
-        contact = _vector('wheel_contact', wheel_contact, 4, dtype=bool)
-        stroke = _vector('suspension_stroke', suspension_stroke, 4)
+        # Validated as arrays, then read as Python bools and floats: the same comparisons as
+        # numpy's any/all, without its per-call overhead (this runs every control step).
+        contact = _vector('wheel_contact', wheel_contact, 4, dtype=bool).tolist()
+        stroke = _vector('suspension_stroke', suspension_stroke, 4).tolist()
         vz = _scalar('vertical_speed', vertical_speed)
         height = _scalar('height_above_ground', height_above_ground)
 
-        any_contact = bool(np.any(contact))
-        settled = (bool(np.all(contact)) and bool(np.all(stroke >= cfg.land_min_stroke))
+        any_contact = any(contact)
+        settled = (all(contact) and all(s >= cfg.land_min_stroke for s in stroke)
                    and abs(vz) <= cfg.land_max_vertical_speed)
         if self._last_now is None:
             self._contact = Hysteresis(any_contact, cfg.land_contact_time, cfg.land_release_time)
@@ -141,4 +144,4 @@ class LandDetector:
             stage = LandStage.AIRBORNE
         return LandReport(stage=stage, landed=landed, ground_contact=ground,
                           above_takeoff_height=height > cfg.takeoff_height,
-                          wheels_in_contact=int(np.count_nonzero(contact)))
+                          wheels_in_contact=sum(contact))

@@ -37,7 +37,7 @@ from landair_fsm.goals import GoalOutcome, GoalStatus, GoalType, validate_goal
 from landair_fsm.land_detector import LandDetector, LandStage
 from landair_fsm.modes import AIRBORNE_MODES, ArmConfiguration, Mode
 from landair_fsm.sequencer import (ARM_NAMES, Direction, SeqStatus, ServoSample,
-                                   TransformSequencer)
+                                   TransformSequencer, _all_finite)
 
 M = Mode
 # Every transition the machine may take, with the guard that allows it.
@@ -85,11 +85,17 @@ class TransitionTable:
 TABLE = TransitionTable(TRANSITIONS)
 
 
+def _norm(vec):
+    """float(np.linalg.norm(vec)) of a 1-D float64 array, bit for bit: for a vector numpy's
+    norm is sqrt(vec.dot(vec)), and sqrt is correctly rounded in both (tested)."""
+    return math.sqrt(vec.dot(vec))
+
+
 def _array(name, value, n, dtype=float):
     arr = np.array(value, dtype=dtype)
     if arr.shape != (n,):
         raise InputError(f'{name} must have shape ({n},), got {arr.shape}')
-    if dtype is float and not np.all(np.isfinite(arr)):
+    if dtype is float and not _all_finite(arr):
         raise InputError(f'{name} must be finite, got {arr.tolist()}')
     arr.setflags(write=False)
     return arr
@@ -128,7 +134,7 @@ class TickInput:
                                ('orientation', 4, float), ('wheel_contact', 4, bool),
                                ('suspension_stroke', 4, float)):
             object.__setattr__(self, name, _array(name, getattr(self, name), n, dtype))
-        norm = float(np.linalg.norm(self.orientation))
+        norm = _norm(self.orientation)
         if abs(norm - 1.0) > 1e-3:
             raise InputError(f'orientation must be a unit quaternion [x, y, z, w], norm {norm:g}')
         for name in ('height_above_ground', 'terrain_height'):
@@ -234,12 +240,16 @@ def classify_arms(sample, now, folded_angles, tolerance, timeout):
     bad = sample.contradiction()
     if bad:
         return ArmConfiguration.UNKNOWN, f'pin {bad} reported engaged and retracted'
-    loose = [ARM_NAMES[i] for i in range(4) if not sample.pin_engaged[i]]
+    # Plain floats and bools (tolist) instead of numpy reductions: the same comparisons, but
+    # this runs every tick and numpy's per-call overhead dominates on four elements.
+    engaged = sample.pin_engaged.tolist()
+    loose = [ARM_NAMES[i] for i in range(4) if not engaged[i]]
     if loose:
         return ArmConfiguration.MOVING, f'pin {"+".join(loose)} not engaged'
-    if np.all(np.abs(sample.fold_angle) <= tolerance):
+    angles = sample.fold_angle.tolist()
+    if all(abs(a) <= tolerance for a in angles):
         return ArmConfiguration.UNFOLDED, ''
-    if np.all(np.abs(sample.fold_angle - np.asarray(folded_angles)) <= tolerance):
+    if all(abs(a - f) <= tolerance for a, f in zip(angles, folded_angles, strict=True)):
         return ArmConfiguration.FOLDED, ''
     return ArmConfiguration.MOVING, 'arms locked in a mixed configuration'
 
@@ -429,7 +439,7 @@ class ModeMachine:
         return Setpoint(position=tuple(float(v) for v in self._inp.position), yaw=self._inp.yaw)
 
     def _speed(self):
-        return float(np.linalg.norm(self._inp.velocity))
+        return _norm(self._inp.velocity)
 
     def _on_ground(self):
         """Pins may come out: the land detector says LANDED and every wheel touches now."""
@@ -442,15 +452,15 @@ class ModeMachine:
         """Every pin reports engaged in fresh, consistent feedback."""
         servo = self._inp.servo
         return (self._arms[0] != ArmConfiguration.UNKNOWN and servo is not None
-                and bool(np.all(servo.pin_engaged)))
+                and all(servo.pin_engaged.tolist()))
 
     def _arrived(self, setpoint, horizontal):
         mis = self.config.mission
         delta = self._inp.position - np.asarray(setpoint.position)
         if horizontal:
-            return (float(np.linalg.norm(delta[:2])) <= mis.drive_arrival_tolerance
+            return (_norm(delta[:2]) <= mis.drive_arrival_tolerance
                     and self._speed() <= mis.drive_arrival_speed)
-        return (float(np.linalg.norm(delta)) <= mis.arrival_tolerance
+        return (_norm(delta) <= mis.arrival_tolerance
                 and self._speed() <= mis.arrival_speed)
 
     def _goal_setpoint(self, goal):
@@ -705,7 +715,7 @@ class ModeMachine:
         else:
             command = self.sequencer.hold_command()
         step = report.step_text if report is not None else ''
-        locks = tuple(bool(b) for b in command.lock_engage)
+        locks = tuple(map(bool, command.lock_engage))
         if not all(locks) and not (self.mode == Mode.TRANSFORM and self._on_ground()
                                    and self.sequencer.running):
             # Interlock: unreachable by design; if it is ever reached, lock and say so.
@@ -719,7 +729,7 @@ class ModeMachine:
             delta = self._inp.position - np.asarray(a.setpoint.position)
             if a.horizontal:
                 delta = delta[:2]
-            feedback = GoalFeedback(a.key, a.goal_id, float(np.linalg.norm(delta)),
+            feedback = GoalFeedback(a.key, a.goal_id, _norm(delta),
                                     self._now - a.started)
         if a is not None:
             status = GoalStatus.ACTIVE
@@ -734,7 +744,7 @@ class ModeMachine:
             last_transition=self.last_transition,
             last_transition_reason=self.last_transition_reason, fault=self.fault,
             goal_id=self.goal_id, setpoint=self._setpoint,
-            fold_target=tuple(float(v) for v in command.fold_target), lock_engage=locks,
+            fold_target=tuple(map(float, command.fold_target)), lock_engage=locks,
             rotors_enabled=self.mode in AIRBORNE_MODES and arms == ArmConfiguration.UNFOLDED,
             drive_enabled=self.mode == Mode.DRIVE and self._all_locked(),
             land_stage=self._land.stage, goal_status=status,

@@ -28,6 +28,7 @@ and the arm. The sequencer never reads a clock.
 """
 import dataclasses
 import enum
+import math
 
 import numpy as np
 
@@ -82,11 +83,17 @@ def plan_steps(direction):
     return tuple(steps)
 
 
+def _all_finite(arr):
+    """np.all(np.isfinite(arr)) for a float array, without numpy's per-call overhead (samples
+    and tick inputs are checked every control step; ~10x cheaper on 3-4 elements, tested)."""
+    return all(map(math.isfinite, arr.tolist()))
+
+
 def _frozen_array(name, value, dtype):
     arr = np.array(value, dtype=dtype)
     if arr.shape != (4,):
         raise InputError(f'{name} must have shape (4,) (FL, FR, RL, RR), got {arr.shape}')
-    if dtype is float and not np.all(np.isfinite(arr)):
+    if dtype is float and not _all_finite(arr):
         raise InputError(f'{name} must be finite, got {arr.tolist()}')
     arr.setflags(write=False)
     return arr
@@ -111,7 +118,7 @@ class ServoSample:
         except (TypeError, ValueError):
             raise InputError(
                 f'servo feedback stamp must be a number, got {self.stamp!r}') from None
-        if not np.isfinite(stamp):
+        if not math.isfinite(stamp):
             raise InputError(f'servo feedback stamp must be finite, got {stamp}')
         object.__setattr__(self, 'stamp', stamp)
         for name, dtype in (('fold_angle', float), ('fold_rate', float), ('pin_engaged', bool),
@@ -125,15 +132,18 @@ class ServoSample:
         plant state's ``lock_pin``: engaged at or above ``engaged_threshold``, retracted at or
         below ``retracted_threshold``."""
         pin = np.asarray(lock_pin, dtype=float)
-        if pin.shape != (4,) or not np.all(np.isfinite(pin)):
+        if pin.shape != (4,) or not _all_finite(pin):
             raise InputError(f'lock_pin must be 4 finite values, got {np.asarray(lock_pin)}')
         return cls(stamp=stamp, fold_angle=fold_angle, fold_rate=fold_rate,
                    pin_engaged=pin >= engaged_threshold, pin_retracted=pin <= retracted_threshold)
 
     def contradiction(self):
         """Name of the first arm whose pin reports engaged and retracted at once, else ''."""
-        both = np.flatnonzero(self.pin_engaged & self.pin_retracted)
-        return ARM_NAMES[both[0]] if both.size else ''
+        for name, engaged, retracted in zip(ARM_NAMES, self.pin_engaged.tolist(),
+                                            self.pin_retracted.tolist()):
+            if engaged and retracted:
+                return name
+        return ''
 
 
 @dataclasses.dataclass(frozen=True)
@@ -206,7 +216,8 @@ class TransformSequencer:
     def hold_command(self):
         if self._hold is None:
             raise SequencerError('no hold target yet: call initialise_hold with a servo sample')
-        return ServoCommand(fold_target=tuple(float(a) for a in self._hold),
+        # self._hold is a float64 array: tolist() gives the same Python floats as float(a).
+        return ServoCommand(fold_target=tuple(self._hold.tolist()),
                             lock_engage=(True,) * 4)
 
     # -- running ----------------------------------------------------------------------------
