@@ -1,14 +1,44 @@
 """Conversions between landair_msgs and the FSM core's values (no rclpy: the fsm node and the
 pure-core loop of the orchestration build the same messages with the same functions)."""
+import numpy as np
 from geometry_msgs.msg import Point
 from landair_msgs.action import Mission
 from landair_msgs.msg import Mode as ModeMsg
 from landair_msgs.msg import ServoCommand
+from std_msgs.msg import Header
 
 from landair_fsm.goals import Goal
 from landair_fsm.machine import TickInput
 from landair_fsm.sequencer import ServoSample
 from landair_sim.conversions import time_of
+
+# Building the Mode and ServoCommand messages fast (one of each per control step), as
+# landair_sim.conversions builds the plant's. The rosidl-generated __init__ constructs a default
+# for every field (Header, Time, Point, numpy zeros) and runs every setter, ~4.5 us per message,
+# all of which mode_msg and servo_msg then overwrite. So they skip __init__ (_new) and write each
+# field's slot ('_' + field name, the generated classes' __slots__) with exactly what the
+# generated setter stores: the value itself for numbers, strings, nested messages and bool[N]
+# lists, a new numpy float64 array for double[N]. Every slot must be written (the serializer
+# raises on an unset one). The setters' type checks (ROS_PYTHON_CHECK_FIELDS=1 only) are skipped;
+# the values have those types by construction. test/test_speed_equivalence.py checks the slot
+# layout and compares every message, field by field and type by type, with one built through
+# the constructor and setters.
+_CHECK_FIELDS = ModeMsg()._check_fields     # what __init__ sets: ROS_PYTHON_CHECK_FIELDS == '1'
+_F64 = np.float64
+
+
+def _new(cls):
+    """An instance of message class ``cls`` without running __init__: no field is set yet."""
+    msg = cls.__new__(cls)
+    msg._check_fields = _CHECK_FIELDS
+    return msg
+
+
+def _header(stamp, frame_id):
+    msg = _new(Header)
+    msg._stamp = stamp
+    msg._frame_id = frame_id
+    return msg
 
 
 def sample_from_plant_state(msg, engaged_threshold, retracted_threshold):
@@ -43,34 +73,38 @@ def goal_from_request(req):
 
 
 def mode_msg(out, step, stamp):
-    msg = ModeMsg()
-    msg.header.stamp = stamp
-    msg.header.frame_id = 'odom'
-    msg.step = step
-    msg.mode = int(out.mode)
-    msg.name = out.mode.name
-    msg.arm_configuration = int(out.arm_configuration)
-    msg.transform_step = out.transform_step
-    msg.previous_mode = int(out.previous_mode)
-    msg.last_transition = out.last_transition
-    msg.last_transition_reason = out.last_transition_reason
-    msg.fault = out.fault
-    msg.goal_id = out.goal_id
+    """TickOutput -> landair_msgs/Mode for step ``step`` (stamp: builtin_interfaces/Time)."""
     sp = out.setpoint
-    msg.target_position = Point(x=sp.position[0], y=sp.position[1], z=sp.position[2])
-    msg.target_yaw = sp.yaw
-    msg.target_speed = sp.speed
-    msg.slope_angle = sp.slope_angle
-    msg.slope_heading = sp.slope_heading
+    position = sp.position
+    target = _new(Point)
+    target._x, target._y, target._z = position[0], position[1], position[2]
+    msg = _new(ModeMsg)
+    msg._header = _header(stamp, 'odom')
+    msg._step = step
+    msg._mode = int(out.mode)
+    msg._name = out.mode.name
+    msg._arm_configuration = int(out.arm_configuration)
+    msg._transform_step = out.transform_step
+    msg._previous_mode = int(out.previous_mode)
+    msg._last_transition = out.last_transition
+    msg._last_transition_reason = out.last_transition_reason
+    msg._fault = out.fault
+    msg._goal_id = out.goal_id
+    msg._target_position = target
+    msg._target_yaw = sp.yaw
+    msg._target_speed = sp.speed
+    msg._slope_angle = sp.slope_angle
+    msg._slope_heading = sp.slope_heading
     return msg
 
 
 def servo_msg(out, step, stamp):
-    msg = ServoCommand()
-    msg.header.stamp = stamp
-    msg.step = step
-    msg.fold_target = [float(a) for a in out.fold_target]
-    msg.lock_engage = [bool(b) for b in out.lock_engage]
+    """TickOutput -> landair_msgs/ServoCommand for step ``step`` (header frame_id empty)."""
+    msg = _new(ServoCommand)
+    msg._header = _header(stamp, '')
+    msg._step = step
+    msg._fold_target = np.array([float(a) for a in out.fold_target], _F64)
+    msg._lock_engage = [bool(b) for b in out.lock_engage]
     return msg
 
 
