@@ -385,3 +385,43 @@ def test_messages_share_no_mutable_parts(outputs, fast, ref):
     if fast is conv.joint_state_msg:
         a.name.append('extra')
         assert len(b.name) == len(conv.JOINT_NAMES) == 14
+
+
+def test_write_bag_payloads_match_constructor_built_messages(tmp_path):
+    """write_bag (fast conversions, /clock from recorder.clock_cdr) writes, per step and in the
+    nodes' order, the bytes of the messages built with the constructors."""
+    from mcap.reader import make_reader
+
+    from landair_orchestra.execute import write_bag
+    from landair_orchestra.pure_loop import run_pure
+    from landair_orchestra.scenario import find_scenario
+    from landair_sim import topics
+
+    run = find_scenario('slope_landing_10').runs(controllers=['fusion'])[0]
+    result = run_pure(run, say=lambda _: None)
+    first = next(k for k, r in enumerate(result.records) if r.trajectory is not None)
+    result = dataclasses.replace(result, records=result.records[:first + 500])   # (time)
+    expected = []
+    for r in result.records:
+        out, stamp = r.output, r.state.header.stamp
+        ns = stamp.sec * 10 ** 9 + stamp.nanosec
+        step = [(topics.CLOCK, Clock(clock=stamp)),
+                (topics.SERVO_FEEDBACK, ref_servo_feedback_msg(out, stamp)),
+                (topics.ODOM, ref_odometry_msg(out, stamp)), (topics.IMU, ref_imu_msg(out, stamp)),
+                (topics.JOINT_STATES, ref_joint_state_msg(out, stamp)),
+                (topics.PLANT_STATE, ref_plant_state_msg(out, stamp)),
+                (topics.MODE, r.mode), (topics.SERVO_COMMAND, r.servo),
+                (topics.TRAJECTORY, r.trajectory), (topics.PLANNER_STATUS, r.status),
+                (topics.ACTUATOR_COMMAND, r.command)]
+        expected += [(topic, ns, msg) for topic, msg in step if msg is not None]
+    _same([r.state for r in result.records],
+          [ref_plant_state_msg(r.output, r.state.header.stamp) for r in result.records], 'state')
+    bag = write_bag(result, str(tmp_path / 'run.mcap'))
+    with open(bag, 'rb') as f:
+        written = [(ch.topic, m.log_time, m.publish_time, m.data)
+                   for _, ch, m in make_reader(f).iter_messages(log_time_order=False)]
+    assert len(written) == len(expected)
+    for i, ((topic, ns, msg), (w_topic, log_time, publish_time, data)) in enumerate(
+            zip(expected, written)):
+        assert (w_topic, log_time, publish_time) == (topic, ns, ns), i
+        assert same_cdr(data, serialize_message(msg), type(msg)), (i, topic)

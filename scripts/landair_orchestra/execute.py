@@ -47,13 +47,13 @@ def execute_run(run, out_dir, backend='processes', say=print, with_viz=True, kil
     return row, data, result
 
 
-# Topic, message of a StepRecord, in the order the nodes publish them within one step.
+# Topic, message of a StepRecord, in the order the nodes publish them within one step, after
+# the step's /clock (write_bag writes that one from the stamp).
 def _record_messages(rec):
     from landair_sim import conversions as sconv
     from landair_sim import topics
     out = rec.output
     stamp = rec.state.header.stamp
-    yield topics.CLOCK, _clock(stamp)
     yield topics.SERVO_FEEDBACK, sconv.servo_feedback_msg(out, stamp)
     yield topics.ODOM, sconv.odometry_msg(out, stamp)
     yield topics.IMU, sconv.imu_msg(out, stamp)
@@ -67,36 +67,41 @@ def _record_messages(rec):
     yield topics.ACTUATOR_COMMAND, rec.command
 
 
-def _clock(stamp):
-    from rosgraph_msgs.msg import Clock
-    return Clock(clock=stamp)
-
-
 def write_bag(result, path):
     """Write a pure run's messages into an MCAP file with the recorder's writer: the same file
-    layout as a recorded run (complete definitions, CDR from rclpy's serializer, log time = the
-    step's simulation time, the recorder's stats document). Returns the path."""
+    layout as a recorded run (complete definitions, CDR from rclpy's serializer, or for /clock
+    the same bytes from recorder.clock_cdr, log time = the step's simulation time, the recorder's
+    stats document). Returns the path."""
     from rclpy.serialization import serialize_message
 
     from landair_orchestra.orchestra import TOPIC_TYPES
+    from landair_sim import topics
     from landair_sim.msgdefs import DefinitionSource
-    from landair_sim.recorder import (McapRecorder, RecorderConfig, qos_dict, qos_yaml,
-                                      resolve_output)
+    from landair_sim.recorder import (McapRecorder, RecorderConfig, clock_cdr, qos_dict,
+                                      qos_yaml, resolve_output)
     rec = McapRecorder(resolve_output(path, overwrite=True), RecorderConfig())
     defs = DefinitionSource()
     channels = {}
     for topic, (msg_type, profile) in TOPIC_TYPES.items():
         name = msg_type.__module__.split('.')[0] + '/msg/' + msg_type.__name__
         text = defs.full_text(name)
-        channels[topic] = rec.add_channel(topic, name, text, qos_yaml([qos_dict(profile)]),
-                                          defs.type_hash(name))
+        ch = rec.add_channel(topic, name, text, qos_yaml([qos_dict(profile)]),
+                             defs.type_hash(name))
+        channels[topic] = ch.id, ch.layout.step_of
+    clock_id, clock_step_of = channels[topics.CLOCK]
+    write, count_received = rec.write, rec.count_received
     for r in result.records:
         ns = r.state.header.stamp.sec * 1_000_000_000 + r.state.header.stamp.nanosec
+        # /clock: clock_cdr packs the bytes rclpy serializes Clock(clock=stamp) to (no padding;
+        # test_record_core checks them equal) without building and serializing a message
+        data = clock_cdr(ns)
+        count_received(clock_id, clock_step_of(data))
+        write(clock_id, data, ns, ns)
         for topic, msg in _record_messages(r):
-            ch = channels[topic]
+            cid, step_of = channels[topic]
             data = serialize_message(msg)
-            rec.count_received(ch.id, ch.layout.step_of(data))
-            rec.write(ch.id, data, ns, ns)
+            count_received(cid, step_of(data))
+            write(cid, data, ns, ns)
     rec.close({'format': 'landair_record_stats/1', 'complete': True, 'source': 'pure_loop',
                'topics': rec.topic_stats()})
     return rec.paths.final
