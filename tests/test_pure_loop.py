@@ -147,3 +147,20 @@ def test_pure_modules_import_without_rclpy():
     proc = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
                           env=env, timeout=120)
     assert proc.returncode == 0 and 'ok' in proc.stdout, proc.stderr
+
+
+def test_run_pure_pauses_the_garbage_collector_and_restores_it_on_error(monkeypatch):
+    import gc
+
+    from landair_orchestra import pure_loop
+    seen = []
+
+    def failing(run, say, keep_records):
+        seen.append(gc.isenabled())
+        raise RuntimeError('boom')
+
+    monkeypatch.setattr(pure_loop, '_run_pure', failing)
+    assert gc.isenabled()
+    with pytest.raises(RuntimeError, match='boom'):
+        pure_loop.run_pure(None)
+    assert seen == [False] and gc.isenabled()

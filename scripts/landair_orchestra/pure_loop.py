@@ -26,6 +26,7 @@ nodes' default configurations (closed_loop.planner_config_for, ControllerConfig(
 a test checks against the nodes' own.
 """
 import dataclasses
+import gc
 import math
 import time
 
@@ -251,7 +252,22 @@ class PureStack:
 
 
 def run_pure(run, say=print, keep_records=True):
-    """Run one RunSpec in the pure loop. Returns a PureResult (records: StepRecords)."""
+    """Run one RunSpec in the pure loop. Returns a PureResult (records: StepRecords).
+
+    The cyclic garbage collector is paused while the loop runs (and restored after, also on an
+    error): the loop makes next to no reference cycles (a collection after a 21 s run frees 3
+    objects) but its growing list of records made every older-generation collection rescan it,
+    8-13 % of the run's time."""
+    paused = gc.isenabled()
+    gc.disable()
+    try:
+        return _run_pure(run, say, keep_records)
+    finally:
+        if paused:
+            gc.enable()
+
+
+def _run_pure(run, say, keep_records):
     from landair_orchestra.mission import GoalOutcome, GoalResult
     from landair_orchestra.orchestra import RunOutcome
     wall0 = time.monotonic()
