@@ -7,7 +7,8 @@ record, plant, fsm, planner, controller; 250 Hz control, 1 kHz physics), compose
 in one process), pure (the pure-core loop), control (planner replan and controller step
 latencies), recorder (recorder throughput), scaling (the stack with 1, 2 and 4 parallel runs and
 at 500 Hz / 1 kHz / 2 kHz physics), sweep (SPEC 5.1-5.2 disturbance sweep with the pure loop,
-2 workers; not in the default set: ``--only sweep``). Each benchmark runs as its own
+2 workers) and sweep_workers (a 28-run subset of it with 1, 2 and 4 workers); these two are
+not in the default set: ``--only sweep sweep_workers``. Each benchmark runs as its own
 subprocess (its own leased ROS domain, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST), writing JSON to
 a temporary file, with a wall-clock bound after which it is stopped by PID. Every figure is
 stored with the machine it ran on (platform, cores, load average before and after).
@@ -28,7 +29,7 @@ ROOT = os.path.dirname(HERE)
 SCRIPTS = os.path.join(ROOT, 'scripts')
 DEFAULT = ('plant_core', 'plant_node', 'stack', 'compose', 'pure', 'control', 'recorder',
            'scaling')
-ALL = DEFAULT + ('sweep',)
+ALL = DEFAULT + ('sweep', 'sweep_workers')
 
 
 def machine():
@@ -120,6 +121,28 @@ def bench_scaling(quick, workdir):
     return out
 
 
+def run_sweep(args, workers, workdir, label):
+    """scripts/experiments.py --pure with ``workers`` workers; its wall time and run count."""
+    argv = [sys.executable, os.path.join(SCRIPTS, 'experiments.py'), '--pure', '--workers',
+            str(workers), *args, '--out', os.path.join(ROOT, 'runs')]
+    t0 = time.monotonic()
+    proc = ManagedProcess(label, argv, env=with_scripts_env(),
+                          log_path=os.path.join(workdir, f'{label}.log'), cwd=ROOT).start()
+    try:
+        proc.proc.wait(1800)
+    except subprocess.TimeoutExpired:
+        pass
+    finally:
+        status = proc.stop()
+    log = proc.read_log()
+    report = [line[len('report: '):] for line in log.splitlines()
+              if line.startswith('report: ')]
+    return {'wall_s': time.monotonic() - t0, 'exit_status': status, 'workers': workers,
+            'runs': sum(1 for line in log.splitlines() if line.startswith('[')
+                        and '/' in line.split(']')[0]),
+            'report': report[-1] if report else None, 'log_tail': log[-1500:]}
+
+
 def run_one(name, quick, workdir):
     if name == 'plant_core':
         return run_json(name, py('bench_plant_core.py', '--repeats', 1 if quick else 3,
@@ -146,27 +169,13 @@ def run_one(name, quick, workdir):
     if name == 'scaling':
         return bench_scaling(quick, workdir)
     if name == 'sweep':
-        argv = [sys.executable, os.path.join(SCRIPTS, 'experiments.py'), '--pure',
-                '--workers', '2', '--scenarios', 'slope_landing_10', 'slope_landing_30',
-                'disturbance_sweep', '--out', os.path.join(ROOT, 'runs')]
-        if quick:
-            argv += ['--seeds', '1']
-        t0 = time.monotonic()
-        proc = ManagedProcess(name, argv, env=with_scripts_env(),
-                              log_path=os.path.join(workdir, 'sweep.log'), cwd=ROOT).start()
-        try:
-            proc.proc.wait(1800)
-        except subprocess.TimeoutExpired:
-            pass
-        finally:
-            status = proc.stop()
-        log = proc.read_log()
-        report = [line[len('report: '):] for line in log.splitlines()
-                  if line.startswith('report: ')]
-        return {'wall_s': time.monotonic() - t0, 'exit_status': status,
-                'runs': sum(1 for line in log.splitlines() if line.startswith('[')
-                            and '/' in line.split(']')[0]),
-                'report': report[-1] if report else None, 'log_tail': log[-1500:]}
+        return run_sweep(['--scenarios', 'slope_landing_10', 'slope_landing_30',
+                          'disturbance_sweep'] + (['--seeds', '1'] if quick else []), 2,
+                         workdir, 'sweep')
+    if name == 'sweep_workers':
+        # The same 28-run subset (disturbance_sweep, 2 seeds) with 1, 2 and 4 workers.
+        args = ['--scenarios', 'disturbance_sweep', '--seeds', '1' if quick else '2']
+        return {str(w): run_sweep(args, w, workdir, f'sweep_w{w}') for w in (1, 2, 4)}
     raise ValueError(name)
 
 
@@ -220,6 +229,10 @@ def table(results):
                      _fmt(sw.get('wall_s'), '.0f')))
         if sw.get('report'):
             rows.append(('sweep report', sw['report']))
+    for w, v in results.get('sweep_workers', {}).items():
+        if isinstance(v, dict) and 'wall_s' in v:
+            rows.append((f"sweep subset ({v.get('runs')} runs), pure, {w} workers, wall s",
+                         _fmt(v.get('wall_s'), '.0f')))
     width = max((len(a) for a, _ in rows), default=10)
     return '\n'.join(f'{a:<{width}}  {b}' for a, b in rows)
 
