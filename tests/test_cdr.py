@@ -48,9 +48,9 @@ def _scalar(kind, rng):
 def _fill(msg, rng):
     """Random contents in every field; sequences of 0-3 elements."""
     for name, ftype in msg.get_fields_and_field_types().items():
-        base, n, seq = ftype, None, False
+        base, n = ftype, None
         if ftype.startswith('sequence<'):
-            base, seq = ftype[len('sequence<'):-1].split(',')[0], True
+            base = ftype[len('sequence<'):-1].split(',')[0]
             n = rng.randint(0, 3)
         elif ftype.endswith(']'):
             base, _, dim = ftype[:-1].partition('[')
@@ -133,11 +133,9 @@ def test_field_slices_name_the_plant_state_layout():
     msg = _fill(PlantState(), random.Random(3))
     got = decoder.decode(serialize_message(msg))
     assert got[decoder.field('step')] == (msg.step,)
-    assert got[decoder.field('pose.position')] == (msg.pose.position.x, msg.pose.position.y,
-                                                    msg.pose.position.z)
-    assert got[decoder.field('rotor_position[2]')] == (msg.rotor_position[2].x,
-                                                        msg.rotor_position[2].y,
-                                                        msg.rotor_position[2].z)
+    p, r = msg.pose.position, msg.rotor_position[2]
+    assert got[decoder.field('pose.position')] == (p.x, p.y, p.z)
+    assert got[decoder.field('rotor_position[2]')] == (r.x, r.y, r.z)
     assert got[decoder.field('header.frame_id')] == (msg.header.frame_id,)
     assert got[decoder.field('wheel_contact')] == tuple(msg.wheel_contact)
     with pytest.raises(CdrError, match='PlantState has no field .nope.'):

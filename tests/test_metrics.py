@@ -1,7 +1,8 @@
 """Metrics on synthetic bags with known answers (tests/support/synthbag.py).
 
 The bags are written with the recorder's own code and rclpy's CDR serialization; the metrics
-module reads them back with mcap and its own XCDR1 decoder (landair_orchestra.cdr) only. Every expected value is closed-form.
+module reads them back with mcap and its own XCDR1 decoder (landair_orchestra.cdr) only. Every
+expected value is closed-form.
 """
 import dataclasses
 import math
@@ -166,8 +167,7 @@ def _copy(src, dst, **writer_options):
 
 
 @pytest.mark.parametrize('options', [dict(use_chunking=False),
-                                     dict(compression=CompressionType.NONE,
-                                                         chunk_size=4096)],
+                                     dict(compression=CompressionType.NONE, chunk_size=4096)],
                          ids=['unchunked', 'uncompressed-small-chunks'])
 def test_bags_laid_out_otherwise_read_the_same(landing, tmp_path, options):
     """Chunked bags are read chunk by chunk by read_bag itself; unchunked ones by mcap's

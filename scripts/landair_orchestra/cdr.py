@@ -80,8 +80,8 @@ def _fields(text):
             raise CdrError(f'cannot read field line {line!r}')
         ftype, rest = parts
         rest = rest.strip()
-        if '=' in rest.split(None, 1)[0] or (len(rest.split()) > 1 and
-                                              rest.split()[1].startswith('=')):
+        words = rest.split()
+        if '=' in words[0] or (len(words) > 1 and words[1].startswith('=')):
             continue     # constant: NAME=value or NAME = value
         out.append((ftype, rest.split()[0]))
     return out
