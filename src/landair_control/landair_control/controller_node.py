@@ -23,7 +23,6 @@ import math
 
 from landair_msgs.msg import ActuatorCommand, PlannerStatus, PlantState, Trajectory
 from landair_msgs.msg import Mode as ModeMsg
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from landair_control import conversions
@@ -38,6 +37,7 @@ from landair_sim import qos, topics
 from landair_sim.lockstep import StepJoin
 from landair_sim.params import ParameterError, load_plant_params
 from landair_sim.params_ros import ConfigError, Param, declare
+from landair_sim.stack_node import StackNode
 
 BASE_PARAMS = (
     Param('mode', 'fusion', 'controller kind', choices=('fusion', 'pid')),
@@ -107,7 +107,7 @@ class ControllerNodeConfig:
     controller: ControllerConfig
 
 
-class ControllerNode(Node):
+class ControllerNode(StackNode):
 
     def __init__(self, **kwargs):
         super().__init__('controller', **kwargs)

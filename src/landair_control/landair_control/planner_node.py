@@ -21,7 +21,6 @@ import math
 import numpy as np
 from landair_msgs.msg import Mode as ModeMsg
 from landair_msgs.msg import PlannerStatus, PlantState, Trajectory
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from landair_control import conversions
@@ -34,6 +33,7 @@ from landair_sim import qos, topics
 from landair_sim.lockstep import StepJoin
 from landair_sim.params import ParameterError, load_plant_params
 from landair_sim.params_ros import ConfigError, Param, declare
+from landair_sim.stack_node import StackNode
 
 PARAMS = (
     Param('plant_config', '', 'plant parameter YAML for mass, thrust and geometry; "" = built-in'),
@@ -109,7 +109,7 @@ def declare_lists(node, table, kind):
     return out
 
 
-class PlannerNode(Node):
+class PlannerNode(StackNode):
 
     def __init__(self, **kwargs):
         super().__init__('planner', **kwargs)

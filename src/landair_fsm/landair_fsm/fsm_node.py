@@ -37,7 +37,6 @@ from landair_msgs.msg import Mode as ModeMsg
 from landair_msgs.msg import PlantState, ServoCommand, ServoFeedback
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from landair_fsm import config as core_config
@@ -52,6 +51,7 @@ from landair_sim.node_main import run_node
 from landair_sim import qos, topics
 from landair_sim.conversions import time_msg, time_of
 from landair_sim.params_ros import ConfigError, Param, declare
+from landair_sim.stack_node import StackNode
 
 NODE_PARAMS = (
     Param('servo_feedback_source', 'plant_state',
@@ -97,7 +97,7 @@ class NodeConfig:
     diagnostics_period: float
 
 
-class FsmNode(Node):
+class FsmNode(StackNode):
 
     def __init__(self, **kwargs):
         super().__init__('fsm', **kwargs)

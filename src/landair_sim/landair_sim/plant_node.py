@@ -27,7 +27,6 @@ from landair_msgs.msg import ActuatorCommand, PlantState, ServoCommand, ServoFee
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState
 
@@ -39,6 +38,7 @@ from landair_sim.node_main import run_node
 from landair_sim.params import ParameterError, load_plant_params
 from landair_sim.params_ros import ConfigError, Param, declare
 from landair_sim.plant import ActuatorInput, Disturbance, Plant
+from landair_sim.stack_node import StackNode
 from landair_sim.terrain import Terrain, TerrainParams
 
 ROUGHNESS = ('none', 'A', 'B', 'C', 'D', 'E', 'F', 'G', 'H')
@@ -125,7 +125,7 @@ class RejectionCounter:
         self.total += 1
 
 
-class PlantNode(Node):
+class PlantNode(StackNode):
 
     def __init__(self, **kwargs):
         super().__init__('plant', **kwargs)
@@ -167,11 +167,14 @@ class PlantNode(Node):
         self.pub_joints = self.create_publisher(JointState, topics.JOINT_STATES, qos.STATE)
         self.pub_servo = self.create_publisher(ServoFeedback, topics.SERVO_FEEDBACK, qos.STATE)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.EVENTS)
-        self.create_subscription(ActuatorCommand, topics.ACTUATOR_COMMAND, self.on_actuator,
-                                 qos.COMMAND)
-        self.create_subscription(ServoCommand, topics.SERVO_COMMAND, self.on_servo, qos.COMMAND)
-        self.create_subscription(WrenchStamped, topics.DISTURBANCE, self.on_disturbance,
-                                 qos.COMMAND)
+        # Command inputs: where a user's own controller plugs in, a QoS mismatch is warned about
+        # (StackNode creates everything else without event handlers).
+        for msg_type, topic, callback in (
+                (ActuatorCommand, topics.ACTUATOR_COMMAND, self.on_actuator),
+                (ServoCommand, topics.SERVO_COMMAND, self.on_servo),
+                (WrenchStamped, topics.DISTURBANCE, self.on_disturbance)):
+            self.create_subscription(msg_type, topic, callback, qos.COMMAND,
+                                     event_callbacks=self.incompatible_qos_warning(topic))
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if cfg.stepping == 'lockstep':
             self.create_timer(cfg.resend_period, self.resend, clock=steady)

@@ -17,7 +17,6 @@ import math
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Point
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
@@ -28,6 +27,7 @@ from landair_sim import markers, qos, topics
 from landair_sim.conversions import WORLD_FRAME
 from landair_sim.params import ParameterError, load_plant_params
 from landair_sim.params_ros import ConfigError, Param, declare
+from landair_sim.stack_node import StackNode
 from landair_sim.terrain import ISO_CLASSES, Terrain, TerrainParams
 
 NODE_NAME = 'viz'
@@ -103,7 +103,7 @@ def marker_msg(spec, stamp, frame_id=WORLD_FRAME):
     return m
 
 
-class VizNode(Node):
+class VizNode(StackNode):
     """Subscribes to PlantState, publishes MarkerArray (see the module docstring)."""
 
     def __init__(self, **kwargs):

@@ -1,0 +1,43 @@
+"""``StackNode``: the rclpy Node the landair stack's nodes derive from (a ROS adapter, not core).
+
+It differs from ``rclpy.node.Node`` in one default: publishers and subscriptions are created
+without rclpy's default QoS event handlers unless the caller passes ``event_callbacks``. rclpy
+gives every publisher and subscription two of them (a logged warning on incompatible QoS and on
+an incompatible type); each is a waitable the executor adds to its wait set and checks on every
+wake-up, several wake-ups per lockstep step, so in the full lockstep stack they cost about a
+fifth of the CPU per control step (bench/README.md, same-session A/B). The default covers the
+subscriptions rclpy creates itself, such as the sim-time ``/clock`` subscription of the node's
+TimeSource.
+
+Where a publisher from outside the stack plugs in (the plant's command inputs), the node asks
+for ``incompatible_qos_warning``: the same warning as rclpy's default, with one handler.
+"""
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+from rclpy.node import Node
+from rclpy.qos import qos_policy_name_from_kind
+
+QUIET_PUBLISHER = PublisherEventCallbacks(use_default_callbacks=False)
+QUIET_SUBSCRIPTION = SubscriptionEventCallbacks(use_default_callbacks=False)
+
+
+class StackNode(Node):
+    """rclpy Node whose publishers and subscriptions have no event handlers by default."""
+
+    def create_publisher(self, *args, event_callbacks=None, **kwargs):
+        return super().create_publisher(*args, event_callbacks=event_callbacks or
+                                        QUIET_PUBLISHER, **kwargs)
+
+    def create_subscription(self, *args, event_callbacks=None, **kwargs):
+        return super().create_subscription(*args, event_callbacks=event_callbacks or
+                                           QUIET_SUBSCRIPTION, **kwargs)
+
+    def incompatible_qos_warning(self, topic):
+        """SubscriptionEventCallbacks with only rclpy's incompatible-QoS warning for ``topic``."""
+        logger = self.get_logger()
+
+        def warn(event):
+            policy = qos_policy_name_from_kind(event.last_policy_kind)
+            logger.warning(f"New publisher discovered on topic '{topic}', offering incompatible "
+                           f'QoS. No messages will be received from it. Last incompatible '
+                           f'policy: {policy}')
+        return SubscriptionEventCallbacks(incompatible_qos=warn, use_default_callbacks=False)
