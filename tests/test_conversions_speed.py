@@ -1,5 +1,5 @@
 """landair_sim.conversions builds its messages without the generated __init__ (see the comment
-above conversions._new): the result must be the message the constructors and setters build.
+above conversions.new_message): the result must be the message the constructors and setters build.
 
 The reference functions below are the constructor-based implementation the fast one replaced,
 kept verbatim. For outputs of a real plant run and for random outputs (same field types and
@@ -324,7 +324,7 @@ def test_slot_layout(cls):
     classes' layout. A message with a new field fails here (and, unset, in the serializer)."""
     fields = list(cls.get_fields_and_field_types())
     assert list(cls.__slots__) == ['_' + f for f in fields] + ['_check_fields']
-    assert conv._new(cls)._check_fields == cls()._check_fields
+    assert conv.new_message(cls)._check_fields == cls()._check_fields
 
 
 def test_time_and_clock_match_constructors():

@@ -8,37 +8,18 @@ import math
 import numpy as np
 from geometry_msgs.msg import Point, Vector3
 from landair_msgs.msg import ActuatorCommand, JerkSegment, PlannerStatus, Trajectory
-from std_msgs.msg import Header
 
 from landair_control.controller import Setpoint, StateView, TrajectoryRef
 from landair_control.segments import JerkSegments
-from landair_sim.conversions import time_msg, time_of
+from landair_sim.conversions import header_msg, new_message, time_msg, time_of
 
-# The per-step messages (ActuatorCommand, PlannerStatus) are built without the rosidl-generated
-# __init__, whose eager defaults (Header, Time, numpy zeros) and setters cost more than filling
-# the message, as in landair_sim.conversions: _new, then every field's slot ('_' + field name)
-# written with exactly what the generated setter stores (the value itself for numbers, strings
-# and nested messages, a new numpy float64 array for double[N]). Every slot must be written. The
-# setters' type checks (ROS_PYTHON_CHECK_FIELDS=1 only) are skipped; the values have those types
-# by construction. test/test_conversions_fast_messages.py checks the slot layout and compares the
-# messages field by field and type by type with constructor-built ones.
-_CHECK_FIELDS = ActuatorCommand()._check_fields   # what __init__ sets
+# The per-step messages (ActuatorCommand, PlannerStatus) are built as landair_sim.conversions
+# builds the plant's messages: new_message (no generated __init__, whose eager defaults cost more
+# than filling the message), then every field's slot written with exactly what the generated
+# setter stores (the value itself for numbers, strings and nested messages, a new numpy float64
+# array for double[N]). test/test_conversions_fast_messages.py checks the slot layout and
+# compares the messages field by field and type by type with constructor-built ones.
 _F64 = np.float64
-
-
-def _new(cls):
-    """An instance of message class ``cls`` without running __init__: no field is set yet."""
-    msg = cls.__new__(cls)
-    msg._check_fields = _CHECK_FIELDS
-    return msg
-
-
-def _header(stamp):
-    """std_msgs/Header with ``stamp`` and an empty frame_id (the default)."""
-    msg = _new(Header)
-    msg._stamp = stamp
-    msg._frame_id = ''
-    return msg
 
 
 def _xyz(v):
@@ -148,8 +129,8 @@ class TrajectoryRefCache:
 
 
 def planner_status_msg(step, stamp, revision, planning, reason):
-    msg = _new(PlannerStatus)
-    msg._header = _header(stamp)
+    msg = new_message(PlannerStatus)
+    msg._header = header_msg(stamp)
     msg._step = int(step)
     msg._revision = int(revision)
     msg._planning = bool(planning)
@@ -159,8 +140,8 @@ def planner_status_msg(step, stamp, revision, planning, reason):
 
 def actuator_msg(command, step, stamp):
     """landair_sim.plant.ActuatorInput -> landair_msgs/ActuatorCommand for step k."""
-    msg = _new(ActuatorCommand)
-    msg._header = _header(stamp)
+    msg = new_message(ActuatorCommand)
+    msg._header = header_msg(stamp)
     msg._step = int(step)
     msg._rotor_speed = np.array([float(w) for w in command.rotor_speed], _F64)
     msg._drive_mode = int(command.drive_mode)

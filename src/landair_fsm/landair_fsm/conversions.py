@@ -5,40 +5,20 @@ from geometry_msgs.msg import Point
 from landair_msgs.action import Mission
 from landair_msgs.msg import Mode as ModeMsg
 from landair_msgs.msg import ServoCommand
-from std_msgs.msg import Header
 
 from landair_fsm.goals import Goal
 from landair_fsm.machine import TickInput
 from landair_fsm.sequencer import ServoSample
-from landair_sim.conversions import time_of
+from landair_sim.conversions import header_msg, new_message, time_of
 
-# Building the Mode and ServoCommand messages fast (one of each per control step), as
-# landair_sim.conversions builds the plant's. The rosidl-generated __init__ constructs a default
-# for every field (Header, Time, Point, numpy zeros) and runs every setter, ~4.5 us per message,
-# all of which mode_msg and servo_msg then overwrite. So they skip __init__ (_new) and write each
-# field's slot ('_' + field name, the generated classes' __slots__) with exactly what the
-# generated setter stores: the value itself for numbers, strings, nested messages and bool[N]
-# lists, a new numpy float64 array for double[N]. Every slot must be written (the serializer
-# raises on an unset one). The setters' type checks (ROS_PYTHON_CHECK_FIELDS=1 only) are skipped;
-# the values have those types by construction. test/test_speed_equivalence.py checks the slot
-# layout and compares every message, field by field and type by type, with one built through
-# the constructor and setters.
-_CHECK_FIELDS = ModeMsg()._check_fields     # what __init__ sets: ROS_PYTHON_CHECK_FIELDS == '1'
+# Mode and ServoCommand (one of each per control step) are built as landair_sim.conversions
+# builds the plant's messages: new_message (no generated __init__, whose eager defaults cost more
+# than filling the message), then every field's slot written with exactly what the generated
+# setter stores: the value itself for numbers, strings, nested messages and bool[N] lists, a new
+# numpy float64 array for double[N]. test/test_speed_equivalence.py checks the slot layout and
+# compares every message, field by field and type by type, with one built through the
+# constructor and setters.
 _F64 = np.float64
-
-
-def _new(cls):
-    """An instance of message class ``cls`` without running __init__: no field is set yet."""
-    msg = cls.__new__(cls)
-    msg._check_fields = _CHECK_FIELDS
-    return msg
-
-
-def _header(stamp, frame_id):
-    msg = _new(Header)
-    msg._stamp = stamp
-    msg._frame_id = frame_id
-    return msg
 
 
 def sample_from_plant_state(msg, engaged_threshold, retracted_threshold):
@@ -76,10 +56,10 @@ def mode_msg(out, step, stamp):
     """TickOutput -> landair_msgs/Mode for step ``step`` (stamp: builtin_interfaces/Time)."""
     sp = out.setpoint
     position = sp.position
-    target = _new(Point)
+    target = new_message(Point)
     target._x, target._y, target._z = position[0], position[1], position[2]
-    msg = _new(ModeMsg)
-    msg._header = _header(stamp, 'odom')
+    msg = new_message(ModeMsg)
+    msg._header = header_msg(stamp, 'odom')
     msg._step = step
     msg._mode = int(out.mode)
     msg._name = out.mode.name
@@ -100,8 +80,8 @@ def mode_msg(out, step, stamp):
 
 def servo_msg(out, step, stamp):
     """TickOutput -> landair_msgs/ServoCommand for step ``step`` (header frame_id empty)."""
-    msg = _new(ServoCommand)
-    msg._header = _header(stamp, '')
+    msg = new_message(ServoCommand)
+    msg._header = header_msg(stamp, '')
     msg._step = step
     msg._fold_target = np.array([float(a) for a in out.fold_target], _F64)
     msg._lock_engage = [bool(b) for b in out.lock_engage]

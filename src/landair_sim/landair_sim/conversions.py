@@ -29,22 +29,24 @@ BODY_FRAME = 'base_link'
 # Building messages fast. The rosidl-generated __init__ of a message constructs a default for
 # every field (nested messages, numpy zeros) and runs every property setter, all of which the
 # functions here would then overwrite: ~23 us for an empty PlantState, more than filling it.
-# So the messages built here skip __init__ (_new) and write each field's slot ('_' + field name,
-# the generated classes' __slots__) directly, with exactly the Python type the generated setter
-# would store: float for double, int for integers, str, a numpy float64 array (an own copy) for
-# double[N], array.array('d') for sequence<double>, lists of bool for bool[N], a message of the
-# field's class for nested messages. Every slot must be written (an unset one makes the
-# serializer raise). With ROS_PYTHON_CHECK_FIELDS=1 the setters' checks are skipped, which is
-# harmless: the values are of those types by construction. tests/test_conversions_speed.py
-# guards the layout assumption (__slots__ = fields + _check_fields) and checks, for real and
-# random plant outputs, that every message serializes to the same bytes as one built with the
-# constructors and setters.
+# So the messages built here skip __init__ (new_message) and write each field's slot ('_' +
+# field name, the generated classes' __slots__) directly, with exactly the Python type the
+# generated setter would store: float for double, int for integers, str, a numpy float64 array
+# (an own copy) for double[N], array.array('d') for sequence<double>, lists of bool for bool[N],
+# a message of the field's class for nested messages. Every slot must be written (an unset one
+# makes the serializer raise). With ROS_PYTHON_CHECK_FIELDS=1 the setters' checks are skipped,
+# which is harmless: the values are of those types by construction.
+# tests/test_conversions_speed.py guards the layout assumption (__slots__ = fields +
+# _check_fields) and checks, for real and random plant outputs, that every message is the one
+# built with the constructors and setters (serialized bytes outside the CDR padding, and field
+# by field).
 _CHECK_FIELDS = Time()._check_fields    # what __init__ sets: ROS_PYTHON_CHECK_FIELDS == '1'
 _F64 = np.float64
 
 
-def _new(cls):
-    """An instance of message class cls without running __init__: no field is set yet."""
+def new_message(cls):
+    """An instance of message class cls without running __init__: no field is set yet (the
+    caller writes every slot; see above). Also used by landair_fsm and landair_control."""
     msg = cls.__new__(cls)
     msg._check_fields = _CHECK_FIELDS
     return msg
@@ -52,34 +54,35 @@ def _new(cls):
 
 def _vec(v, cls=Vector3):
     """(3,) float array -> Vector3 or Point."""
-    msg = _new(cls)
+    msg = new_message(cls)
     msg._x, msg._y, msg._z = v.tolist()
     return msg
 
 
 def _quat(q):
     """(4,) float array xyzw -> Quaternion."""
-    msg = _new(Quaternion)
+    msg = new_message(Quaternion)
     msg._x, msg._y, msg._z, msg._w = q.tolist()
     return msg
 
 
-def _header(stamp, frame_id):
-    msg = _new(Header)
+def header_msg(stamp, frame_id=''):
+    """std_msgs/Header built as new_message builds (stamp: a builtin_interfaces/Time)."""
+    msg = new_message(Header)
     msg._stamp = stamp
     msg._frame_id = frame_id
     return msg
 
 
 def _pose(out):
-    msg = _new(Pose)
+    msg = new_message(Pose)
     msg._position = _vec(out.position, Point)
     msg._orientation = _quat(out.quaternion)
     return msg
 
 
 def _twist(out):
-    msg = _new(Twist)
+    msg = new_message(Twist)
     msg._linear = _vec(out.velocity_body)
     msg._angular = _vec(out.angular_velocity_body)
     return msg
@@ -88,7 +91,7 @@ def _twist(out):
 def time_msg(t):
     """Simulation time in seconds -> builtin_interfaces/Time (exact for integer nanoseconds)."""
     sec, nanosec = divmod(int(round(t * 1e9)), 1_000_000_000)
-    msg = _new(Time)
+    msg = new_message(Time)
     msg._sec = sec
     msg._nanosec = nanosec
     return msg
@@ -101,15 +104,15 @@ def time_of(stamp):
 
 def clock_msg(t):
     """Simulation time in seconds -> rosgraph_msgs/Clock."""
-    msg = _new(Clock)
+    msg = new_message(Clock)
     msg._clock = time_msg(t)
     return msg
 
 
 def plant_state_msg(out, stamp=None):
     """PlantOutput -> landair_msgs/PlantState (the arrays are copied, the stamp is not)."""
-    msg = _new(PlantState)
-    msg._header = _header(stamp or time_msg(out.t), WORLD_FRAME)
+    msg = new_message(PlantState)
+    msg._header = header_msg(stamp or time_msg(out.t), WORLD_FRAME)
     msg._step = int(out.step)
     msg._pose = _pose(out)
     msg._twist = _twist(out)
@@ -145,13 +148,13 @@ def plant_state_msg(out, stamp=None):
 def odometry_msg(out, stamp=None):
     """PlantOutput -> nav_msgs/Odometry: pose in odom, twist in base_link (as the msg defines);
     covariances unknown = 0."""
-    msg = _new(Odometry)
-    msg._header = _header(stamp or time_msg(out.t), WORLD_FRAME)
+    msg = new_message(Odometry)
+    msg._header = header_msg(stamp or time_msg(out.t), WORLD_FRAME)
     msg._child_frame_id = BODY_FRAME
-    pose = msg._pose = _new(PoseWithCovariance)
+    pose = msg._pose = new_message(PoseWithCovariance)
     pose._pose = _pose(out)
     pose._covariance = np.zeros(36, _F64)
-    twist = msg._twist = _new(TwistWithCovariance)
+    twist = msg._twist = new_message(TwistWithCovariance)
     twist._twist = _twist(out)
     twist._covariance = np.zeros(36, _F64)
     return msg
@@ -159,8 +162,8 @@ def odometry_msg(out, stamp=None):
 
 def imu_msg(out, stamp=None):
     """PlantOutput -> sensor_msgs/Imu (ideal sensor at the CoM; covariances unknown = 0)."""
-    msg = _new(Imu)
-    msg._header = _header(stamp or time_msg(out.t), BODY_FRAME)
+    msg = new_message(Imu)
+    msg._header = header_msg(stamp or time_msg(out.t), BODY_FRAME)
     msg._orientation = _quat(out.quaternion)
     msg._orientation_covariance = np.zeros(9, _F64)
     msg._angular_velocity = _vec(out.angular_velocity_body)
@@ -180,8 +183,8 @@ def joint_state_msg(out, stamp=None):
     wheel spin angles are not integrated by the plant, so wheels report velocity only
     (position 0) and steering joints report their Ackermann angles.
     """
-    msg = _new(JointState)
-    msg._header = _header(stamp or time_msg(out.t), '')
+    msg = new_message(JointState)
+    msg._header = header_msg(stamp or time_msg(out.t), '')
     msg._name = list(JOINT_NAMES)
     msg._position = array('d', out.arm_fold_angle.tolist() + out.lock_pin.tolist() + _ZEROS4
                           + out.front_wheel_steer.tolist())
@@ -193,8 +196,8 @@ def joint_state_msg(out, stamp=None):
 
 def servo_feedback_msg(out, stamp=None):
     """PlantOutput -> landair_msgs/ServoFeedback (fold servos and lock pins)."""
-    msg = _new(ServoFeedback)
-    msg._header = _header(stamp or time_msg(out.t), '')
+    msg = new_message(ServoFeedback)
+    msg._header = header_msg(stamp or time_msg(out.t), '')
     msg._fold_angle = np.array(out.arm_fold_angle, _F64)
     msg._fold_rate = np.array(out.arm_fold_rate, _F64)
     msg._fold_torque = np.array(out.arm_servo_torque, _F64)
