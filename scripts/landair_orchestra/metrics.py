@@ -170,7 +170,7 @@ def read_bag(path):
             for schema, channel, data in _messages(f, reader, summary, READ_TOPICS):
                 topic = channel.topic
                 if topic not in decoders:
-                    decoders[topic] = _decoder(path, topic, schema, channel)
+                    decoders[topic] = _decoder(topic, schema, channel)
                 raw[topic].append(decoders[topic].decode(data))
     except (MetricsError, CdrError) as exc:
         raise MetricsError(f'{path}: {exc}') from None
@@ -295,7 +295,7 @@ def _messages(f, reader, summary, topics):
                                'record')
 
 
-def _decoder(path, topic, schema, channel):
+def _decoder(topic, schema, channel):
     if channel.message_encoding != 'cdr' or schema is None or schema.encoding != 'ros2msg':
         raise MetricsError(f'{topic}: expected CDR messages with a ros2msg schema, got '
                            f'{channel.message_encoding!r} / '
