@@ -7,8 +7,8 @@ record, plant, fsm, planner, controller; 250 Hz control, 1 kHz physics), compose
 in one process), pure (the pure-core loop), control (planner replan and controller step
 latencies), recorder (recorder throughput), scaling (the stack with 1, 2 and 4 parallel runs and
 at 500 Hz / 1 kHz / 2 kHz physics), sweep (SPEC 5.1-5.2 disturbance sweep with the pure loop,
-2 workers) and sweep_workers (a 28-run subset of it with 1, 2 and 4 workers); these two are
-not in the default set: ``--only sweep sweep_workers``. Each benchmark runs as its own
+2 workers) and sweep_workers (a 28-run subset of it with 1, 2 and 4 workers; not in the
+default set: ``--only sweep_workers``). Each benchmark runs as its own
 subprocess (its own leased ROS domain, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST), writing JSON to
 a temporary file, with a wall-clock bound after which it is stopped by PID. Every figure is
 stored with the machine it ran on (platform, cores, load average before and after).
@@ -28,8 +28,8 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 SCRIPTS = os.path.join(ROOT, 'scripts')
 DEFAULT = ('plant_core', 'plant_node', 'stack', 'compose', 'pure', 'control', 'recorder',
-           'scaling')
-ALL = DEFAULT + ('sweep', 'sweep_workers')
+           'scaling', 'sweep')
+ALL = DEFAULT + ('sweep_workers',)
 
 
 def machine():
