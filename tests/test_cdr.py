@@ -158,6 +158,9 @@ def test_big_endian_and_alignment_after_a_string():
 def test_bad_definitions_and_data_are_named_errors():
     with pytest.raises(CdrError, match='wstring'):
         MessageDecoder('wstring w\n', 'pkg/msg/W')
+    looped = 'pkg/Loop a\n' + '=' * 80 + '\nMSG: pkg/Loop\npkg/Loop b\n'
+    with pytest.raises(CdrError, match='nest deeper than 50'):
+        MessageDecoder(looped, 'pkg/msg/Loop')
     with pytest.raises(CdrError, match='no definition of other/Thing'):
         MessageDecoder('other/Thing t\n', 'pkg/msg/T')
     decoder = MessageDecoder('float64[3] x\nstring s\n', 'pkg/msg/T')

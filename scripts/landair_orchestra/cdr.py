@@ -144,7 +144,7 @@ class MessageDecoder:
         self._ops = []        # ('seg', _Segment) | ('str',) | ('seq', kind, arg)
         self._names = {}
         self._width = 0
-        self._compile(self.type_name, '')
+        self._compile(self.type_name, '', _depth)
         del self._sections
 
     # -- compile -----------------------------------------------------------------------------
@@ -168,7 +168,9 @@ class MessageDecoder:
             items.append((code, size, count))
         self._width += count
 
-    def _compile(self, type_name, prefix):
+    def _compile(self, type_name, prefix, depth):
+        if depth > 50:
+            raise CdrError(f'{self.type_name}: definitions nest deeper than 50 levels')
         fields = _fields(self._sections[type_name])
         if not fields:       # an empty struct is serialized as one uint8 (rosidl's rule)
             self._fixed('B', 1, 1)
@@ -200,7 +202,7 @@ class MessageDecoder:
                 for i in range(count or 1):
                     sub_prefix = f'{path}[{i}].' if count else path + '.'
                     sub_start = self._width
-                    self._compile(sub_name, sub_prefix)
+                    self._compile(sub_name, sub_prefix, depth + 1)
                     if count:
                         self._names[f'{path}[{i}]'] = slice(sub_start, self._width)
             self._names[path] = slice(start, self._width)

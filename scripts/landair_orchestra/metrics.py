@@ -1,7 +1,7 @@
 """Metrics of a run, recomputed from its MCAP recording alone. Pure: no rclpy, no landair code.
 
 The reader is independent of the stack: ``mcap`` reads the file and landair_orchestra.cdr (a
-self-contained XCDR1 decoder, numpy and the standard library only) decodes every message from
+self-contained XCDR1 decoder, the standard library only) decodes every message from
 the ``ros2msg`` definitions stored in the file itself, so anyone with ``mcap`` and these two
 modules can recompute these numbers from a bag. (mcap_ros2's DecoderFactory gives the same
 values, tests/test_cdr.py checks it on every message of a run's bag, at about 5x the cost.)
