@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 from builtin_interfaces.msg import Time
 from landair_msgs.msg import ActuatorCommand, PlannerStatus
-from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import Header
 
 from landair_control import conversions
 from landair_sim.plant import DRIVE_TORQUE, DRIVE_WHEEL_SPEED, ActuatorInput
+from landair_sim.test_fixtures import assert_same_message
 
 
 def ref_actuator_msg(command, step, stamp):
@@ -36,28 +36,6 @@ def ref_planner_status_msg(step, stamp, revision, planning, reason):
     return msg
 
 
-def message_key(msg):
-    """Every field, recursively, as (name, type, exact value); raises for an unwritten slot."""
-    if hasattr(msg, 'get_fields_and_field_types'):
-        return (type(msg).__name__,) + tuple(
-            (name, message_key(getattr(msg, '_' + name)))
-            for name in msg.get_fields_and_field_types())
-    if isinstance(msg, np.ndarray):
-        return ('ndarray', msg.dtype.str, msg.shape, msg.tobytes())
-    if isinstance(msg, (list, tuple)):
-        return (type(msg).__name__,) + tuple(message_key(v) for v in msg)
-    return (type(msg).__name__, repr(msg))
-
-
-def assert_same(fast, ref):
-    assert fast == ref
-    assert message_key(fast) == message_key(ref)
-    assert fast._check_fields == ref._check_fields
-    data = serialize_message(fast)   # CDR padding bytes are not initialized: compare read-back
-    assert len(data) == len(serialize_message(ref))
-    assert deserialize_message(data, type(ref)) == ref
-
-
 @pytest.mark.parametrize('cls', [ActuatorCommand, PlannerStatus, Header])
 def test_slot_layout_the_fast_builders_assume(cls):
     assert set(cls.__slots__) == {'_' + f for f in cls.get_fields_and_field_types()} | {
@@ -74,8 +52,8 @@ def test_actuator_messages_equal_the_constructor_built_ones():
             drive_torque=float(rng.normal()), wheel_speed=np.float64(rng.normal()),
             steering_angle=(0.0, -0.0, 0.3)[k % 3], brake=(0, 1.0)[k % 2])
         stamp = Time(sec=k, nanosec=4_000_000 * (k % 250))
-        assert_same(conversions.actuator_msg(command, k, stamp),
-                    ref_actuator_msg(command, k, stamp))
+        assert_same_message(conversions.actuator_msg(command, k, stamp),
+                            ref_actuator_msg(command, k, stamp))
 
 
 def test_planner_status_messages_equal_the_constructor_built_ones():
@@ -83,6 +61,7 @@ def test_planner_status_messages_equal_the_constructor_built_ones():
             [(0, False, 'not planning in HOVERING'), (3, True, 'trajectory in force'),
              (np.int64(2), np.bool_(True), ''), (0, 0, 'no feasible trajectory')]):
         stamp = Time(sec=k, nanosec=12)
-        assert_same(conversions.planner_status_msg(np.uint64(k), stamp, revision, planning,
-                                                   reason),
-                    ref_planner_status_msg(np.uint64(k), stamp, revision, planning, reason))
+        step = np.uint64(k)
+        assert_same_message(
+            conversions.planner_status_msg(step, stamp, revision, planning, reason),
+            ref_planner_status_msg(step, stamp, revision, planning, reason))

@@ -284,20 +284,6 @@ def ref_servo_msg(out, step, stamp):
     return msg
 
 
-def message_key(msg):
-    """Every field of a message, recursively, as (name, type, exact value): numpy arrays by
-    dtype, shape and bytes, floats by repr (bit-exact). Raises if a slot was never written."""
-    if hasattr(msg, 'get_fields_and_field_types'):
-        return (type(msg).__name__,) + tuple(
-            (name, message_key(getattr(msg, '_' + name)))
-            for name in msg.get_fields_and_field_types())
-    if isinstance(msg, np.ndarray):
-        return ('ndarray', msg.dtype.str, msg.shape, msg.tobytes())
-    if isinstance(msg, (list, tuple)):
-        return (type(msg).__name__,) + tuple(message_key(v) for v in msg)
-    return (type(msg).__name__, repr(msg))
-
-
 def test_message_classes_have_the_slot_layout_the_fast_builders_assume():
     conversions = pytest.importorskip('landair_fsm.conversions')
     from geometry_msgs.msg import Point
@@ -310,16 +296,11 @@ def test_message_classes_have_the_slot_layout_the_fast_builders_assume():
 def test_mode_and_servo_messages_of_a_whole_mission_are_unchanged(production):
     conversions = pytest.importorskip('landair_fsm.conversions')
     from builtin_interfaces.msg import Time
-    from rclpy.serialization import deserialize_message, serialize_message
+
+    from landair_sim.test_fixtures import assert_same_message
     for k, out in enumerate(production):
         stamp = Time(sec=k // 100, nanosec=(k % 100) * 10_000_000)
         for fast_fn, ref_fn in ((conversions.mode_msg, ref_mode_msg),
                                 (conversions.servo_msg, ref_servo_msg)):
-            fast, ref = fast_fn(out, k, stamp), ref_fn(out, k, stamp)
-            assert fast == ref
-            assert message_key(fast) == message_key(ref)
-            assert fast._check_fields == ref._check_fields
-            if k % 97 == 0:   # serializes, and reads back equal (CDR padding bytes are not
-                data = serialize_message(fast)   # initialized, so bytes are not compared)
-                assert len(data) == len(serialize_message(ref))
-                assert deserialize_message(data, type(ref)) == ref
+            assert_same_message(fast_fn(out, k, stamp), ref_fn(out, k, stamp),
+                                serialize=k % 97 == 0)
