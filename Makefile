@@ -16,7 +16,7 @@ setup:
 	@bash scripts/setup_env.sh
 
 run: setup
-	@$(ENV) python scripts/run.py $(RUN_ARGS)
+	@$(ENV) python -m landair_bringup.run $(RUN_ARGS)
 
 test: setup
 	@$(ENV) python -m pytest $(PYTEST_ARGS)
@@ -28,7 +28,7 @@ bench: setup
 	@$(ENV) python bench/run_all.py $(BENCH_ARGS)
 
 experiments: setup
-	@$(ENV) python scripts/experiments.py $(EXPERIMENT_ARGS)
+	@$(ENV) python -m landair_bringup.experiments $(EXPERIMENT_ARGS)
 
 # Re-pin requirements.lock from requirements.in in a throw-away venv (needs the registries).
 lock:

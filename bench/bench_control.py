@@ -21,12 +21,13 @@ import time
 
 import numpy as np
 
-from landair_control.closed_loop import LandingScenario, make_plant, planner_config_for
+from landair_bringup.closed_loop import LandingScenario, make_plant
+from landair_control.planner import planner_config_for
 from landair_control.controller import Controller, ControllerConfig, Setpoint, TrajectoryRef
 from landair_control.planner import JltPlanner, KinematicState
-from landair_fsm.modes import Mode
-from landair_sim.params import load_plant_params
-from landair_sim.plant import Disturbance, ServoInput
+from landair_model.modes import Mode
+from landair_model.params import load_plant_params
+from landair_model.commands import Disturbance, ServoInput
 
 TARGET_REPLAN_S = 1e-3
 TARGET_STEP_S = 100e-6
@@ -59,7 +60,7 @@ def bench_replan(params, repeat):
 
 def recorded_inputs(params, kind, slope):
     """(now, dt, state, mode, setpoint, trajectory) of every step of a closed-loop landing."""
-    from landair_control.closed_loop import run_landing  # noqa: F401 (same scenario logic)
+    from landair_bringup.closed_loop import run_landing  # noqa: F401 (same scenario logic)
     scenario = LandingScenario(kind=kind, slope_deg=slope)
     controller = Controller(ControllerConfig(kind=kind), params)
     plant, terrain = make_plant(params, scenario)

@@ -4,12 +4,12 @@
   RecordNode) in this process on one SingleThreadedExecutor, lockstep over intra-process DDS,
   recorder on, the same idle STATIC case as bench/stack.py; the factor is simulated time over
   wall time of a steady window (after ``--warmup`` steps), read from the plant node itself.
-- ``pure``: landair_orchestra's pure-core loop (no ROS while simulating) on a real landing run
+- ``pure``: landair_bringup's pure-core loop (no ROS while simulating) on a real landing run
   (scenario slope_landing_10, fusion, seed 0, records not kept): simulated over wall seconds of
-  the whole run. Needs scripts/ on PYTHONPATH (bench/run_all.py passes it).
+  the whole run. Needs the built workspace (source scripts/env.sh).
 
     python bench/bench_modes.py compose [--seconds 10] [--json PATH]
-    PYTHONPATH=scripts python bench/bench_modes.py pure [--scenario slope_landing_10] [--json PATH]
+    python bench/bench_modes.py pure [--scenario slope_landing_10] [--json PATH]
 """
 import argparse
 import json
@@ -18,7 +18,7 @@ import sys
 import tempfile
 import time
 
-from landair_sim.testing import DomainLease
+from landair_common.testing import DomainLease
 
 
 def compose(sim_seconds, physics_hz=1000.0, control_hz=250.0, warmup=100, wall_timeout=None):
@@ -81,8 +81,8 @@ def compose(sim_seconds, physics_hz=1000.0, control_hz=250.0, warmup=100, wall_t
 
 
 def pure(scenario='slope_landing_10', controller='fusion', seed=0):
-    from landair_orchestra.pure_loop import run_pure
-    from landair_orchestra.scenario import find_scenario
+    from landair_bringup.pure_loop import run_pure
+    from landair_bringup.scenario import find_scenario
     run = find_scenario(scenario).runs(controllers=[controller], seeds=[seed])[0]
     result = run_pure(run, say=lambda _text: None, keep_records=False)
     return {'rtf': result.sim_time_s / result.wall_time_s, 'sim_seconds': result.sim_time_s,

@@ -19,11 +19,11 @@ import platform
 import statistics
 import time
 
-from landair_sim import geometry
-from landair_sim.params import PlantParams
+from landair_model import geometry
+from landair_model.params import PlantParams
 from landair_sim.plant import (DRIVE_WHEEL_SPEED, ActuatorInput, Disturbance, Plant,
                                ServoInput)
-from landair_sim.terrain import Terrain, TerrainParams
+from landair_model.terrain import Terrain, TerrainParams
 
 
 def case_setup(name, params):

@@ -23,10 +23,10 @@ from landair_msgs.msg import ActuatorCommand, PlantState, ServoCommand
 from rclpy.executors import SingleThreadedExecutor
 from rosgraph_msgs.msg import Clock
 
-from landair_sim import qos, topics
-from landair_sim.conversions import time_of
-from landair_sim.process import ManagedProcess, executable_path
-from landair_sim.testing import DomainLease
+from landair_common import qos, topics
+from landair_common.messages import time_of
+from landair_common.process import ManagedProcess, executable_path
+from landair_common.testing import DomainLease
 
 
 def measure(mode, seconds, lease, logdir):

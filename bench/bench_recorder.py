@@ -23,8 +23,8 @@ import sys
 import tempfile
 import time
 
-from landair_sim.process import ManagedProcess, executable_path, wait_until
-from landair_sim.testing import DomainLease
+from landair_common.process import ManagedProcess, executable_path, wait_until
+from landair_common.testing import DomainLease
 
 MAX_LEVELS = 12
 MAX_SECONDS = 10.0
@@ -39,7 +39,7 @@ def stack_mix():
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import Imu, JointState
 
-    from landair_sim import qos, topics
+    from landair_common import qos, topics
     js = JointState(name=[f'arm_{c}_fold' for c in ('fl', 'fr', 'rl', 'rr')]
                     + [f'arm_{c}_lock' for c in ('fl', 'fr', 'rl', 'rr')]
                     + [f'wheel_{c}' for c in ('fl', 'fr', 'rl', 'rr')]
@@ -225,7 +225,7 @@ def main(argv=None):
     parser.add_argument('--json', metavar='PATH')
     parser.add_argument('--publisher-depth', type=int, metavar='N',
                         help='override the history depth of the QoS roles (default: the '
-                        "stack's, landair_sim.qos)")
+                        "stack's, landair_common.qos)")
     opts = parser.parse_args(argv)
     if len(opts.rates) > MAX_LEVELS or not (0 < opts.seconds <= MAX_SECONDS):
         parser.error(f'at most {MAX_LEVELS} rates and 0 < seconds <= {MAX_SECONDS:g}')

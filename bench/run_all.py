@@ -22,11 +22,10 @@ import sys
 import tempfile
 import time
 
-from landair_sim.process import ManagedProcess
+from landair_common.process import ManagedProcess
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
-SCRIPTS = os.path.join(ROOT, 'scripts')
 DEFAULT = ('plant_core', 'plant_node', 'stack', 'compose', 'pure', 'control', 'recorder',
            'scaling', 'sweep')
 ALL = DEFAULT + ('sweep_workers',)
@@ -75,12 +74,6 @@ def py(script, *args):
     return [sys.executable, os.path.join(HERE, script), *map(str, args)]
 
 
-def with_scripts_env():
-    env = dict(os.environ)
-    env['PYTHONPATH'] = os.pathsep.join(p for p in (SCRIPTS, env.get('PYTHONPATH')) if p)
-    return env
-
-
 def bench_scaling(quick, workdir):
     """The stack at 1, 2, 4 parallel runs (1 kHz) and at 500 Hz / 2 kHz physics (1 run)."""
     sim = 4.0 if quick else 10.0
@@ -122,11 +115,11 @@ def bench_scaling(quick, workdir):
 
 
 def run_sweep(args, workers, workdir, label):
-    """scripts/experiments.py --pure with ``workers`` workers; its wall time and run count."""
-    argv = [sys.executable, os.path.join(SCRIPTS, 'experiments.py'), '--pure', '--workers',
+    """landair_bringup.experiments --pure with ``workers`` workers; its wall time and run count."""
+    argv = [sys.executable, '-m', 'landair_bringup.experiments', '--pure', '--workers',
             str(workers), *args, '--out', os.path.join(ROOT, 'runs')]
     t0 = time.monotonic()
-    proc = ManagedProcess(label, argv, env=with_scripts_env(),
+    proc = ManagedProcess(label, argv, env=dict(os.environ),
                           log_path=os.path.join(workdir, f'{label}.log'), cwd=ROOT).start()
     try:
         proc.proc.wait(1800)
@@ -158,7 +151,7 @@ def run_one(name, quick, workdir):
                         200 if quick else 400, workdir)
     if name == 'pure':
         return run_json(name, py('bench_modes.py', 'pure'), 300, workdir,
-                        env=with_scripts_env())
+                        env=dict(os.environ))
     if name == 'control':
         return run_json(name, py('bench_control.py', '--json', '--repeat',
                                  50 if quick else 300), 300, workdir, stdout_json=True)

@@ -1,6 +1,6 @@
 """A minimal, bounded launcher of the whole stack for benchmarks and profiling (not a test).
 
-Separate processes, each started and stopped by PID (landair_sim.process.ManagedProcess) in one
+Separate processes, each started and stopped by PID (landair_common.process.ManagedProcess) in one
 leased, loopback-only ROS domain: record (first, with a JSON stats file), then plant (lockstep,
 ``duration`` bounds the simulated time), fsm, planner and controller. The robot rests folded on
 flat ground in STATIC with no goal: every node runs its full lockstep cycle each control step
@@ -20,8 +20,8 @@ import sys
 import tempfile
 import time
 
-from landair_sim.process import ManagedProcess, executable_path
-from landair_sim.testing import DomainLease
+from landair_common.process import ManagedProcess, executable_path
+from landair_common.testing import DomainLease
 
 # name, package, executable, module
 NODES = (('record', 'landair_sim', 'record', 'landair_sim.record_node'),

@@ -1,4 +1,4 @@
-# Parameters of the coupled land-air plant (landair_sim.params.PlantParams).
+# Parameters of the coupled land-air plant (landair_model.params.PlantParams).
 # Identical to the built-in defaults (a test checks it). SI units; per-corner lists FL, FR, RL, RR.
 # "paper Table I" = number from the paper's Table I / text; "estimate" = our reasoned estimate.
 plant:

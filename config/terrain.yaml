@@ -1,6 +1,6 @@
 # Terrain of the plant: the plant node's terrain parameters, a --params-file for it
 #   install/landair_sim/lib/landair_sim/plant --ros-args --params-file config/terrain.yaml
-# and the defaults of landair_sim.terrain.TerrainParams (load_terrain_params reads this file;
+# and the defaults of landair_model.terrain.TerrainParams (load_terrain_params reads this file;
 # the roughness grid's resolution, size and band limit are TerrainParams fields only).
 plant:
   ros__parameters:

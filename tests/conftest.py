@@ -1,2 +1,4 @@
 """Private loopback-only ROS domain for every test process."""
-from landair_sim.test_fixtures import ros_domain  # noqa: F401
+from landair_common.testing import session_domain_fixture
+
+ros_domain = session_domain_fixture()

@@ -1,4 +1,4 @@
-"""landair_orchestra.cdr (the metrics reader's XCDR1 decoder) against two independent codecs:
+"""landair_bringup.cdr (the metrics reader's XCDR1 decoder) against two independent codecs:
 rclpy's serializer (messages of every recorded type, random contents) and mcap_ros2's
 DecoderFactory (every message of a pure run's bag), plus hand-built bytes for the big-endian
 case and the errors."""
@@ -9,13 +9,13 @@ import struct
 
 import pytest
 
-from landair_orchestra.cdr import CdrError, MessageDecoder
+from landair_bringup.cdr import CdrError, MessageDecoder
 
 pytest.importorskip('rclpy')
 
 from rclpy.serialization import serialize_message  # noqa: E402
 
-from landair_orchestra.orchestra import TOPIC_TYPES  # noqa: E402
+from landair_bringup.orchestra import TOPIC_TYPES  # noqa: E402
 from landair_sim.msgdefs import DefinitionSource, import_type  # noqa: E402
 
 INTS = {'int8': (-128, 127), 'uint8': (0, 255), 'int16': (-2**15, 2**15 - 1),
@@ -176,9 +176,9 @@ def test_every_message_of_a_pure_run_bag_decodes_as_mcap_ros2_decodes_it(tmp_pat
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
-    from landair_orchestra.execute import write_bag
-    from landair_orchestra.pure_loop import run_pure
-    from landair_orchestra.scenario import find_scenario
+    from landair_bringup.execute import write_bag
+    from landair_bringup.pure_loop import run_pure
+    from landair_bringup.scenario import find_scenario
 
     run = find_scenario('slope_landing_10').runs(controllers=['fusion'])[0]
     bag = write_bag(run_pure(run, say=lambda _: None), os.fspath(tmp_path / 'run.mcap'))

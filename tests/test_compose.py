@@ -1,8 +1,8 @@
 """The in-process composition backend (every node of the stack in one process, on one
 executor, each with its own parameter overrides) runs a landing to the same recorded result as
 the pure-core loop: the same metrics, read back from each run's own MCAP bag."""
-from landair_orchestra.execute import execute_run
-from landair_orchestra.scenario import find_scenario
+from landair_bringup.execute import execute_run
+from landair_bringup.scenario import find_scenario
 
 METRICS = ('success', 'landing_time_s', 'landing_offset_m', 'max_pitch_osc_deg', 'pitch_settle_s',
            'max_suspension_stroke_m', 'suspension_settle_s', 'touchdown_vz_mps',

@@ -62,7 +62,7 @@ def test_node_parameter_file_matches_the_nodes_table(name):
         doc = yaml.safe_load(f)
     assert list(doc) == [node], f'{name}: top-level key must be the node name {node!r}'
     values = _flat(doc[node]['ros__parameters'])
-    from landair_sim.params_ros import ROS_OWN
+    from landair_common.params_ros import ROS_OWN
     unknown = sorted(set(values) - set(table) - set(ROS_OWN))
     assert not unknown, f'{name}: not parameters of node {node!r}: {unknown}'
     for key, value in values.items():

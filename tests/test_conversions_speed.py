@@ -34,9 +34,10 @@ from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Header
 
 from landair_sim import conversions as conv
-from landair_sim.params import PlantParams
-from landair_sim.plant import ActuatorInput, Disturbance, Plant, PlantOutput, ServoInput
-from landair_sim.terrain import Terrain, TerrainParams
+from landair_model.params import PlantParams
+from landair_model.commands import ActuatorInput, Disturbance, ServoInput
+from landair_sim.plant import Plant, PlantOutput
+from landair_model.terrain import Terrain, TerrainParams
 
 BUILT = (PlantState, ServoFeedback, Odometry, Imu, JointState, Clock, Time, Header, Pose, Twist,
          Point, Vector3, Quaternion, PoseWithCovariance, TwistWithCovariance)
@@ -392,10 +393,10 @@ def test_write_bag_payloads_match_constructor_built_messages(tmp_path):
     nodes' order, the bytes of the messages built with the constructors."""
     from mcap.reader import make_reader
 
-    from landair_orchestra.execute import write_bag
-    from landair_orchestra.pure_loop import run_pure
-    from landair_orchestra.scenario import find_scenario
-    from landair_sim import topics
+    from landair_bringup.execute import write_bag
+    from landair_bringup.pure_loop import run_pure
+    from landair_bringup.scenario import find_scenario
+    from landair_common import topics
 
     run = find_scenario('slope_landing_10').runs(controllers=['fusion'])[0]
     result = run_pure(run, say=lambda _: None)

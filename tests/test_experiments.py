@@ -1,5 +1,5 @@
-"""scripts/experiments.py end to end on the pure backend: parallel serving workers, one row per
-run in summary.json with the metrics read back from each run's bag, the aggregate tables, no
+"""The experiments entry point end to end on the pure backend: parallel serving workers, one row
+per run in summary.json with the metrics read back from each run's bag, the aggregate tables, no
 worker left behind; refusals before anything starts.
 
 The pure backend starts no ROS middleware (its bags are written with rclpy's serializer only),
@@ -13,10 +13,10 @@ import sys
 
 import pytest
 
-from landair_sim.testing import DomainLease
+from landair_common.testing import DomainLease
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-SCRIPT = os.path.join(ROOT, 'scripts', 'experiments.py')
+SCRIPT = ['-m', 'landair_bringup.experiments']
 SUMMARY_KEYS = ('scenario', 'controller', 'slope_deg', 'disturbance_n', 'seed', 'success',
                 'landing_time_s', 'landing_offset_m', 'max_pitch_osc_deg', 'pitch_settle_s',
                 'max_suspension_stroke_m', 'suspension_settle_s', 'touchdown_vz_mps', 'bag')
@@ -25,7 +25,7 @@ SUMMARY_KEYS = ('scenario', 'controller', 'slope_deg', 'disturbance_n', 'seed', 
 def _run(args, timeout):
     with DomainLease() as lease:
         env = lease.env()
-        return subprocess.run([sys.executable, SCRIPT, *args], env=env, capture_output=True,
+        return subprocess.run([sys.executable, *SCRIPT, *args], env=env, capture_output=True,
                               text=True, timeout=timeout)
 
 
@@ -108,7 +108,7 @@ def test_a_serving_worker_killed_mid_run_fails_that_run_only(tmp_path):
     out = str(tmp_path / 'killed')
     with DomainLease() as lease:
         proc = subprocess.Popen(
-            [sys.executable, SCRIPT, '--scenarios', 'slope_landing_10', 'slope_landing_30',
+            [sys.executable, *SCRIPT, '--scenarios', 'slope_landing_10', 'slope_landing_30',
              '--controllers', 'fusion', 'pid', '--pure', '--workers', '1', '--out', out],
             env=lease.env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         try:

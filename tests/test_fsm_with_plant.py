@@ -18,9 +18,9 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rclpy.action import ActionClient
 
-from landair_sim import qos, topics
+from landair_common import qos, topics
 from landair_sim.conversions import FOLD_JOINTS, LOCK_JOINTS
-from landair_sim.process import ManagedProcess, executable_path
+from landair_common.process import ManagedProcess, executable_path
 from support.rosprobe import Probe
 
 MOVE_EPS = 0.02   # rad: an arm counts as having left a position beyond this

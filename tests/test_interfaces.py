@@ -13,7 +13,7 @@ import rclpy
 from rclpy.action import ActionClient
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from landair_sim.process import ManagedProcess, wait_until
+from landair_common.process import ManagedProcess, wait_until
 from support.fill import fill
 
 import landair_msgs.msg as lm

@@ -1,7 +1,7 @@
 """Metrics on synthetic bags with known answers (tests/support/synthbag.py).
 
 The bags are written with the recorder's own code and rclpy's CDR serialization; the metrics
-module reads them back with mcap and its own XCDR1 decoder (landair_orchestra.cdr) only. Every
+module reads them back with mcap and its own XCDR1 decoder (landair_bringup.cdr) only. Every
 expected value is closed-form.
 """
 import dataclasses
@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 from mcap.writer import CompressionType
 
-from landair_orchestra.metrics import (MetricsConfig, MetricsError, drop_report,
-                                       driving_metrics, fold_events, fold_order_violations,
-                                       landing_metrics, lock_violations, mode_sequence,
-                                       read_bag, run_metrics)
+from landair_bringup.metrics import (MetricsConfig, MetricsError, drop_report,
+                                     driving_metrics, fold_events, fold_order_violations,
+                                     landing_metrics, lock_violations, mode_sequence,
+                                     read_bag, run_metrics)
 from support.synthbag import DT, LandingTruth, drive_bag, fold_bag, landing_bag
 
 TRUTH = LandingTruth()

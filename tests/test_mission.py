@@ -1,6 +1,6 @@
 """System tests of the whole stack: the real executables as separate processes, orchestrated
 without launch, each run in its own private domain, read back from the bag with an independent
-reader (mcap + landair_orchestra.cdr, definitions from the file).
+reader (mcap + landair_bringup.cdr, definitions from the file).
 
 - The short full mission (tests/support/mission_runs.py: drive, unfold, take off, fly, hover,
   plan, land on a 10 deg slope, fold, drive on) completes with both controllers, and the bag
@@ -22,10 +22,10 @@ import sys
 import pytest
 import yaml
 
-from landair_orchestra.metrics import (MODE_NAMES, drop_report, fold_events,
-                                       fold_order_violations, lock_violations, read_bag,
-                                       run_metrics)
-from landair_orchestra.orchestra import RunOutcome, pid_alive
+from landair_bringup.metrics import (MODE_NAMES, drop_report, fold_events,
+                                     fold_order_violations, lock_violations, read_bag,
+                                     run_metrics)
+from landair_bringup.orchestra import RunOutcome, pid_alive
 from support.mission_runs import SLOPE_DEG, mission_run
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -128,7 +128,7 @@ def _kill_scenario(tmp_path):
 def test_killing_a_node_mid_run_fails_naming_it_and_leaves_no_process(tmp_path, victim):
     out = tmp_path / 'runs'
     proc = subprocess.run(
-        [sys.executable, os.path.join(ROOT, 'scripts', 'run.py'), '--scenario',
+        [sys.executable, '-m', 'landair_bringup.run', '--scenario',
          str(_kill_scenario(tmp_path)), '--out', str(out), '--kill', f'{victim}@1.5'],
         capture_output=True, text=True, timeout=600)
     text = proc.stdout + proc.stderr

@@ -12,9 +12,9 @@ import sys
 import pytest
 from landair_msgs.msg import ActuatorCommand, Mode
 
-from landair_orchestra.orchestra import (Heartbeat, NodeExited, NodeSpec, NodeStalled,
-                                         Orchestra, StackMonitor, pid_alive, ros_node)
-from landair_sim import qos, topics
+from landair_bringup.orchestra import (Heartbeat, NodeExited, NodeSpec, NodeStalled,
+                                       Orchestra, StackMonitor, pid_alive, ros_node)
+from landair_common import qos, topics
 from rosgraph_msgs.msg import Clock
 
 STANDIN = os.path.join(os.path.dirname(__file__), 'support', 'standin_node.py')

@@ -1,6 +1,6 @@
 """Packaging: executables where `ros2 run` finds them, pure cores free of rclpy, lint.
 
-- Every executable of the three ament_python packages is found through the ament index
+- Every executable of the ament_python packages is found through the ament index
   (package prefix + lib/<package>/), starts, answers (its node shows up in the ROS graph, or a
   command prints its usage) and exits with status 0 on SIGINT.
 - Every pure-core module imports in a fresh interpreter in which importing rclpy fails.
@@ -15,10 +15,12 @@ import sys
 import pytest
 import rclpy
 
-from landair_sim.process import ManagedProcess, executable_path, wait_until
+from landair_common.process import ManagedProcess, executable_path, wait_until
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..'))
-PACKAGES = ('landair_sim', 'landair_fsm', 'landair_control')
+PACKAGES = ('landair_sim', 'landair_fsm', 'landair_control', 'landair_bringup')
+# Packages with no executables whose modules are checked for rclpy too.
+LIBRARIES = ('landair_model', 'landair_common')
 
 # Every executable each package installs, and how it answers: a ROS node name that appears in
 # the graph, or 'cli' for a command that prints its usage with --help and exits 0.
@@ -31,10 +33,13 @@ EXECUTABLES = {
     ('landair_fsm', 'fsm'): 'fsm',
     ('landair_control', 'planner'): 'planner',
     ('landair_control', 'controller'): 'controller',
+    ('landair_bringup', 'run'): 'cli',
+    ('landair_bringup', 'experiments'): 'cli',
 }
 
 # Modules that are ROS adapters (they may import rclpy); every other module is pure core.
-ROS_ADAPTERS = {'qos', 'test_fixtures', 'conversions', 'lockstep_node', 'params_ros', 'node_main'}
+ROS_ADAPTERS = {'qos', 'conversions', 'params_ros', 'node_main', 'stack_node', 'messages',
+                'orchestra', 'mission', 'compose', 'execute', 'run'}
 
 
 def installed_executables():
@@ -85,7 +90,7 @@ def test_executable_starts_answers_and_exits_on_sigint(package, executable, tmp_
 
 def core_modules():
     modules = []
-    for pkg in PACKAGES:
+    for pkg in PACKAGES + LIBRARIES:
         pkg_dir = os.path.join(ROOT, 'src', pkg, pkg)
         for info in pkgutil.iter_modules([pkg_dir]):
             name = info.name
@@ -119,7 +124,7 @@ def test_core_modules_import_without_rclpy():
 
 
 def test_blocker_really_blocks_rclpy():
-    done = subprocess.run([sys.executable, '-c', BLOCK_RCLPY, 'landair_sim.qos'],
+    done = subprocess.run([sys.executable, '-c', BLOCK_RCLPY, 'landair_common.qos'],
                           capture_output=True, text=True, timeout=60)
     assert done.returncode != 0 and 'rclpy is unavailable' in done.stderr
 

@@ -18,9 +18,10 @@ from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 
-from landair_sim import qos, topics
-from landair_sim.conversions import FOLD_JOINTS, LOCK_JOINTS, time_of
-from landair_sim.process import ManagedProcess, executable_path, wait_until
+from landair_common import qos, topics
+from landair_common.messages import time_of
+from landair_sim.conversions import FOLD_JOINTS, LOCK_JOINTS
+from landair_common.process import ManagedProcess, executable_path, wait_until
 from support.rosprobe import Probe
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

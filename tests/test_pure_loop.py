@@ -16,7 +16,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from landair_orchestra.pure_loop import FSM_NODE_DEFAULTS, PureLoopError, run_pure
+from landair_bringup.pure_loop import FSM_NODE_DEFAULTS, PureLoopError, run_pure
 from support.mission_runs import mission_run, short_mission
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -74,7 +74,7 @@ def _bag_commands(path):
 
 
 def test_pure_loop_reproduces_the_lockstep_ros_run_bit_for_bit(both):
-    from landair_orchestra.metrics import read_bag
+    from landair_bringup.metrics import read_bag
     run, result, pure = both
     ros = read_bag(result.bag)
     p = _pure_series(pure)
@@ -105,11 +105,11 @@ def test_pure_loop_reproduces_the_lockstep_ros_run_bit_for_bit(both):
 
 def test_the_pure_loop_builds_the_nodes_default_configurations():
     from landair_control import controller_node, planner_node
-    from landair_control.closed_loop import planner_config_for
+    from landair_control.planner import planner_config_for
     from landair_control.controller import ControllerConfig
     from landair_control.lqr import LqrConfig
     from landair_fsm import fsm_node
-    from landair_sim.params import load_plant_params
+    from landair_model.params import load_plant_params
     params = load_plant_params()
     values = {p.name: p.default for p in planner_node.PARAMS}
     lists = {name: tuple(default) for name, default, _ in planner_node.LIST_PARAMS}
@@ -139,20 +139,18 @@ def test_unsupported_overrides_are_refused_by_name():
 
 def test_pure_modules_import_without_rclpy():
     code = ('import sys; sys.modules["rclpy"] = None\n'
-            'import landair_orchestra.scenario, landair_orchestra.metrics, '
-            'landair_orchestra.report, landair_orchestra.pure_loop\n'
+            'import landair_bringup.scenario, landair_bringup.metrics, '
+            'landair_bringup.report, landair_bringup.pure_loop\n'
             'print("ok")')
-    env = dict(os.environ)
-    env['PYTHONPATH'] = os.path.join(ROOT, 'scripts') + os.pathsep + env.get('PYTHONPATH', '')
     proc = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
-                          env=env, timeout=120)
+                          timeout=120)
     assert proc.returncode == 0 and 'ok' in proc.stdout, proc.stderr
 
 
 def test_run_pure_pauses_the_garbage_collector_and_restores_it_on_error(monkeypatch):
     import gc
 
-    from landair_orchestra import pure_loop
+    from landair_bringup import pure_loop
     seen = []
 
     def failing(run, say, keep_records):

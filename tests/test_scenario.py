@@ -12,8 +12,8 @@ import sys
 import pytest
 import yaml
 
-from landair_orchestra.scenario import (ScenarioError, find_scenario, load_scenario,
-                                        parse_scenario, scenario_dir)
+from landair_bringup.scenario import (ScenarioError, find_scenario, load_scenario,
+                                      parse_scenario, scenario_dir)
 
 SHIPPED = ('full_mission', 'slope_landing_10', 'slope_landing_30', 'disturbance_sweep',
            'driving_vibration')
@@ -173,12 +173,12 @@ def test_file_errors_name_the_file_and_key(tmp_path):
 
 
 def test_run_refuses_a_bad_scenario_before_starting_anything(tmp_path):
-    """scripts/run.py exits with status 2 naming the key; nothing is started (its output
+    """landair_bringup.run exits with status 2 naming the key; nothing is started (its output
     directory is never created)."""
     path = tmp_path / 'bad.yaml'
     path.write_text(yaml.safe_dump(variant(mission__1__speed=99.0)))
     out = tmp_path / 'runs'
-    proc = subprocess.run([sys.executable, os.path.join(ROOT, 'scripts', 'run.py'),
+    proc = subprocess.run([sys.executable, '-m', 'landair_bringup.run',
                            '--scenario', str(path), '--out', str(out)],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2, proc.stdout + proc.stderr

@@ -9,7 +9,8 @@
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>landair_msgs</exec_depend>
-  <exec_depend>landair_sim</exec_depend>
+  <exec_depend>landair_model</exec_depend>
+  <exec_depend>landair_common</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <test_depend>python3-pytest</test_depend>

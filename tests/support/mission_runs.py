@@ -11,7 +11,7 @@ import os
 
 import yaml
 
-from landair_orchestra.scenario import parse_scenario, scenario_dir
+from landair_bringup.scenario import parse_scenario, scenario_dir
 
 SLOPE_DEG = 10.0
 
@@ -37,7 +37,7 @@ def short_mission():
 @functools.lru_cache(maxsize=None)
 def mission_run(controller, root):
     """(RunSpec, RunResult) of the short mission with ``controller``, processes backend."""
-    from landair_orchestra.mission import run_stack
+    from landair_bringup.mission import run_stack
     run = short_mission().runs(controllers=[controller])[0]
     result = run_stack(run, os.path.join(root, run.run_id), say=print)
     return run, result

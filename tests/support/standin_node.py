@@ -27,8 +27,8 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
-from landair_sim import qos, topics
-from landair_sim.conversions import time_msg
+from landair_common import qos, topics
+from landair_common.messages import time_msg
 
 
 def main(argv):

@@ -15,8 +15,9 @@ from landair_msgs.msg import ActuatorCommand, Mode, PlantState, ServoCommand, Tr
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
-from landair_sim import topics
-from landair_sim.conversions import FOLD_JOINTS, JOINT_NAMES, LOCK_JOINTS, time_msg
+from landair_common import topics
+from landair_common.messages import time_msg
+from landair_sim.conversions import FOLD_JOINTS, JOINT_NAMES, LOCK_JOINTS
 from landair_sim.msgdefs import DefinitionSource
 from landair_sim.recorder import McapRecorder, RecorderConfig, resolve_output
 

@@ -2,12 +2,12 @@
 
 ``Controller.step(now, dt, state, mode, setpoint, trajectory) -> ActuatorInput`` for one control
 period. ``state`` is PlantOutput-like (attributes of landair_sim.plant.PlantOutput), ``mode`` a
-landair_fsm.modes.Mode, ``setpoint`` a Setpoint (the Mode message's setpoint fields), trajectory
+landair_model.modes.Mode, ``setpoint`` a Setpoint (the Mode message's setpoint fields), trajectory
 a TrajectoryRef or None. Time and step size are arguments; nothing reads a clock.
 
 Laws by mode (kind 'fusion' or 'pid'):
 
-- Safety rule first: the rotors stay at idle unless the mode is airborne (landair_fsm.modes.
+- Safety rule first: the rotors stay at idle unless the mode is airborne (landair_model.modes.
   AIRBORNE_MODES) and all arms are unfolded (|fold| <= arm_tolerance) with their pins engaged.
 - STATIC, TRANSFORM: rotors idle, wheels stopped, brake on. DRIVE: pure pursuit along the straight
   path from where the goal started to its target, then brake.
@@ -56,9 +56,9 @@ from landair_control.lqr import LqrConfig, LqrController, LqrModelParams
 from landair_control.mixer import Mixer
 from landair_control.pid import Cascade, CascadeConfig
 from landair_control.segments import JerkSegments, end_floats, sample_floats
-from landair_fsm.modes import AIRBORNE_MODES, Mode
-from landair_sim import aero, geometry
-from landair_sim.plant import DRIVE_WHEEL_SPEED, ActuatorInput
+from landair_model.modes import AIRBORNE_MODES, Mode
+from landair_model import aero, geometry
+from landair_model.commands import DRIVE_WHEEL_SPEED, ActuatorInput
 
 KINDS = ('fusion', 'pid')
 _ZERO3 = (0.0, 0.0, 0.0)
@@ -225,7 +225,7 @@ class ControllerStatus:
 
 def static_ride_height(params):
     """m, CoM height above flat ground with the robot resting on its wheels (unfolded arms):
-    landair_sim.geometry.static_ride_height (the lever-rule placement Plant.reset starts from).
+    landair_model.geometry.static_ride_height (the lever-rule placement Plant.reset starts from).
     """
     return geometry.static_ride_height(params)
 
@@ -233,13 +233,13 @@ def static_ride_height(params):
 def contact_height(params):
     """m, CoM height above flat ground at the instant the wheels touch (struts fully extended,
     tires undeflected, unfolded arms): what a landing trajectory aims at.
-    landair_sim.geometry.contact_height."""
+    landair_model.geometry.contact_height."""
     return geometry.contact_height(params)
 
 
 def contact_points(params):
     """(4, 3) m, the wheel bottoms relative to the CoM, body axes, struts fully extended:
-    landair_sim.geometry.wheel_contact_points."""
+    landair_model.geometry.wheel_contact_points."""
     return geometry.wheel_contact_points(params)
 
 

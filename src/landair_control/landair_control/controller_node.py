@@ -31,13 +31,13 @@ from landair_control.controller import (Controller, ControllerConfig, Controller
 from landair_control.lqr import LqrConfig, LqrConfigError
 from landair_control.pid import CascadeConfig, PidConfigError, PidGains
 from landair_control.segments import SegmentError
-from landair_fsm.modes import Mode
-from landair_sim.node_main import run_node
-from landair_sim import qos, topics
-from landair_sim.lockstep import StepJoin
-from landair_sim.params import ParameterError, load_plant_params
-from landair_sim.params_ros import ConfigError, Param, declare
-from landair_sim.stack_node import StackNode
+from landair_model.modes import Mode
+from landair_common.node_main import run_node
+from landair_common import qos, topics
+from landair_common.lockstep import StepJoin
+from landair_model.params import ParameterError, load_plant_params
+from landair_common.params_ros import ConfigError, Param, declare
+from landair_common.stack_node import StackNode
 
 BASE_PARAMS = (
     Param('mode', 'fusion', 'controller kind', choices=('fusion', 'pid')),

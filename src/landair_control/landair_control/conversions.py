@@ -11,7 +11,7 @@ from landair_msgs.msg import ActuatorCommand, JerkSegment, PlannerStatus, Trajec
 
 from landair_control.controller import Setpoint, StateView, TrajectoryRef
 from landair_control.segments import JerkSegments
-from landair_sim.conversions import header_msg, new_message, time_msg, time_of
+from landair_common.messages import header_msg, new_message, time_msg, time_of
 
 # The per-step messages (ActuatorCommand, PlannerStatus) are built as landair_sim.conversions
 # builds the plant's messages: new_message (no generated __init__, whose eager defaults cost more

@@ -60,7 +60,7 @@ class DriveConfig:
     @classmethod
     def from_plant(cls, params, **overrides):
         """Geometry from PlantParams (wheelbase, rear axle, wheel radius, steering limit)."""
-        from landair_sim import geometry
+        from landair_model import geometry
         rear_x = float(geometry.wheel_positions_body(params)[2, 0])
         values = dict(wheelbase=params.wheelbase, rear_axle_offset=rear_x,
                       wheel_radius=params.chassis.wheel_radius,

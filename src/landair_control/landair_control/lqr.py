@@ -9,7 +9,7 @@ z m, vz m/s (world z), roll/pitch/yaw rad, p/q/r rad/s (body), iz m s (integral 
 error), T_i N the rotors' out-of-ground-effect thrust c_T Omega_i^2 (actuator states: the motor lag
 tau_m makes dT_i/dt = (U_i - T_i) / tau_m to first order). Input U (4,) N: commanded rotor thrusts
 (out of ground effect). Rotor i at body (x_i, y_i) has hub height z_i = h + rz_i + y_i roll -
-x_i pitch and produces kappa(z_i) T_i, kappa the ground-effect ratio of landair_sim.aero. The
+x_i pitch and produces kappa(z_i) T_i, kappa the ground-effect ratio of landair_model.aero. The
 linearisation keeps the ground-effect thrust gain dT/dz = T0_i kappa'(z_i) < 0, which grows as the
 robot nears the ground; it stiffens the height loop and couples pitch/roll with the rotor heights.
 The equilibrium thrust is T0_i = m g / (4 kappa_i). With contact (after the first wheel touches)
@@ -47,7 +47,7 @@ import control
 import numpy as np
 import scipy.linalg
 
-from landair_sim import aero, geometry
+from landair_model import aero, geometry
 
 N_STATE = 13
 N_INPUT = 4
@@ -175,7 +175,7 @@ class LqrConfig:
 
 
 def ground_effect_and_slope(model, z):
-    """(kappa, dkappa/dz) at rotor height z (m), hover (speed 0), from landair_sim.aero."""
+    """(kappa, dkappa/dz) at rotor height z (m), hover (speed 0), from landair_model.aero."""
     args = (0.0, model.rotor_radius, model.induced_velocity, model.ground_effect_z_min)
     k = aero.ground_effect_ratio(z, *args)
     if z <= model.ground_effect_z_min:

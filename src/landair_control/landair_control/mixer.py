@@ -9,7 +9,7 @@ body z, body torques):
 
     column i = [n_i . e_z, (r_i x n_i + k_q (-s_i) n_i)]
 
-The geometry comes from landair_sim.geometry for the *current* arm angles. With the arms not
+The geometry comes from landair_model.geometry for the *current* arm angles. With the arms not
 unfolded (any |fold| above the tolerance) the mixer refuses (AllocationError): the safety rule
 keeps the rotors at idle then, and a folded X is no flight configuration.
 
@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from landair_sim import geometry
+from landair_model import geometry
 
 
 class AllocationError(ValueError):

@@ -55,6 +55,7 @@ from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
 
 from landair_control import flatness
 from landair_control.segments import JerkSegments
+from landair_model import geometry
 
 _MERGE_TOL = 1e-9  # s, breakpoints closer than this are the same instant
 _NOT_CHECKED = 'not checked: a cheaper candidate is feasible'
@@ -771,3 +772,16 @@ class JltPlanner:
                     segments, report.duration, report.jerk_cost, True, True,
                     report.min_thrust, report.max_thrust, report.max_body_rate,
                     p.copy(), v.copy(), a.copy(), touchdown, pitch, yaw, len(reports), reports)
+
+
+def planner_config_for(params, **overrides):
+    """PlannerConfig with the mass, gravity, thrust bounds and touchdown geometry of PlantParams:
+    f_max = 80 % of the rotors' out-of-ground-effect maximum (attitude control margin), f_min =
+    30 % of the weight, the CoM height and wheel bottoms at first contact."""
+    values = dict(mass=params.mass, gravity=params.gravity,
+                  min_thrust=0.3 * params.mass * params.gravity,
+                  max_thrust=0.8 * 4.0 * params.c_T * params.max_rotor_speed ** 2,
+                  touchdown_height=geometry.contact_height(params),
+                  contact_points=tuple(map(tuple, geometry.wheel_contact_points(params).tolist())))
+    values.update(overrides)
+    return PlannerConfig(**values)

@@ -27,13 +27,13 @@ from landair_control import conversions
 from landair_control.controller import contact_height, contact_points
 from landair_control.planner import (JltPlanner, KinematicState, PlannerConfig,
                                      PlannerConfigError, PlanningInputError)
-from landair_fsm.modes import Mode
-from landair_sim.node_main import run_node
-from landair_sim import qos, topics
-from landair_sim.lockstep import StepJoin
-from landair_sim.params import ParameterError, load_plant_params
-from landair_sim.params_ros import ConfigError, Param, declare
-from landair_sim.stack_node import StackNode
+from landair_model.modes import Mode
+from landair_common.node_main import run_node
+from landair_common import qos, topics
+from landair_common.lockstep import StepJoin
+from landair_model.params import ParameterError, load_plant_params
+from landair_common.params_ros import ConfigError, Param, declare
+from landair_common.stack_node import StackNode
 
 PARAMS = (
     Param('plant_config', '', 'plant parameter YAML for mass, thrust and geometry; "" = built-in'),

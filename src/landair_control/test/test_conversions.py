@@ -3,11 +3,11 @@ Trajectory message once and gives the same reference as a fresh conversion."""
 import numpy as np
 
 from landair_control import conversions
-from landair_control.closed_loop import planner_config_for
+from landair_control.planner import planner_config_for
 from landair_control.planner import JltPlanner, KinematicState
 from landair_control.segments import sample
-from landair_sim.conversions import time_msg
-from landair_sim.params import load_plant_params
+from landair_common.messages import time_msg
+from landair_model.params import load_plant_params
 
 
 def _trajectory_msg(revision):

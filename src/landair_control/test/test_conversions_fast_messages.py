@@ -8,8 +8,8 @@ from landair_msgs.msg import ActuatorCommand, PlannerStatus
 from std_msgs.msg import Header
 
 from landair_control import conversions
-from landair_sim.plant import DRIVE_TORQUE, DRIVE_WHEEL_SPEED, ActuatorInput
-from landair_sim.test_fixtures import assert_same_message
+from landair_model.commands import DRIVE_TORQUE, DRIVE_WHEEL_SPEED, ActuatorInput
+from landair_common.testing import assert_same_message
 
 
 def ref_actuator_msg(command, step, stamp):

@@ -11,7 +11,7 @@ import scipy.linalg
 from landair_control.lqr import (IINT, IPITCH, ITHRUST, IVZ, IZ, LqrConfig, LqrConfigError,
                                  LqrController, LqrModelParams, ground_effect_and_slope,
                                  linear_model, lqr_gain)
-from landair_sim.params import load_plant_params
+from landair_model.params import load_plant_params
 
 
 @pytest.fixture(scope='module')

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from landair_control.mixer import AllocationError, Mixer, effectiveness
-from landair_sim import geometry
-from landair_sim.params import load_plant_params
+from landair_model import geometry
+from landair_model.params import load_plant_params
 
 
 @pytest.fixture(scope='module')

@@ -271,9 +271,9 @@ def test_candidates_differing_only_in_target_acceleration_get_their_own_trajecto
     # and velocity; only the target acceleration differs. Each candidate's trajectory must end
     # at its own target acceleration (a cache keyed without it handed one mode's trajectory to
     # the other).
-    from landair_control.closed_loop import planner_config_for
+    from landair_control.planner import planner_config_for
     from landair_control.segments import sample
-    from landair_sim.params import load_plant_params
+    from landair_model.params import load_plant_params
     # (contact points above the CoM: the zero-length settle segment leaves no clearance margin
     # for the wheels, which this test is not about)
     cfg = planner_config_for(load_plant_params(), settle_times=(0.0,), touchdown_modes=modes,

@@ -34,7 +34,7 @@ class Spec:
     length: int = None
 
 
-# The plant's default folded angle (landair_sim.params: pi - atan2(0.625 - 0.235, 0.625 - 0.22)
+# The plant's default folded angle (landair_model.params: pi - atan2(0.625 - 0.235, 0.625 - 0.22)
 # = 2.3751 rad, arms along the body side); a test checks the two agree.
 FOLDED_ANGLE = 2.375060
 

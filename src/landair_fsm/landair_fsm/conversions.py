@@ -9,7 +9,7 @@ from landair_msgs.msg import ServoCommand
 from landair_fsm.goals import Goal
 from landair_fsm.machine import TickInput
 from landair_fsm.sequencer import ServoSample
-from landair_sim.conversions import header_msg, new_message, time_of
+from landair_common.messages import header_msg, new_message, time_of
 
 # Mode and ServoCommand (one of each per control step) are built as landair_sim.conversions
 # builds the plant's messages: new_message (no generated __init__, whose eager defaults cost more

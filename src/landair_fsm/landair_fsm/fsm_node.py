@@ -47,11 +47,11 @@ from landair_fsm.conversions import (goal_from_request, mode_msg, result_msg,
                                      servo_msg, tick_input)
 from landair_fsm.goals import GoalOutcome
 from landair_fsm.machine import ModeMachine
-from landair_sim.node_main import run_node
-from landair_sim import qos, topics
-from landair_sim.conversions import time_msg, time_of
-from landair_sim.params_ros import ConfigError, Param, declare
-from landair_sim.stack_node import StackNode
+from landair_common.node_main import run_node
+from landair_common import qos, topics
+from landair_common.messages import time_msg, time_of
+from landair_common.params_ros import ConfigError, Param, declare
+from landair_common.stack_node import StackNode
 
 NODE_PARAMS = (
     Param('servo_feedback_source', 'plant_state',

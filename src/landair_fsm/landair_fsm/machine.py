@@ -35,7 +35,7 @@ from landair_fsm.config import TIME_EPS
 from landair_fsm.errors import GoalRefused, InputError, TransitionError
 from landair_fsm.goals import GoalOutcome, GoalStatus, GoalType, validate_goal
 from landair_fsm.land_detector import LandDetector, LandStage
-from landair_fsm.modes import AIRBORNE_MODES, ArmConfiguration, Mode
+from landair_model.modes import AIRBORNE_MODES, ArmConfiguration, Mode
 from landair_fsm.sequencer import (ARM_NAMES, Direction, SeqStatus, ServoSample,
                                    TransformSequencer, _all_finite)
 

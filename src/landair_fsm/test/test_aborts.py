@@ -9,7 +9,7 @@ import pytest
 from landair_fsm.config import FsmConfig
 from landair_fsm.goals import Goal, GoalOutcome, GoalType
 from landair_fsm.machine import ModeMachine
-from landair_fsm.modes import AIRBORNE_MODES, ArmConfiguration, Mode
+from landair_model.modes import AIRBORNE_MODES, ArmConfiguration, Mode
 from landair_fsm.servo_model import HeadlessRig, KinematicRobot, ServoModel
 
 

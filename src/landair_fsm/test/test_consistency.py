@@ -2,7 +2,7 @@
 
 - Mode, ArmConfiguration, GoalType and GoalOutcome carry the constants of landair_msgs/Mode and
   landair_msgs/action/Mission;
-- the default folded angle equals the plant's (landair_sim.params), so a fold ends where the
+- the default folded angle equals the plant's (landair_model.params), so a fold ends where the
   plant's pins can catch the arms;
 - config/fsm.yaml lists exactly the node's parameters, with the built-in defaults;
 - config validation names the bad parameter and its range.
@@ -19,7 +19,7 @@ from landair_fsm.config import SPECS, FsmConfig, SequencerConfig
 from landair_fsm.errors import ConfigError
 from landair_fsm.fsm_node import PARAMS
 from landair_fsm.goals import GoalOutcome, GoalType
-from landair_fsm.modes import ArmConfiguration, Mode
+from landair_model.modes import ArmConfiguration, Mode
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..', '..'))
 
@@ -37,7 +37,7 @@ def test_enums_match_the_messages():
 
 
 def test_default_folded_angle_is_the_plants():
-    from landair_sim.params import load_plant_params
+    from landair_model.params import load_plant_params
     plant = load_plant_params(None).folded_angles
     assert FsmConfig.make().sequencer.folded_angles == pytest.approx(plant, abs=1e-6)
     assert FsmConfig.make().sequencer.fold_angle_tolerance < 0.05   # plant pin chamfer

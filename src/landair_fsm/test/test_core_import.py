@@ -42,7 +42,7 @@ def run_blocked(modules):
 def test_pure_modules_import_and_run_without_rclpy():
     modules = pure_modules()
     assert {'landair_fsm.machine', 'landair_fsm.sequencer', 'landair_fsm.land_detector',
-            'landair_fsm.goals', 'landair_fsm.config', 'landair_fsm.modes'} <= set(modules)
+            'landair_fsm.goals', 'landair_fsm.config'} <= set(modules)
     done = run_blocked(modules)
     assert done.returncode == 0, done.stderr
     assert done.stdout.split() == ['ok', str(len(modules)), 'TAKEOFF']

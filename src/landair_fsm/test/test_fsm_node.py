@@ -31,8 +31,8 @@ from rclpy.parameter import Parameter
 from landair_fsm.fsm_node import FsmNode
 from landair_fsm.goals import GoalType
 from landair_fsm.servo_model import KinematicRobot, ServoModel
-from landair_sim import qos, topics
-from landair_sim.conversions import time_msg, time_of
+from landair_common import qos, topics
+from landair_common.messages import time_msg, time_of
 
 DT = 0.02
 
@@ -322,7 +322,7 @@ def test_cancel_through_the_action_stops_the_drive(harness):
     ({'min_altitude': 0.3}, "'min_altitude' = 0.3 m must exceed 'takeoff_height'"),
 ])
 def test_bad_parameters_stop_the_node_naming_the_parameter(overrides, words, ros_domain):
-    from landair_sim.params_ros import ConfigError
+    from landair_common.params_ros import ConfigError
     context = rclpy.Context()
     rclpy.init(context=context)
     try:

@@ -9,7 +9,7 @@ from landair_fsm.config import FsmConfig
 from landair_fsm.errors import GoalRefused
 from landair_fsm.goals import Goal, GoalOutcome, GoalStatus, GoalType, validate_goal
 from landair_fsm.machine import ModeMachine
-from landair_fsm.modes import Mode
+from landair_model.modes import Mode
 from landair_fsm.servo_model import HeadlessRig, KinematicRobot, ServoModel
 
 CFG = FsmConfig.make()

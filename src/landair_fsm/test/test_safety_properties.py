@@ -22,7 +22,7 @@ from landair_fsm.config import TIME_EPS, FsmConfig
 from landair_fsm.errors import GoalRefused
 from landair_fsm.goals import Goal, GoalType
 from landair_fsm.machine import ModeMachine, TickInput
-from landair_fsm.modes import AIRBORNE_MODES, Mode
+from landair_model.modes import AIRBORNE_MODES, Mode
 from landair_fsm.sequencer import ServoSample
 from landair_fsm.servo_model import KinematicRobot, ServoModel
 

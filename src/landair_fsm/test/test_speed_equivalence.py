@@ -24,7 +24,7 @@ from landair_fsm.config import TIME_EPS, FsmConfig
 from landair_fsm.goals import Goal, GoalOutcome, GoalType
 from landair_fsm.land_detector import Hysteresis, LandDetector, LandReport, LandStage
 from landair_fsm.machine import ModeMachine, classify_arms
-from landair_fsm.modes import ArmConfiguration
+from landair_model.modes import ArmConfiguration
 from landair_fsm.sequencer import ARM_NAMES, ServoSample, TransformSequencer
 from landair_fsm.servo_model import HeadlessRig, KinematicRobot, ServoModel
 
@@ -297,7 +297,7 @@ def test_mode_and_servo_messages_of_a_whole_mission_are_unchanged(production):
     conversions = pytest.importorskip('landair_fsm.conversions')
     from builtin_interfaces.msg import Time
 
-    from landair_sim.test_fixtures import assert_same_message
+    from landair_common.testing import assert_same_message
     for k, out in enumerate(production):
         stamp = Time(sec=k // 100, nanosec=(k % 100) * 10_000_000)
         for fast_fn, ref_fn in ((conversions.mode_msg, ref_mode_msg),

@@ -12,7 +12,7 @@ from landair_fsm.config import FsmConfig
 from landair_fsm.errors import TransitionError
 from landair_fsm.goals import Goal, GoalOutcome, GoalType
 from landair_fsm.machine import TABLE, TRANSITIONS, ModeMachine, TransitionTable
-from landair_fsm.modes import Mode
+from landair_model.modes import Mode
 from landair_fsm.servo_model import HeadlessRig, KinematicRobot, ServoModel
 
 

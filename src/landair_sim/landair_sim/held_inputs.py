@@ -1,5 +1,5 @@
 """The plant's inputs as the plant node holds them, shared by the node and the pure-core loop
-(scripts/landair_orchestra/pure_loop.py), so both apply a command the same way. Pure: no rclpy.
+(landair_bringup.pure_loop), so both apply a command the same way. Pure: no rclpy.
 
 - ``HeldInputs.accept_actuator(msg)`` / ``accept_servo(msg)``: a command (any object with the
   fields of landair_msgs ActuatorCommand / ServoCommand) passes landair_sim.command_check against

@@ -1,7 +1,7 @@
 """Marker descriptions of the robot and the terrain, for the `viz` node. Pure: no rclpy.
 
 The functions here turn the plant's published state (pose, arm fold angles, lock pins, steering,
-suspension strokes) and the geometry of `landair_sim.geometry` into a list of `MarkerSpec`: plain
+suspension strokes) and the geometry of `landair_model.geometry` into a list of `MarkerSpec`: plain
 descriptions (namespace, id, shape, pose in the world frame, scale, colours, points) that the node
 copies into visualization_msgs/Marker one to one. Everything is in the world frame (odom, ENU).
 
@@ -34,7 +34,7 @@ import math
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from landair_sim import geometry
+from landair_model import geometry
 
 CUBE = 'CUBE'
 CYLINDER = 'CYLINDER'
@@ -320,10 +320,10 @@ def _breaks(lo, hi, step, extra):
 def terrain_mesh(terrain, extent, resolution=None, center=(0.0, 0.0)):
     """Triangle mesh of a square terrain patch aligned with the slope heading.
 
-    terrain: landair_sim.terrain.Terrain; extent m, half the side of the square; center (2,) m, its
-    centre in odom x, y; resolution m, grid spacing used on rough terrain (None: 0.25 m). Smooth
-    terrain (no roughness) is meshed exactly with vertices at the square's edges and on the slope
-    foot only. Returns vertices (n, 3) m in odom and triangles (m, 3) vertex indices, each
+    terrain: landair_model.terrain.Terrain; extent m, half the side of the square; center (2,) m,
+    its centre in odom x, y; resolution m, grid spacing used on rough terrain (None: 0.25 m).
+    Smooth terrain (no roughness) is meshed exactly with vertices at the square's edges and on the
+    slope foot only. Returns vertices (n, 3) m in odom and triangles (m, 3) vertex indices, each
     triangle counter-clockwise seen from above (its normal points up).
     """
     if not (isinstance(extent, (int, float)) and math.isfinite(extent) and extent > 0.0):

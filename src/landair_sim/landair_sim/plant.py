@@ -5,13 +5,13 @@ State (SI, world ENU, body FLU): centre-of-mass position p (3,) and velocity v (
 attitude quaternion q = [x, y, z, w] (body to world, renormalised every step), body angular
 velocity w (3,); per rotor its speed Omega (4,); per corner the suspension stroke s and rate,
 the wheel spin omega and the tire carcass deflections (longitudinal u, lateral v, see
-landair_sim.tires); the actual steering angle; the wheel-speed loop integrator; per arm the fold
+landair_model.tires); the actual steering angle; the wheel-speed loop integrator; per arm the fold
 angle and rate, the tilt angle and rate (dual-axis servo) and the lock-pin travel.
 
-Model (every parameter in landair_sim.params, units there):
+Model (every parameter in landair_model.params, units there):
 
 - Rigid body: Newton-Euler of the whole robot about its centre of mass, with the inertia tensor and
-  the centre of mass of the current arm configuration (landair_sim.geometry). While the arms
+  the centre of mass of the current arm configuration (landair_model.geometry). While the arms
   move, the rotor positions and axes and the centre of mass follow them every control period;
   the inertia tensor once an arm moved by GEOMETRY_TOLERANCE = 0.01 rad (every ~7 ms at the
   1.5 rad/s servo rate) and exactly when the arms come to rest. The arms' relative angular
@@ -42,7 +42,7 @@ Model (every parameter in landair_sim.params, units there):
   Cost: one bounding-box test of all twelve points against the terrain's bounding planes
   (Terrain.bounding_planes) per step; the points are checked one by one only when the box
   reaches below a plane, so flight and driving upright pay a few float operations.
-- Rotors: T = c_T Omega^2 * ground-effect ratio (landair_sim.aero, per rotor from its own height
+- Rotors: T = c_T Omega^2 * ground-effect ratio (landair_model.aero, per rotor from its own height
   above the terrain below it and the horizontal speed), Q = c_Q Omega^2, first-order lag to the
   command limited by the motor torque (|Q + J_r Omega'| <= motor_torque_max), reaction torque
   -dir (Q + J_r Omega') n on the body, gyroscopic torque -w x sum(J_r dir Omega n).
@@ -51,7 +51,7 @@ Model (every parameter in landair_sim.params, units there):
   equally (open differential), fading to zero at drive_no_load_speed; wheel-speed mode: a PI loop
   on the mean rear wheel speed; brakes on all four wheels as a stiction model (a braked wheel that
   can be held within one step is held exactly, so a parked car does not creep); rolling resistance
-  -c_rr F_N r tanh(omega r / v_eps) on each wheel. Magic-formula tires (landair_sim.tires).
+  -c_rr F_N r tanh(omega r / v_eps) on each wheel. Magic-formula tires (landair_model.tires).
 - Arms: fold about a vertical axis and tilt about the horizontal axis across the arm, each driven
   by the servo's velocity loop within +-torque_max and +-rate_max, with end stops. The tilt target
   follows the fold angle (staggered folding). Thrust acts on the tilt axis with lever L (an
@@ -77,15 +77,12 @@ import math
 
 import numpy as np
 
-from landair_sim import geometry
-from landair_sim.params import PlantParams
-from landair_sim.terrain import Terrain
+from landair_model import geometry
+from landair_model.commands import (DRIVE_TORQUE, DRIVE_WHEEL_SPEED, FOLD_SLACK,  # noqa: F401
+                                    ActuatorInput, Disturbance, ServoInput)
+from landair_model.params import PlantParams
+from landair_model.terrain import Terrain
 
-# drive_mode values, as in landair_msgs/ActuatorCommand.msg
-DRIVE_TORQUE = 0
-DRIVE_WHEEL_SPEED = 1
-# rad, accepted overshoot of fold targets beyond [0, folded angle]
-FOLD_SLACK = 1e-9
 # rad, arm motion after which the arm-dependent geometry is recomputed (see _refresh_geometry)
 GEOMETRY_TOLERANCE = 0.01
 # rad, largest tilt of body z from the terrain normal that counts as upright: beyond the
@@ -157,52 +154,6 @@ def _scalar(value, name):
 def _in_range(value, lo, hi, name, unit):
     if not lo <= value <= hi:
         raise ValueError(f'{name} = {value!r} outside allowed range [{lo}, {hi}] {unit}')
-
-
-@dataclasses.dataclass(frozen=True)
-class ActuatorInput:
-    """Actuator command for one control period (landair_msgs/ActuatorCommand without header).
-
-    rotor_speed (4,) rad/s in [0, max_rotor_speed]; drive_mode DRIVE_TORQUE or
-    DRIVE_WHEEL_SPEED; drive_torque N m (total rear axle) in [-drive_torque_max, +max];
-    wheel_speed rad/s (rear target) in [-drive_no_load_speed, +...]; steering_angle rad (bicycle,
-    + = left) in [-max_steering_angle, +...]; brake in [0, 1].
-    """
-    rotor_speed: tuple = (0.0, 0.0, 0.0, 0.0)
-    drive_mode: int = DRIVE_TORQUE
-    drive_torque: float = 0.0
-    wheel_speed: float = 0.0
-    steering_angle: float = 0.0
-    brake: float = 0.0
-
-    @classmethod
-    def idle(cls):
-        """Rotors stopped, no drive torque, no steering, brakes released."""
-        return cls()
-
-
-@dataclasses.dataclass(frozen=True)
-class ServoInput:
-    """Arm servo command (landair_msgs/ServoCommand without header): fold_target (4,) rad in
-    [0, folded_angle] (+-FOLD_SLACK), lock_engage (4,) bool."""
-    fold_target: tuple = (0.0, 0.0, 0.0, 0.0)
-    lock_engage: tuple = (True, True, True, True)
-
-    @classmethod
-    def hold(cls, angles):
-        """Hold the given fold angles (4,) with all pins engaged."""
-        return cls(tuple(float(a) for a in angles), (True, True, True, True))
-
-
-@dataclasses.dataclass(frozen=True)
-class Disturbance:
-    """External force (3,) N at the centre of mass in the world frame, torque (3,) N m in body."""
-    force: tuple = (0.0, 0.0, 0.0)
-    torque: tuple = (0.0, 0.0, 0.0)
-
-    @classmethod
-    def none(cls):
-        return cls()
 
 
 def random_disturbance(rng, magnitude):
@@ -384,9 +335,9 @@ class Plant:
 
     def __init__(self, params, terrain, physics_rate_hz=1000.0, control_rate_hz=250.0):
         if not isinstance(params, PlantParams):
-            raise ValueError('params must be a landair_sim.params.PlantParams')
+            raise ValueError('params must be a landair_model.params.PlantParams')
         if not isinstance(terrain, Terrain):
-            raise ValueError('terrain must be a landair_sim.terrain.Terrain')
+            raise ValueError('terrain must be a landair_model.terrain.Terrain')
         fp = _scalar(physics_rate_hz, 'physics_rate_hz')
         fc = _scalar(control_rate_hz, 'control_rate_hz')
         if not (fp > 0.0 and fc > 0.0):
@@ -1291,7 +1242,7 @@ class Plant:
                 vlat = vcx * tx + vcy * ty + vcz * tz
                 # magic formula on the carcass deflections, low-speed damping, friction circle
                 d_peak = mu * fn
-                # magic formula, inlined (same as landair_sim.tires.magic_formula)
+                # magic formula, inlined (same as landair_model.tires.magic_formula)
                 xs = bx * ub[i] / sig_x
                 fx = d_peak * sin(cx * atan(xs - ex * (xs - atan(xs))))
                 xs = by * atan(yb[i] / sig_y)

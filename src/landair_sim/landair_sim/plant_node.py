@@ -2,7 +2,7 @@
 
 Wiring only: parameters -> one frozen config -> the core Plant -> publishers, subscriptions and
 timers. Physics lives in landair_sim.plant; message building in landair_sim.conversions; command
-validation in landair_sim.command_check; the lockstep bookkeeping in landair_sim.lockstep.
+validation in landair_sim.command_check; the lockstep bookkeeping in landair_common.lockstep.
 
 Stepping modes (parameter ``stepping``):
 - ``lockstep``: the plant publishes state k (and /clock = t_k), then integrates [t_k, t_k+1) only
@@ -30,16 +30,17 @@ from rclpy.executors import SingleThreadedExecutor
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState
 
-from landair_sim import conversions, qos, topics
+from landair_common import qos, topics
+from landair_sim import conversions
 from landair_sim.command_check import CommandRejected, check_disturbance
 from landair_sim.held_inputs import HeldInputs
-from landair_sim.lockstep import LockstepError, StepGate
-from landair_sim.node_main import run_node
-from landair_sim.params import ParameterError, load_plant_params
-from landair_sim.params_ros import ConfigError, Param, declare
+from landair_common.lockstep import LockstepError, StepGate
+from landair_common.node_main import run_node
+from landair_model.params import ParameterError, load_plant_params
+from landair_common.params_ros import ConfigError, Param, declare
 from landair_sim.plant import ActuatorInput, Disturbance, Plant
-from landair_sim.stack_node import StackNode
-from landair_sim.terrain import Terrain, TerrainParams
+from landair_common.stack_node import StackNode
+from landair_model.terrain import Terrain, TerrainParams
 
 ROUGHNESS = ('none', 'A', 'B', 'C', 'D', 'E', 'F', 'G', 'H')
 

@@ -5,7 +5,7 @@
            [--duration S] [--log-time clock|stamp] [--ros-args -p name:=value ...]
 
 Every option is also a ROS parameter of the node ``record`` (same name, underscores). Topics
-are found by discovery every ``discovery_period`` s: by default landair_sim.topics.ALL, anything
+are found by discovery every ``discovery_period`` s: by default landair_common.topics.ALL, anything
 under /landair, /clock and /diagnostics; with ``topics`` exactly that list. Each topic gets a
 raw subscription whose QoS matches its publishers (rosbag2's rule: reliable / transient local
 only if every publisher offers it), so latched topics such as /landair/mode are recorded with
@@ -35,7 +35,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 from rclpy.utilities import remove_ros_args
 
-from landair_sim import topics as stack_topics
+from landair_common import topics as stack_topics
 from landair_sim.msgdefs import DefinitionError, DefinitionSource, import_type
 from landair_sim.recorder import (CHUNK_INTERVAL_RANGE, CHUNK_SIZE_RANGE, COMPRESSIONS,
                                   DEFAULT_CHUNK_SIZE, DEFAULT_MAX_CHUNK_INTERVAL,

@@ -31,7 +31,7 @@ import time
 import yaml
 from mcap.writer import CompressionType, Writer
 
-from landair_sim import topics as stack_topics
+from landair_common import topics as stack_topics
 from landair_sim.msgdefs import split_type_name
 
 PROFILE = 'ros2'

@@ -29,7 +29,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 
-from landair_sim import topics as stack_topics
+from landair_common import topics as stack_topics
 from landair_sim.bag_reader import BagError, BagReader, ReplaySchedule
 from landair_sim.msgdefs import DefinitionError, import_type
 from landair_sim.recorder import clock_cdr

@@ -22,13 +22,14 @@ from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
 from landair_msgs.msg import PlantState
-from landair_sim.node_main import run_node
-from landair_sim import markers, qos, topics
+from landair_common.node_main import run_node
+from landair_common import qos, topics
+from landair_sim import markers
 from landair_sim.conversions import WORLD_FRAME
-from landair_sim.params import ParameterError, load_plant_params
-from landair_sim.params_ros import ConfigError, Param, declare
-from landair_sim.stack_node import StackNode
-from landair_sim.terrain import ISO_CLASSES, Terrain, TerrainParams
+from landair_model.params import ParameterError, load_plant_params
+from landair_common.params_ros import ConfigError, Param, declare
+from landair_common.stack_node import StackNode
+from landair_model.terrain import ISO_CLASSES, Terrain, TerrainParams
 
 NODE_NAME = 'viz'
 ROUGHNESS = ('none',) + tuple(ISO_CLASSES)

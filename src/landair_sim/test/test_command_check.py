@@ -67,7 +67,7 @@ def test_held_inputs_keep_the_last_valid_command_and_name_the_bad_field():
     import numpy as np
 
     from landair_sim.held_inputs import HeldInputs
-    from landair_sim.params import PlantParams
+    from landair_model.params import PlantParams
     params = PlantParams()
     held = HeldInputs(params, params.folded_angles)
     # Before any command: rotors idle, the arms held where they are with pins engaged.
@@ -93,7 +93,7 @@ def test_held_inputs_scenario_force_acts_in_its_window_with_the_seeded_direction
     import numpy as np
 
     from landair_sim.held_inputs import HeldInputs
-    from landair_sim.params import PlantParams
+    from landair_model.params import PlantParams
     from landair_sim.plant import random_disturbance
     params = PlantParams()
     held = HeldInputs(params, np.zeros(4), seed=7, disturbance_force=60.0,

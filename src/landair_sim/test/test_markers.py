@@ -22,10 +22,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from landair_sim import geometry, markers
-from landair_sim.params import PlantParams
-from landair_sim.plant import ActuatorInput, Disturbance, Plant, ServoInput
-from landair_sim.terrain import Terrain, TerrainParams
+from landair_model import geometry
+from landair_sim import markers
+from landair_model.params import PlantParams
+from landair_model.commands import ActuatorInput, Disturbance, ServoInput
+from landair_sim.plant import Plant
+from landair_model.terrain import Terrain, TerrainParams
 
 PARAMS = PlantParams()
 FOLDED = np.array(PARAMS.folded_angles)

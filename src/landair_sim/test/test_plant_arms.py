@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from landair_sim import geometry
-from landair_sim.params import PlantParams
-from landair_sim.plant import ActuatorInput, Disturbance, Plant, ServoInput
-from landair_sim.terrain import Terrain
+from landair_model import geometry
+from landair_model.params import PlantParams
+from landair_model.commands import ActuatorInput, Disturbance, ServoInput
+from landair_sim.plant import Plant
+from landair_model.terrain import Terrain
 
 P = PlantParams()
 FOLDED = tuple(P.folded_angles)

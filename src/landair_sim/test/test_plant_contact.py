@@ -5,10 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from landair_sim import geometry
-from landair_sim.params import PlantParams, load_plant_params
-from landair_sim.plant import ActuatorInput, Disturbance, Plant, ServoInput, _rot
-from landair_sim.terrain import Terrain, TerrainParams
+from landair_model import geometry
+from landair_model.params import PlantParams, load_plant_params
+from landair_model.commands import ActuatorInput, Disturbance, ServoInput
+from landair_sim.plant import Plant, _rot
+from landair_model.terrain import Terrain, TerrainParams
 
 P = PlantParams()
 FOLDED = np.array(P.folded_angles)

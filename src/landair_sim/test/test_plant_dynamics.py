@@ -4,11 +4,12 @@ import math
 import numpy as np
 import pytest
 
-from landair_sim import geometry
-from landair_sim.aero import ground_effect_ratio
-from landair_sim.params import PlantParams, load_plant_params
-from landair_sim.plant import ActuatorInput, Disturbance, Plant, ServoInput
-from landair_sim.terrain import Terrain, TerrainParams
+from landair_model import geometry
+from landair_model.aero import ground_effect_ratio
+from landair_model.params import PlantParams, load_plant_params
+from landair_model.commands import ActuatorInput, Disturbance, ServoInput
+from landair_sim.plant import Plant
+from landair_model.terrain import Terrain, TerrainParams
 
 P = PlantParams()
 NO_AERO = {'aero': {'linear_drag_xy': 0.0, 'linear_drag_z': 0.0, 'rotational_damping': 0.0,

@@ -8,11 +8,11 @@ import math
 import numpy as np
 import pytest
 
-from landair_sim import geometry
-from landair_sim.params import PlantParams
+from landair_model import geometry
+from landair_model.params import PlantParams
 from landair_sim.plant import (DRIVE_WHEEL_SPEED, ActuatorInput, Disturbance, Plant,
                                PlantOutput, ServoInput)
-from landair_sim.terrain import Terrain, TerrainParams
+from landair_model.terrain import Terrain, TerrainParams
 
 P = PlantParams()
 FIELDS = [f.name for f in dataclasses.fields(PlantOutput)]

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from landair_sim.params import PlantParams
+from landair_model.params import PlantParams
 from landair_sim.plant import (ActuatorInput, Disturbance, Plant, ServoInput,
                                random_disturbance)
-from landair_sim.terrain import Terrain
+from landair_model.terrain import Terrain
 
 P = PlantParams()
 GOOD_SERVO = ServoInput.hold([0.0] * 4)

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from landair_sim.params import PlantParams, load_plant_params
-from landair_sim.plant import ActuatorInput, Disturbance, Plant, ServoInput
-from landair_sim.terrain import Terrain, TerrainParams
+from landair_model.params import PlantParams, load_plant_params
+from landair_model.commands import ActuatorInput, Disturbance, ServoInput
+from landair_sim.plant import Plant
+from landair_model.terrain import Terrain, TerrainParams
 
 P = PlantParams()
 WEIGHT = P.mass * P.gravity

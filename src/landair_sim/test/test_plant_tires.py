@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
 
-from landair_sim import tires
-from landair_sim.params import PlantParams, load_plant_params
+from landair_model import tires
+from landair_model.params import PlantParams, load_plant_params
 from landair_sim.plant import (DRIVE_TORQUE, DRIVE_WHEEL_SPEED, ActuatorInput, Disturbance,
                                Plant, ServoInput)
-from landair_sim.terrain import Terrain, TerrainParams
+from landair_model.terrain import Terrain, TerrainParams
 
 P = PlantParams()
 TP = P.tires

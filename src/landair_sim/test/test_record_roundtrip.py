@@ -40,10 +40,10 @@ from rosidl_parser import definition as idl
 from sensor_msgs.msg import Imu, JointState
 from visualization_msgs.msg import MarkerArray
 
-from landair_sim import qos, topics
+from landair_common import qos, topics
 from landair_sim.bag_reader import BagReader
 from landair_sim.msgdefs import DefinitionSource, import_type
-from landair_sim.process import ManagedProcess, executable_path, wait_until
+from landair_common.process import ManagedProcess, executable_path, wait_until
 from landair_sim.recorder import McapRecorder, RecorderConfig, resolve_output
 
 FEEDBACK_TOPIC = topics.MISSION_ACTION + '/_action/feedback'

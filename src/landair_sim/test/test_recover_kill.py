@@ -25,9 +25,9 @@ from mcap.reader import make_reader
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 
-from landair_sim import qos, topics
+from landair_common import qos, topics
 from landair_sim.bag_reader import BagError, BagReader
-from landair_sim.process import ManagedProcess, executable_path, wait_until
+from landair_common.process import ManagedProcess, executable_path, wait_until
 from landair_sim.recorder import MESSAGE_RECORD_OVERHEAD
 
 CHUNK = 16 * 1024

@@ -27,10 +27,10 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 
-from landair_sim import topics
+from landair_common import topics
 from landair_sim.bag_reader import ReplaySchedule
 from landair_sim.msgdefs import DefinitionSource
-from landair_sim.process import ManagedProcess, executable_path, wait_until
+from landair_common.process import ManagedProcess, executable_path, wait_until
 from landair_sim.recorder import (McapRecorder, RecorderConfig, clock_cdr, qos_yaml,
                                   resolve_output)
 from landair_sim.replay_node import main as replay_main

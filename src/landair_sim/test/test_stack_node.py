@@ -11,9 +11,9 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Empty
 
-from landair_sim import qos, topics
+from landair_common import qos, topics
 from landair_sim.plant_node import PlantNode
-from landair_sim.stack_node import StackNode
+from landair_common.stack_node import StackNode
 
 
 @pytest.fixture

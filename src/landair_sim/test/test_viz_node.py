@@ -27,11 +27,13 @@ from scipy.spatial.transform import Rotation
 from visualization_msgs.msg import Marker, MarkerArray
 
 from landair_msgs.msg import PlantState
-from landair_sim import geometry, markers, qos, topics
-from landair_sim.conversions import time_msg, time_of
-from landair_sim.params import PlantParams
-from landair_sim.params_ros import ConfigError
-from landair_sim.terrain import Terrain, TerrainParams
+from landair_common import qos, topics
+from landair_model import geometry
+from landair_sim import markers
+from landair_common.messages import time_msg, time_of
+from landair_model.params import PlantParams
+from landair_common.params_ros import ConfigError
+from landair_model.terrain import Terrain, TerrainParams
 from landair_sim.viz_node import PARAMS as VIZ_PARAMS, VizNode
 
 PARAMS = PlantParams()

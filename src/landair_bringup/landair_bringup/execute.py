@@ -1,0 +1,107 @@
+"""One run end to end on a chosen backend, and its metrics from the bag it produced.
+
+Backends:
+- ``processes`` (default): every node a separate process (mission.run_stack).
+- ``compose``: every node in one process on one executor (compose.run_composed).
+- ``pure``: the pure-core loop, no ROS at all while simulating (pure_loop.run_pure); its
+  messages are then serialized (rclpy's CDR serializer, no middleware) into an MCAP file with
+  the recorder's own writer, so the metrics come from a bag in every case.
+
+``execute_run(run, out_dir, backend)`` returns ``(row, data, result)``: the summary row
+(report.summary_row), the BagData read back from the bag (None without one) and the backend's
+result object (mission.RunResult or pure_loop.PureResult).
+"""
+import os
+
+from landair_bringup import metrics as bagmetrics
+from landair_bringup.report import summary_row
+
+BACKENDS = ('processes', 'compose', 'pure')
+
+
+def execute_run(run, out_dir, backend='processes', say=print, with_viz=True, kill=None):
+    if backend not in BACKENDS:
+        raise ValueError(f'backend {backend!r} is not one of {", ".join(BACKENDS)}')
+    os.makedirs(out_dir, exist_ok=True)
+    if backend == 'processes':
+        from landair_bringup.mission import run_stack
+        result = run_stack(run, out_dir, say=say, with_viz=with_viz, kill=kill)
+    elif backend == 'compose':
+        from landair_bringup.compose import run_composed
+        result = run_composed(run, out_dir, say=say, with_viz=with_viz)
+    else:
+        from landair_bringup.pure_loop import run_pure
+        result = run_pure(run, say=say)
+        result.bag = write_bag(result, os.path.join(out_dir, f'{run.run_id}.mcap'))
+        result.out_dir = out_dir
+    data, m = None, None
+    if result.bag and os.path.exists(result.bag):
+        try:
+            data = bagmetrics.read_bag(result.bag)
+            m = bagmetrics.run_metrics(data, run.kind,
+                                       bagmetrics.MetricsConfig.from_scenario(run.metrics))
+        except bagmetrics.MetricsError as exc:
+            say(f'metrics: {exc}')
+            m = {'problems': [str(exc)]}
+    row = summary_row(run, result, m, result.bag)
+    return row, data, result
+
+
+# Topic, message of a StepRecord, in the order the nodes publish them within one step, after
+# the step's /clock (write_bag writes that one from the stamp).
+def _record_messages(rec):
+    from landair_sim import conversions as sconv
+    from landair_common import topics
+    out = rec.output
+    stamp = rec.state.header.stamp
+    yield topics.SERVO_FEEDBACK, sconv.servo_feedback_msg(out, stamp)
+    yield topics.ODOM, sconv.odometry_msg(out, stamp)
+    yield topics.IMU, sconv.imu_msg(out, stamp)
+    yield topics.JOINT_STATES, sconv.joint_state_msg(out, stamp)
+    yield topics.PLANT_STATE, rec.state
+    yield topics.MODE, rec.mode
+    yield topics.SERVO_COMMAND, rec.servo
+    if rec.trajectory is not None:
+        yield topics.TRAJECTORY, rec.trajectory
+    yield topics.PLANNER_STATUS, rec.status
+    yield topics.ACTUATOR_COMMAND, rec.command
+
+
+def write_bag(result, path):
+    """Write a pure run's messages into an MCAP file with the recorder's writer: the same file
+    layout as a recorded run (complete definitions, CDR from rclpy's serializer, or for /clock
+    the same bytes from recorder.clock_cdr, log time = the step's simulation time, the recorder's
+    stats document). Returns the path."""
+    from rclpy.serialization import serialize_message
+
+    from landair_bringup.orchestra import TOPIC_TYPES
+    from landair_common import topics
+    from landair_sim.msgdefs import DefinitionSource
+    from landair_sim.recorder import (McapRecorder, RecorderConfig, clock_cdr, qos_dict,
+                                      qos_yaml, resolve_output)
+    rec = McapRecorder(resolve_output(path, overwrite=True), RecorderConfig())
+    defs = DefinitionSource()
+    channels = {}
+    for topic, (msg_type, profile) in TOPIC_TYPES.items():
+        name = msg_type.__module__.split('.')[0] + '/msg/' + msg_type.__name__
+        text = defs.full_text(name)
+        ch = rec.add_channel(topic, name, text, qos_yaml([qos_dict(profile)]),
+                             defs.type_hash(name))
+        channels[topic] = ch.id, ch.layout.step_of
+    clock_id, clock_step_of = channels[topics.CLOCK]
+    write, count_received = rec.write, rec.count_received
+    for r in result.records:
+        ns = r.state.header.stamp.sec * 1_000_000_000 + r.state.header.stamp.nanosec
+        # /clock: clock_cdr packs the bytes rclpy serializes Clock(clock=stamp) to (no padding;
+        # test_record_core checks them equal) without building and serializing a message
+        data = clock_cdr(ns)
+        count_received(clock_id, clock_step_of(data))
+        write(clock_id, data, ns, ns)
+        for topic, msg in _record_messages(r):
+            cid, step_of = channels[topic]
+            data = serialize_message(msg)
+            count_received(cid, step_of(data))
+            write(cid, data, ns, ns)
+    rec.close({'format': 'landair_record_stats/1', 'complete': True, 'source': 'pure_loop',
+               'topics': rec.topic_stats()})
+    return rec.paths.final

@@ -1,0 +1,364 @@
+"""The stack's core objects in one plain loop, no ROS: Plant, ModeMachine, JltPlanner,
+Controller, called in the order the lockstep protocol calls them. Pure: never imports rclpy.
+
+Per control step k, exactly what the nodes do with the messages of step k:
+
+1. plant: state k (landair_sim.conversions.plant_state_msg of the Plant's output);
+2. fsm: ``ModeMachine.tick(t_k, TickInput)`` with the servo sample read from the state (the fsm
+   node's default ``servo_feedback_source: plant_state``), Mode k and ServoCommand k;
+3. planner: on TRAJECTORY_PLANNING with a goal id not planned yet, ``plan_landing`` from the
+   state (landair_control.conversions) to the Mode's target, a Trajectory with the next revision;
+   PlannerStatus k names the revision in force;
+4. controller: ``Controller.step(t_k, dt, state, mode, setpoint, trajectory)`` -> ActuatorCommand;
+5. plant: the commands pass the plant node's checks (landair_sim.held_inputs.HeldInputs, as in
+   the node) and ``Plant.step`` integrates [t_k, t_k+1) with the scenario disturbance in force.
+
+The messages are the same message objects the nodes exchange (built without any middleware), and
+the time of every core call is the message stamp read back (``time_of``), so a lockstep ROS run of
+the same RunSpec gives the same numbers; tests/test_pure_loop.py checks it. Mission goals follow
+mission.run_goals's timing rules (goal i+1 after_s after goal i ended, mid-period start times, a
+goal after a holding HOVER queued while it runs) through ``ModeMachine.submit_goal``.
+
+Supported node parameters: the plant's scenario parameters (rates, terrain, start, disturbance),
+the FSM core's parameters (landair_fsm.config.SPECS) and its two pin thresholds, the controller's
+``mode``. Other planner/controller overrides are refused (PureLoopError): the pure loop builds the
+nodes' default configurations (landair_control.planner.planner_config_for, ControllerConfig(kind=...)), which
+a test checks against the nodes' own.
+"""
+import dataclasses
+import gc
+import math
+import time
+
+import numpy as np
+
+from landair_control import conversions as cconv
+from landair_control.planner import planner_config_for
+from landair_control.controller import Controller, ControllerConfig
+from landair_control.planner import JltPlanner, KinematicState, PlanningInputError
+from landair_fsm import config as fsm_config
+from landair_fsm import conversions as fsm_conv
+from landair_fsm.errors import GoalRefused
+from landair_fsm.goals import Goal as FsmGoal
+from landair_fsm.goals import GoalOutcome as FsmOutcome
+from landair_fsm.machine import ModeMachine
+from landair_model.modes import Mode
+from landair_sim import conversions as sconv
+from landair_sim.command_check import CommandRejected
+from landair_sim.held_inputs import HeldInputs
+from landair_model.params import load_plant_params
+from landair_model.commands import Disturbance
+from landair_sim.plant import Plant
+from landair_model.terrain import Terrain, TerrainParams
+
+GOAL_TYPES = {'DRIVE_TO': 0, 'TAKEOFF': 1, 'FLY_TO': 2, 'HOVER': 3, 'LAND': 4}
+PLANT_KEYS = {'physics_rate_hz', 'control_rate_hz', 'seed', 'slope_deg', 'slope_heading',
+              'slope_start', 'roughness_class', 'friction_flat', 'friction_slope', 'initial_x',
+              'initial_y', 'initial_yaw', 'initial_arms', 'disturbance_force',
+              'disturbance_start', 'disturbance_duration', 'stepping', 'plant_config'}
+# The fsm node's own parameters the loop needs (mirror of landair_fsm.fsm_node.NODE_PARAMS,
+# used only when that module cannot be imported; fsm_node_defaults() prefers the node's table,
+# and tests/test_pure_loop.py checks the two agree).
+FSM_NODE_DEFAULTS = {'pin_engaged_threshold': 1.0, 'pin_retracted_threshold': 0.0}
+
+
+def fsm_node_defaults():
+    """{name: default} of the fsm node's pin thresholds, from the node's table when it can be
+    imported (it imports rclpy, which the loop itself never uses), else the mirror."""
+    try:
+        from landair_fsm.fsm_node import NODE_PARAMS
+    except ImportError:
+        return dict(FSM_NODE_DEFAULTS)
+    table = {p.name: p.default for p in NODE_PARAMS}
+    return {name: table[name] for name in FSM_NODE_DEFAULTS}
+
+
+PLANNING_MODES = (Mode.TRAJECTORY_PLANNING, Mode.LANDING)
+
+
+class PureLoopError(ValueError):
+    """The pure loop cannot run this RunSpec as the nodes would (names the parameter)."""
+
+
+@dataclasses.dataclass
+class StepRecord:
+    """The plant output and the messages of one step k (what the nodes would publish)."""
+    output: object
+    state: object
+    mode: object
+    servo: object
+    status: object
+    command: object
+    trajectory: object = None
+
+
+@dataclasses.dataclass
+class PureResult:
+    """Result of a pure run, shaped like mission.RunResult for report.summary_row."""
+    run_id: str
+    outcome: object
+    error: str = ''
+    goals: list = dataclasses.field(default_factory=list)
+    late_starts: list = dataclasses.field(default_factory=list)
+    records: list = dataclasses.field(default_factory=list)
+    sim_time_s: float = float('nan')
+    wall_time_s: float = float('nan')
+    bag: str = None
+    out_dir: str = ''
+
+    @property
+    def succeeded(self):
+        return self.outcome.value == 'succeeded'
+
+
+def _fsm_goal(goal, start_time):
+    return FsmGoal(type=GOAL_TYPES[goal.type], target=tuple(goal.target), yaw=goal.yaw,
+                   speed=goal.speed, altitude=goal.altitude, slope_angle=goal.slope_angle,
+                   slope_heading=goal.slope_heading, hover_time=goal.hover_time,
+                   start_time=float(start_time))
+
+
+def _start_time(index, goal, base, dt):
+    """mission.goal_start_time, from the base time (end or start of the previous goal)."""
+    if goal.at_s is not None:
+        return (math.floor(goal.at_s / dt + 1e-6) + 0.5) * dt
+    return (round(base / dt) + round(goal.after_s / dt) + 0.5) * dt
+
+
+class PureStack:
+    """The four cores with the nodes' conversions around them (see module docstring)."""
+
+    def __init__(self, run):
+        plant_p = run.node_params('plant')
+        extra = sorted(set(plant_p) - PLANT_KEYS)
+        if extra:
+            raise PureLoopError(f'plant parameter(s) {", ".join(extra)} are not supported by '
+                                'the pure loop')
+        for node in ('planner', 'viz', 'record'):
+            unknown = [k for k in run.node_params(node) if k != 'use_sim_time'] if (
+                node == 'planner') else []
+            if unknown:
+                raise PureLoopError(f'planner parameter(s) {", ".join(unknown)}: the pure loop '
+                                    'runs the planner node\'s defaults only')
+        ctrl_p = {k: v for k, v in run.node_params('controller').items()
+                  if k not in ('use_sim_time', 'mode')}
+        if ctrl_p:
+            raise PureLoopError(f'controller parameter(s) {", ".join(sorted(ctrl_p))}: the '
+                                'pure loop runs the controller node\'s defaults only')
+        self.params = load_plant_params(plant_p.get('plant_config') or None)
+        rc = plant_p.get('roughness_class', 'none')
+        terrain = Terrain(TerrainParams(
+            slope_deg=plant_p.get('slope_deg', 0.0),
+            slope_heading=plant_p.get('slope_heading', 0.0),
+            slope_start=plant_p.get('slope_start', 5.0),
+            roughness_class=None if rc == 'none' else rc,
+            friction_flat=plant_p.get('friction_flat', 0.9),
+            friction_slope=plant_p.get('friction_slope', 0.9), seed=plant_p.get('seed', 0)))
+        self.plant = Plant(self.params, terrain,
+                           physics_rate_hz=plant_p.get('physics_rate_hz', 1000.0),
+                           control_rate_hz=plant_p.get('control_rate_hz', 250.0))
+        self.plant.reset(position=(plant_p.get('initial_x', 0.0), plant_p.get('initial_y', 0.0),
+                                   None), yaw=plant_p.get('initial_yaw', 0.0),
+                         arms=plant_p.get('initial_arms', 'folded'), on_ground=True)
+        out = self.plant.output()
+        self.inputs = HeldInputs(self.params, out.arm_fold_angle, plant_p.get('seed', 0),
+                                 plant_p.get('disturbance_force', 0.0),
+                                 plant_p.get('disturbance_start', 0.0),
+                                 plant_p.get('disturbance_duration', 0.0))
+        fsm_p = run.node_params('fsm')
+        core = {k: v for k, v in fsm_p.items() if k in fsm_config.SPECS}
+        self.fsm_node = dict(fsm_node_defaults(), **{k: v for k, v in fsm_p.items()
+                                                     if k in FSM_NODE_DEFAULTS})
+        other = sorted(set(fsm_p) - set(core) - set(self.fsm_node) - {'use_sim_time'})
+        if other:
+            raise PureLoopError(f'fsm parameter(s) {", ".join(other)} are not supported by the '
+                                'pure loop')
+        self.machine = ModeMachine(fsm_config.FsmConfig.make(**core))
+        self.planner = JltPlanner(planner_config_for(self.params))
+        kind = run.node_params('controller').get('mode', run.controller)
+        self.controller = Controller(ControllerConfig(kind=kind), self.params)
+        self.dt = 1.0 / plant_p.get('control_rate_hz', 250.0)
+        # Planner node state.
+        self.revision = 0
+        self.planned_goal = None
+        self.in_force = 0
+        self.trajectories = {}
+        self.trajectory_refs = cconv.TrajectoryRefCache()
+        self.rejected = 0
+
+    # -- the nodes, one step each ---------------------------------------------------------------
+    def fsm_step(self, state_msg):
+        now = sconv.time_of(state_msg.header.stamp)
+        sample = fsm_conv.sample_from_plant_state(state_msg,
+                                                  self.fsm_node['pin_engaged_threshold'],
+                                                  self.fsm_node['pin_retracted_threshold'])
+        out = self.machine.tick(now, fsm_conv.tick_input(state_msg, sample))
+        stamp = state_msg.header.stamp
+        k = int(state_msg.step)
+        return out, fsm_conv.mode_msg(out, k, stamp), fsm_conv.servo_msg(out, k, stamp)
+
+    def planner_step(self, state_msg, mode_msg):
+        """planner_node.on_step: returns (PlannerStatus, Trajectory or None)."""
+        k, stamp = int(state_msg.step), state_msg.header.stamp
+        mode = Mode(mode_msg.mode)
+        traj = None
+        if mode not in PLANNING_MODES:
+            self.in_force, self.planned_goal = 0, None
+            return cconv.planner_status_msg(k, stamp, 0, False, f'not planning in {mode.name}'), \
+                None
+        setpoint = cconv.setpoint_from_mode(mode_msg)
+        if mode == Mode.TRAJECTORY_PLANNING and setpoint.goal_id != self.planned_goal:
+            state = cconv.state_from_msg(state_msg)
+            start = KinematicState(state.position, state.velocity_world)
+            try:
+                plan = self.planner.plan_landing(
+                    start, setpoint.position, setpoint.slope_angle, setpoint.slope_heading,
+                    setpoint.yaw, floor_height=min(state.terrain_height, setpoint.position[2]))
+            except PlanningInputError:
+                self.planned_goal, self.in_force = setpoint.goal_id, 0
+            else:
+                self.revision += 1
+                self.planned_goal = setpoint.goal_id
+                self.in_force = self.revision if plan.feasible else 0
+                traj = cconv.trajectory_msg(plan, self.revision, setpoint.goal_id, k, stamp,
+                                            state.t)
+                self.trajectories[self.revision] = traj
+        status = cconv.planner_status_msg(
+            k, stamp, self.in_force, self.in_force > 0,
+            'trajectory in force' if self.in_force else 'no feasible trajectory')
+        return status, traj
+
+    def controller_step(self, state_msg, mode_msg, status):
+        state = cconv.state_from_msg(state_msg)
+        setpoint = cconv.setpoint_from_mode(mode_msg)
+        trajectory = None
+        if status.revision:
+            trajectory = self.trajectory_refs.get(self.trajectories[int(status.revision)],
+                                                  setpoint.yaw)
+        command = self.controller.step(state.t, self.dt, state, Mode(mode_msg.mode), setpoint,
+                                       trajectory)
+        return cconv.actuator_msg(command, int(state_msg.step), state_msg.header.stamp)
+
+    def plant_step(self, act_msg, servo_msg):
+        """plant_node.on_actuator / on_servo / advance."""
+        for accept, msg in ((self.inputs.accept_actuator, act_msg),
+                            (self.inputs.accept_servo, servo_msg)):
+            try:
+                accept(msg)
+            except CommandRejected:
+                self.rejected += 1
+        force = self.inputs.scenario_force(self.plant.time)
+        return self.plant.step(self.inputs.actuator, self.inputs.servo,
+                               Disturbance(force=force, torque=np.zeros(3)))
+
+
+def run_pure(run, say=print, keep_records=True):
+    """Run one RunSpec in the pure loop. Returns a PureResult (records: StepRecords).
+
+    The cyclic garbage collector is paused while the loop runs (and restored after, also on an
+    error): the loop makes next to no reference cycles (a collection after a 21 s run frees 3
+    objects) but its growing list of records made every older-generation collection rescan it,
+    8-13 % of the run's time."""
+    paused = gc.isenabled()
+    gc.disable()
+    try:
+        return _run_pure(run, say, keep_records)
+    finally:
+        if paused:
+            gc.enable()
+
+
+def _run_pure(run, say, keep_records):
+    from landair_bringup.mission import GoalOutcome, GoalResult
+    from landair_bringup.orchestra import RunOutcome
+    wall0 = time.monotonic()
+    stack = PureStack(run)
+    dt = stack.dt
+    result = PureResult(run.run_id, RunOutcome.SUCCEEDED)
+    goals = list(run.goals)
+    max_sim = run.limits['max_sim_time_s']
+    tail = run.limits['tail_s']
+    start_times = {}               # goal index -> start_time it was sent with
+    started = {}                   # goal index -> simulation time it started
+    seen_ids = set()
+    ended = set()
+    end_at = None                  # stop time once the last goal has ended
+
+    def submit(i, start_time):
+        start_times[i] = start_time
+        try:
+            stack.machine.submit_goal(i, _fsm_goal(goals[i], start_time))
+        except GoalRefused as exc:
+            result.goals.append(GoalResult(i, goals[i].type, GoalOutcome.REFUSED, str(exc), '',
+                                           (), 0.0, start_time))
+            result.outcome = RunOutcome.GOAL_FAILED
+            result.error = f'goal {i} {goals[i].type} REFUSED: {exc}'
+            return False
+        say(f'goal {i} {goals[i].type} sent, start_time {start_time:.3f} s')
+        return True
+
+    running = submit(0, _start_time(0, goals[0], 0.0, dt))
+    out = stack.plant.output()
+    last_mode = None
+    while running:
+        state_msg = sconv.plant_state_msg(out)
+        t = sconv.time_of(state_msg.header.stamp)
+        fsm_out, mode_msg, servo_msg = stack.fsm_step(state_msg)
+        if fsm_out.mode != last_mode:
+            say(f'[{t:8.2f} s sim] mode {fsm_out.mode.name} ({fsm_out.last_transition_reason})')
+            last_mode = fsm_out.mode
+        if fsm_out.goal_id and fsm_out.goal_id not in seen_ids:
+            # A new goal id: the oldest sent goal that has not started yet has started now.
+            seen_ids.add(fsm_out.goal_id)
+            i = min(k for k in start_times if k not in started)
+            started[i] = t
+            if t > start_times[i] + dt + 1e-9:
+                result.late_starts.append(i)
+            if goals[i].type == 'HOVER' and goals[i].hover_time == 0.0 and i + 1 < len(goals):
+                running = submit(i + 1, _start_time(i + 1, goals[i + 1], t, dt))
+        status, traj = stack.planner_step(state_msg, mode_msg)
+        cmd = stack.controller_step(state_msg, mode_msg, status)
+        if keep_records:
+            result.records.append(StepRecord(out, state_msg, mode_msg, servo_msg, status, cmd,
+                                             traj))
+        for ev in fsm_out.events:
+            i = ev.key
+            ended.add(i)
+            res = GoalResult(i, goals[i].type, GoalOutcome(int(ev.outcome)), ev.reason,
+                             ev.final_mode.name, tuple(ev.final_position), float(ev.elapsed),
+                             start_times.get(i, 0.0), started.get(i), ev.goal_id)
+            result.goals.append(res)
+            say(f'goal {i} {goals[i].type}: {res.outcome.name} ({res.reason}) after '
+                f'{res.elapsed_s:.2f} s')
+            replaced = ev.outcome == FsmOutcome.ABORTED and 'replaced' in ev.reason
+            if ev.outcome != FsmOutcome.SUCCEEDED and not replaced:
+                result.outcome = RunOutcome.GOAL_FAILED
+                result.error = f'goal {i} {goals[i].type} {res.outcome.name}: {res.reason}'
+                running = False
+            elif replaced:
+                continue
+            elif i + 1 < len(goals):
+                if i + 1 not in start_times:
+                    running = submit(i + 1, _start_time(
+                        i + 1, goals[i + 1], res.start_s + res.elapsed_s, dt))
+            else:
+                end_at = res.start_s + res.elapsed_s + tail
+        if not running:
+            break
+        current = [i for i in started if i not in ended]
+        if current and t > started[current[0]] + goals[current[0]].timeout_s:
+            i = current[0]
+            result.outcome = RunOutcome.GOAL_FAILED
+            result.error = (f'goal {i} {goals[i].type} took longer than its timeout '
+                            f'{goals[i].timeout_s:g} s of simulation time')
+            break
+        if t > max_sim:
+            result.outcome = RunOutcome.GOAL_FAILED
+            result.error = f'simulation time passed max_sim_time_s {max_sim:g} s'
+            break
+        if end_at is not None and t >= end_at - 1e-9:
+            break
+        out = stack.plant_step(cmd, servo_msg)
+    result.sim_time_s = stack.plant.time
+    result.wall_time_s = time.monotonic() - wall0
+    return result

@@ -1,0 +1,409 @@
+"""summary.json, report.md and plots of a set of runs. Pure: no rclpy (matplotlib Agg).
+
+``summary_row(run, result, metrics)`` makes one summary object per run; ``aggregate(rows)``
+groups them (scenario, controller, slope, disturbance level, arms) into mean and standard
+deviation per metric; ``write_report(out_dir, rows, bags, ...)`` writes summary.json, report.md
+and the PNG plots next to them. Plots: side view of the trajectories over the terrain and a 3-D
+view; pitch, velocity along the terrain normal and suspension stroke against time since planning
+for every controller on one axis; landing-offset scatter per disturbance level; motor vertical
+displacement folded vs unfolded.
+"""
+import datetime
+import json
+import math
+import os
+import subprocess
+
+import matplotlib
+import numpy as np
+
+matplotlib.use('Agg')
+import matplotlib.pyplot as plt  # noqa: E402  (after choosing the Agg backend)
+
+from landair_bringup import metrics as bagmetrics  # noqa: E402
+
+SUMMARY_KEYS = ('scenario', 'controller', 'slope_deg', 'disturbance_n', 'seed', 'arms',
+                'success', 'outcome', 'error', 'landing_time_s', 'landing_offset_m',
+                'landing_offset_horizontal_m', 'max_pitch_osc_deg', 'pitch_settle_s',
+                'max_suspension_stroke_m', 'suspension_settle_s', 'touchdown_vz_mps',
+                'touchdown_vn_mps', 'final_pitch_deg', 'final_tilt_deg', 't_plan_s',
+                't_touchdown_s', 't_window_end_s', 'planned_touchdown',
+                'motor_vertical_disp_mm', 'motor_vertical_disp_each_mm',
+                'centre_pitch_std_deg', 'centre_roll_std_deg', 'drive_mean_speed_mps', 'bag',
+                'run_id', 'mode_sequence', 'dropped', 'late_starts', 'goals', 'sim_time_s',
+                'wall_time_s', 'real_time_factor', 'problems')
+AGGREGATE_METRICS = ('landing_time_s', 'landing_offset_m', 'max_pitch_osc_deg',
+                     'pitch_settle_s', 'max_suspension_stroke_m', 'suspension_settle_s',
+                     'touchdown_vz_mps', 'touchdown_vn_mps', 'final_pitch_deg',
+                     'motor_vertical_disp_mm')
+GROUP_KEYS = ('scenario', 'controller', 'slope_deg', 'disturbance_n', 'arms')
+COLOURS = {'fusion': 'tab:blue', 'pid': 'tab:orange'}
+
+
+def _clean(value):
+    """JSON-safe: NaN/inf -> None, numpy -> python."""
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    if isinstance(value, (np.floating, float)):
+        v = float(value)
+        return v if math.isfinite(v) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    return value
+
+
+def summary_row(run, result=None, metrics=None, bag=None):
+    """One summary object. run: RunSpec; result: RunResult-like with outcome, error, goals,
+    late_starts, sim_time_s, wall_time_s (or None for the pure loop's dict); metrics: the
+    dict of metrics.run_metrics (or None when there is no bag)."""
+    m = dict(metrics or {})
+    row = {k: m.get(k, float('nan')) for k in SUMMARY_KEYS}
+    row.update(scenario=run.scenario, controller=run.controller, slope_deg=run.slope_deg,
+               disturbance_n=run.disturbance_n, seed=run.seed, arms=run.arms,
+               run_id=run.run_id, bag=bag)
+    if result is not None:
+        row['outcome'] = result['outcome'] if isinstance(result, dict) else result.outcome.value
+        row['error'] = result['error'] if isinstance(result, dict) else result.error
+        goals = result['goals'] if isinstance(result, dict) else [
+            {'index': g.index, 'type': g.type, 'outcome': g.outcome.name, 'reason': g.reason,
+             'start_s': g.start_s, 'elapsed_s': g.elapsed_s} for g in result.goals]
+        row['goals'] = goals
+        row['late_starts'] = (result['late_starts'] if isinstance(result, dict)
+                              else result.late_starts)
+        sim = result['sim_time_s'] if isinstance(result, dict) else result.sim_time_s
+        wall = result['wall_time_s'] if isinstance(result, dict) else result.wall_time_s
+        row['sim_time_s'], row['wall_time_s'] = sim, wall
+        row['real_time_factor'] = sim / wall if wall and math.isfinite(wall) and wall > 0 else (
+            float('nan'))
+    mission_ok = row['outcome'] == 'succeeded'
+    row['success'] = bool(mission_ok and m.get('bag_success', False))
+    row['mode_sequence'] = m.get('mode_sequence', [])
+    row['dropped'] = m.get('dropped', {})
+    row['problems'] = list(m.get('problems', []))
+    if run.kind != 'driving':
+        for k in ('motor_vertical_disp_mm', 'motor_vertical_disp_each_mm'):
+            if k not in m:
+                row.pop(k, None)
+    return _clean(row)
+
+
+def _num(v):
+    return float(v) if isinstance(v, (int, float)) and v is not None and math.isfinite(
+        float(v)) else float('nan')
+
+
+def aggregate(rows):
+    """Groups of rows by GROUP_KEYS: n, successes and {metric: (mean, std, count)} over the
+    runs where the metric is defined (std: population standard deviation, 0 for one run)."""
+    groups = {}
+    for r in rows:
+        key = tuple(r.get(k) for k in GROUP_KEYS)
+        groups.setdefault(key, []).append(r)
+    out = []
+    for key, members in sorted(groups.items(), key=lambda kv: tuple(str(x) for x in kv[0])):
+        entry = dict(zip(GROUP_KEYS, key))
+        entry['n'] = len(members)
+        entry['successes'] = sum(1 for m in members if m.get('success'))
+        stats = {}
+        for metric in AGGREGATE_METRICS:
+            vals = np.array([_num(m.get(metric)) for m in members])
+            vals = vals[np.isfinite(vals)]
+            if len(vals):
+                stats[metric] = (float(np.mean(vals)), float(np.std(vals)), int(len(vals)))
+        entry['metrics'] = stats
+        out.append(entry)
+    return out
+
+
+def _fmt(v, digits=3):
+    v = _num(v)
+    return '-' if not math.isfinite(v) else f'{v:.{digits}f}'
+
+
+def results_table(rows):
+    """Plain-text table of the runs (console and report)."""
+    head = ('run', 'ok', 'land t [s]', 'offset [m]', 'pitch osc [deg]', 'pitch settle [s]',
+            'stroke [m]', 'stroke settle [s]', 'vz td [m/s]', 'motor disp [mm]')
+    lines = [' | '.join(head), ' | '.join('-' * len(h) for h in head)]
+    for r in rows:
+        lines.append(' | '.join([
+            r['run_id'], 'yes' if r['success'] else 'NO', _fmt(r.get('landing_time_s'), 2),
+            _fmt(r.get('landing_offset_m')), _fmt(r.get('max_pitch_osc_deg'), 2),
+            _fmt(r.get('pitch_settle_s'), 2), _fmt(r.get('max_suspension_stroke_m'), 4),
+            _fmt(r.get('suspension_settle_s'), 2), _fmt(r.get('touchdown_vz_mps'), 3),
+            _fmt(r.get('motor_vertical_disp_mm'), 2)]))
+    return '\n'.join(lines)
+
+
+def aggregate_table(groups):
+    head = ['scenario', 'controller', 'slope [deg]', 'dist. [N]', 'arms', 'n', 'ok']
+    metrics = [m for m in AGGREGATE_METRICS if any(m in g['metrics'] for g in groups)]
+    head += [f'{m} (mean ± sd)' for m in metrics]
+    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    for g in groups:
+        cells = [g['scenario'], g['controller'], f"{g['slope_deg']:g}", f"{g['disturbance_n']:g}",
+                 g['arms'], str(g['n']), str(g['successes'])]
+        for m in metrics:
+            if m in g['metrics']:
+                mean, sd, n = g['metrics'][m]
+                cells.append(f'{mean:.3f} ± {sd:.3f}' + (f' ({n})' if n != g['n'] else ''))
+            else:
+                cells.append('-')
+        lines.append('| ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines)
+
+
+# -- plots ----------------------------------------------------------------------------------
+def _landing_series(data, row):
+    """(tau, pitch deg, v_n m/s, max stroke m) from t_plan on, or None."""
+    t_plan = _num(row.get('t_plan_s'))
+    if not math.isfinite(t_plan):
+        entries = [m[0] for m in data.modes if m[2] == 6]
+        if not entries:
+            return None
+        t_plan = entries[-1]
+    t_end = _num(row.get('t_window_end_s'))
+    sel = (data.t >= t_plan) & (data.t <= (t_end if math.isfinite(t_end) else math.inf))
+    if sel.sum() < 2:
+        return None
+    # Velocity along the landing plane's normal (the terrain normal at touchdown, or at the end
+    # of the window without one), so crossing the foot of the slope does not jump the curve.
+    t_td = _num(row.get('t_touchdown_s'))
+    k = int(np.searchsorted(data.t, t_td)) if math.isfinite(t_td) else int(np.nonzero(sel)[0][-1])
+    n = data.terrain_normal[min(k, len(data.t) - 1)]
+    vn = data.velocity_world[sel] @ (n / np.linalg.norm(n))
+    return (data.t[sel] - t_plan, np.degrees(data.pitch[sel]), vn,
+            data.suspension_stroke[sel].max(axis=1))
+
+
+def plot_trajectories(path, runs, terrain_fn=None):
+    """Side view (x-z) and 3-D view of the CoM paths. runs: list of (label, controller,
+    BagData); terrain_fn(x, y) -> h draws the ground profile along the paths."""
+    fig = plt.figure(figsize=(12, 5))
+    ax = fig.add_subplot(1, 2, 1)
+    ax3 = fig.add_subplot(1, 2, 2, projection='3d')
+    xs = np.concatenate([d.position[:, 0] for _, _, d in runs]) if runs else np.zeros(1)
+    ys = np.concatenate([d.position[:, 1] for _, _, d in runs]) if runs else np.zeros(1)
+    if terrain_fn is not None and runs:
+        gx = np.linspace(xs.min() - 1.0, xs.max() + 1.0, 200)
+        y0 = float(np.median(ys))
+        gz = np.array([terrain_fn(x, y0) for x in gx])
+        ax.fill_between(gx, gz, gz.min() - 0.5, color='0.85', label='terrain (y = %.1f m)' % y0)
+        gy = np.linspace(ys.min() - 1.0, ys.max() + 1.0, 20)
+        X, Y = np.meshgrid(gx[::10], gy)
+        Z = np.vectorize(terrain_fn)(X, Y)
+        ax3.plot_surface(X, Y, Z, color='0.8', alpha=0.4, linewidth=0)
+    for label, ctrl, d in runs:
+        c = COLOURS.get(ctrl)
+        ax.plot(d.position[:, 0], d.position[:, 2], color=c, label=label)
+        ax3.plot(d.position[:, 0], d.position[:, 1], d.position[:, 2], color=c, label=label)
+    ax.set_xlabel('x [m]')
+    ax.set_ylabel('z [m]')
+    ax.set_title('CoM trajectory, side view')
+    ax.set_aspect('equal', adjustable='datalim')
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    ax3.set_xlabel('x [m]')
+    ax3.set_ylabel('y [m]')
+    ax3.set_zlabel('z [m]')
+    ax3.set_title('CoM trajectory, 3-D')
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_landing(path, runs, rows):
+    """Pitch, velocity along the terrain normal and peak suspension stroke vs time since the
+    start of TRAJECTORY_PLANNING; runs: (label, controller, BagData); rows: matching rows."""
+    fig, axes = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
+    for (label, ctrl, d), row in zip(runs, rows):
+        s = _landing_series(d, row)
+        if s is None:
+            continue
+        tau, pitch, vn, stroke = s
+        c = COLOURS.get(ctrl)
+        axes[0].plot(tau, pitch, color=c, label=label)
+        axes[1].plot(tau, vn, color=c, label=label)
+        axes[2].plot(tau, 1000.0 * stroke, color=c, label=label)
+        td = _num(row.get('landing_time_s'))
+        if math.isfinite(td):
+            for a in axes:
+                a.axvline(td, color=c, ls=':', lw=1)
+    axes[0].set_ylabel('pitch [deg]')
+    axes[1].set_ylabel('v · n (landing plane) [m/s]')
+    axes[2].set_ylabel('max stroke [mm]')
+    axes[2].set_xlabel('time since TRAJECTORY_PLANNING [s] (dotted: touchdown)')
+    axes[0].set_title('Landing: pitch, velocity perpendicular to the slope, suspension stroke')
+    for a in axes:
+        a.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_offset_scatter(path, rows):
+    """Landing offset per disturbance level, one panel per slope, one colour per controller."""
+    slopes = sorted({r['slope_deg'] for r in rows})
+    fig, axes = plt.subplots(1, len(slopes), figsize=(5 * len(slopes), 4), squeeze=False)
+    ctrls = sorted({r['controller'] for r in rows})
+    for ax, slope in zip(axes[0], slopes):
+        for j, ctrl in enumerate(ctrls):
+            sel = [r for r in rows if r['slope_deg'] == slope and r['controller'] == ctrl]
+            x = np.array([r['disturbance_n'] for r in sel], dtype=float)
+            y = np.array([_num(r.get('landing_offset_m')) for r in sel])
+            off = (j - (len(ctrls) - 1) / 2) * 3.0
+            ax.scatter(x + off, y, color=COLOURS.get(ctrl), alpha=0.7, label=ctrl, s=18)
+            levels = sorted(set(x))
+            means = [np.nanmean(y[x == lv]) if np.any(np.isfinite(y[x == lv])) else np.nan
+                     for lv in levels]
+            ax.plot(np.array(levels) + off, means, color=COLOURS.get(ctrl), lw=1)
+        ax.set_title(f'slope {slope:g} deg')
+        ax.set_xlabel('disturbance force magnitude [N]')
+        ax.set_ylabel('landing offset [m]')
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_motor_displacement(path, rows, runs=()):
+    """Bar chart of motor_vertical_disp_mm, folded vs unfolded per slope; if ``runs`` (label,
+    arms, BagData) are given, a second panel with the mean motor height deviation over time."""
+    drive_rows = [r for r in rows if math.isfinite(_num(r.get('motor_vertical_disp_mm')))]
+    fig, axes = plt.subplots(1, 2 if runs else 1, figsize=(12 if runs else 6, 4),
+                             squeeze=False)
+    ax = axes[0][0]
+    slopes = sorted({r['slope_deg'] for r in drive_rows})
+    for j, arms in enumerate(('folded', 'unfolded')):
+        vals = []
+        for s in slopes:
+            got = [_num(r['motor_vertical_disp_mm']) for r in drive_rows
+                   if r['slope_deg'] == s and r['arms'] == arms]
+            vals.append(float(np.mean(got)) if got else np.nan)
+        ax.bar(np.arange(len(slopes)) + (j - 0.5) * 0.38, vals, 0.36, label=f'arms {arms}')
+    ax.set_xticks(np.arange(len(slopes)), [f'{s:g} deg' for s in slopes])
+    ax.set_ylabel('mean motor vertical displacement [mm]')
+    ax.set_title('Driving vibration, folded vs unfolded')
+    ax.grid(True, axis='y', alpha=0.3)
+    ax.legend(fontsize=8)
+    if runs:
+        ax2 = axes[0][1]
+        for label, arms, d in runs:
+            drive = d.mode_at(d.t) == 2
+            if drive.sum() < 10:
+                continue
+            t, z = d.t[drive], d.rotor_z[drive]
+            dev = z - np.polyval(np.polyfit(t - t[0], z.mean(axis=1), 1), t - t[0])[:, None]
+            ax2.plot(t - t[0], 1000.0 * dev.mean(axis=1), label=label, lw=0.8)
+        ax2.set_xlabel('time in DRIVE [s]')
+        ax2.set_ylabel('mean motor height about trend [mm]')
+        ax2.grid(True, alpha=0.3)
+        ax2.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+# -- the report -----------------------------------------------------------------------------
+def git_commit(root):
+    try:
+        return subprocess.run(['git', '-C', root, 'rev-parse', '--short', 'HEAD'],
+                              capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return ''
+
+
+def write_summary(out_dir, rows, extra=None):
+    path = os.path.join(out_dir, 'summary.json')
+    doc = {'runs': _clean(rows), 'aggregate': _clean(aggregate(rows))}
+    doc.update(_clean(extra or {}))
+    with open(path, 'w', encoding='utf-8') as f:
+        json.dump(doc, f, indent=1, sort_keys=False)
+    return path
+
+
+def write_report(out_dir, title, rows, bags=None, terrain_fns=None, command='', notes=()):
+    """Write summary.json, report.md and plots. bags: {run_id: BagData} (for the time-series
+    plots; runs without one are in the tables only); terrain_fns: {slope_deg: h(x, y)}."""
+    bags = bags or {}
+    terrain_fns = terrain_fns or {}
+    os.makedirs(out_dir, exist_ok=True)
+    write_summary(out_dir, rows, {'title': title, 'command': command})
+    plots = []
+    # Time-series plots: per (scenario, slope, disturbance), the first seed of each controller.
+    shown = {}
+    for r in rows:
+        if r['run_id'] in bags:
+            key = (r['scenario'], r['slope_deg'], r['disturbance_n'], r['arms'])
+            shown.setdefault(key, {}).setdefault(r['controller'], r)
+    for (scen, slope, dist, arms), by_ctrl in sorted(shown.items(), key=str):
+        members = list(by_ctrl.values())
+        runs = [(f"{r['controller']} (seed {r['seed']})", r['controller'], bags[r['run_id']])
+                for r in members]
+        stem = f'{scen}-slope{slope:g}-d{dist:g}' + (f'-{arms}' if r['arms'] and any(
+            m.get('motor_vertical_disp_mm') is not None for m in members) else '')
+        plots.append(plot_trajectories(os.path.join(out_dir, f'{stem}-trajectory.png'), runs,
+                                       terrain_fns.get(slope)))
+        if any(math.isfinite(_num(m.get('landing_time_s'))) for m in members):
+            plots.append(plot_landing(os.path.join(out_dir, f'{stem}-landing.png'), runs,
+                                      members))
+    dist_rows = [r for r in rows if r.get('landing_offset_m') is not None]
+    if len({r['disturbance_n'] for r in dist_rows}) > 1:
+        plots.append(plot_offset_scatter(os.path.join(out_dir, 'landing_offset_scatter.png'),
+                                         dist_rows))
+    if any(r.get('motor_vertical_disp_mm') is not None for r in rows):
+        runs = [(f"{r['arms']} slope {r['slope_deg']:g}", r['arms'], bags[r['run_id']])
+                for r in rows if r['run_id'] in bags and r.get('motor_vertical_disp_mm')
+                is not None]
+        plots.append(plot_motor_displacement(os.path.join(out_dir, 'motor_displacement.png'),
+                                             rows, runs))
+    groups = aggregate(rows)
+    lines = [f'# {title}', '',
+             f'Generated {datetime.datetime.now().isoformat(timespec="seconds")}'
+             f', commit {git_commit(os.path.dirname(os.path.realpath(__file__))) or "?"}.', '']
+    if command:
+        lines += ['Command:', '', f'    {command}', '']
+    lines += list(notes) + [''] if notes else []
+    lines += ['## Runs', '', '```', results_table(rows), '```', '']
+    failed = [r for r in rows if not r['success']]
+    if failed:
+        lines += ['### Runs that did not succeed', '']
+        for r in failed:
+            why = r.get('error') or '; '.join(r.get('problems') or []) or 'see its logs'
+            lines.append(f"- `{r['run_id']}` ({r.get('outcome')}): {why}")
+        lines.append('')
+    lines += ['## Aggregates (mean ± population standard deviation over runs)', '',
+              aggregate_table(groups), '']
+    lines += ['## Plots', '']
+    for p in plots:
+        lines += [f'![{os.path.basename(p)}]({os.path.basename(p)})', '']
+    lines += ['## Metric definitions', '',
+              'Computed from each run\'s MCAP file alone by `landair_bringup.metrics` '
+              '(mcap, and landair_bringup.cdr decoding with the definitions stored in the '
+              'file):', '',
+              _definitions_markdown(), '']
+    lines += ['## Reproducing', '',
+              'Every run is a lockstep simulation: the same scenario file, controller and seed '
+              'give the same bag. Each run folder holds `params.yaml` (every node parameter), '
+              '`run_result.json` (goals, outcomes, exit statuses), the logs of every node and '
+              'the MCAP file; `summary.json` holds the numbers of this report.', '']
+    path = os.path.join(out_dir, 'report.md')
+    with open(path, 'w', encoding='utf-8') as f:
+        f.write('\n'.join(lines))
+    return path, plots
+
+
+def _definitions_markdown():
+    doc = bagmetrics.__doc__
+    body = doc[doc.index('Definitions'):]
+    return '\n'.join(ln[2:] if ln.startswith('  ') else ln for ln in body.splitlines())

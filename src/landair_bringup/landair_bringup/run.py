@@ -1,0 +1,131 @@
+"""``make run``: the full land-air mission once with each controller, recorded, with a report.
+
+    ros2 run landair_bringup run [--scenario NAME|PATH] [--controllers fusion pid] [--seeds N ...]
+                          [--out runs] [--backend processes|compose|pure] [--no-viz]
+                          [--kill NODE@SIM_SECONDS]
+
+Default: config/scenarios/full_mission.yaml with the fusion controller and the cascade PID, the
+nodes as separate processes (plant, fsm, planner, controller, viz, record), each run in its own
+ROS domain with loopback-only discovery. Writes runs/<timestamp>-<scenario>/ with one folder per
+run (MCAP bag, params.yaml, node logs, run_result.json) and summary.json, report.md and PNG
+plots; prints progress (mode changes, simulation time, real-time factor) and a results table.
+
+--kill NODE@T is fault injection: SIGKILL the node by its PID at simulated time T; the run then
+ends with an error naming the node and a non-zero exit status, the other nodes are stopped in
+order and the bag is finished (recovered if its recorder was the victim).
+
+Exit status: 0 when every run ran to its mission result (the table says which missions
+succeeded; with --strict only when all of them did); 1 when a run failed as a run: a node exited
+or stalled, or a start-up deadline passed (or, with --strict, a mission failed); 2 the scenario
+or the options were refused (nothing was started); 130 interrupted.
+"""
+import argparse
+import datetime
+import os
+import signal
+import sys
+
+from landair_bringup.scenario import ScenarioError, find_scenario
+
+
+def parse_args(argv):
+    p = argparse.ArgumentParser(prog='run', description=__doc__.split('\n\n')[0])
+    p.add_argument('--scenario', default='full_mission',
+                   help='scenario name in config/scenarios or a YAML path (default %(default)s)')
+    p.add_argument('--controllers', nargs='+', choices=('fusion', 'pid'),
+                   help='controllers to run (default: the scenario\'s)')
+    p.add_argument('--seeds', nargs='+', type=int, help='seeds (default: the scenario\'s)')
+    p.add_argument('--out', default='runs', help='output root (default %(default)s)')
+    p.add_argument('--backend', default='processes', choices=('processes', 'compose', 'pure'),
+                   help='separate processes (default), one process, or the pure-core loop')
+    p.add_argument('--no-viz', action='store_true', help='do not start the viz node')
+    p.add_argument('--kill', metavar='NODE@T',
+                   help='fault injection: SIGKILL NODE at simulated time T (s)')
+    p.add_argument('--strict', action='store_true',
+                   help='exit 1 unless every mission succeeded')
+    return p.parse_args(argv)
+
+
+def _kill_arg(text):
+    if text is None:
+        return None
+    name, sep, at = text.partition('@')
+    try:
+        return name, float(at)
+    except ValueError:
+        raise ScenarioError('--kill', f'{text!r} must be NODE@SIM_SECONDS, e.g. planner@12.5')
+
+
+def _interrupt(signum, _frame):
+    raise KeyboardInterrupt(f'signal {signum}')
+
+
+def main(argv=None):
+    opts = parse_args(sys.argv[1:] if argv is None else argv)
+    try:
+        scenario = find_scenario(opts.scenario)
+        runs = scenario.runs(controllers=opts.controllers, seeds=opts.seeds)
+        kill = _kill_arg(opts.kill)
+        if opts.backend == 'processes':
+            from landair_bringup.mission import check_parameters
+            check_parameters(scenario)
+    except ScenarioError as exc:
+        print(f'run.py: refused: {exc}', file=sys.stderr)
+        return 2
+    # SIGTERM stops the run like Ctrl-C: children are stopped in order, the bag is finished.
+    signal.signal(signal.SIGTERM, _interrupt)
+    from landair_bringup.execute import execute_run
+    from landair_bringup.report import results_table, write_report
+    stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
+    out_dir = os.path.abspath(os.path.join(opts.out, f'{stamp}-{scenario.name}'))
+    os.makedirs(out_dir, exist_ok=True)
+    print(f'run.py: {scenario.name}: {len(runs)} run(s), backend {opts.backend}, '
+          f'output {out_dir}', flush=True)
+    rows, bags = [], {}
+    interrupted = False
+    for run in runs:
+        def say(text, prefix=f'[{run.controller}] '):
+            print(prefix + text, flush=True)
+        say(f'--- {run.run_id}')
+        try:
+            row, data, result = execute_run(run, os.path.join(out_dir, run.run_id),
+                                            opts.backend, say=say, with_viz=not opts.no_viz,
+                                            kill=kill)
+        except KeyboardInterrupt:
+            interrupted = True
+            break
+        rows.append(row)
+        if data is not None:
+            bags[run.run_id] = data
+        if result.outcome.value == 'interrupted':
+            interrupted = True
+            break
+        if not row['success']:
+            say(f'FAILED: {row.get("error") or "; ".join(row.get("problems") or [])}')
+    if rows:
+        from landair_bringup.scenario import terrain_of
+        terrains = {r.slope_deg: terrain_of(dict(scenario.terrain, slope_deg=r.slope_deg),
+                                            r.seed).height for r in runs}
+        report, plots = write_report(out_dir, f'{scenario.name}: {scenario.description}', rows,
+                                     bags, terrains,
+                                     command=' '.join(['ros2', 'run', 'landair_bringup', 'run']
+                                                      + (argv or sys.argv[1:])))
+        print('\n' + results_table(rows))
+        print(f'\nreport: {report}\nsummary: {os.path.join(out_dir, "summary.json")}')
+    if interrupted:
+        print('run.py: interrupted', file=sys.stderr)
+        return 130
+    return exit_status(rows, opts.strict)
+
+
+def exit_status(rows, strict=False):
+    """0 when every run reached its mission result (all succeeded, with ``strict``), else 1."""
+    if not rows:
+        return 1
+    if strict:
+        return 0 if all(r['success'] for r in rows) else 1
+    return 0 if all(r['outcome'] in ('succeeded', 'goal_failed') for r in rows) else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())

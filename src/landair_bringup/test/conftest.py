@@ -1,0 +1,4 @@
+"""Private loopback-only ROS domain for every test process."""
+from landair_common.testing import session_domain_fixture
+
+ros_domain = session_domain_fixture()

@@ -1,0 +1,109 @@
+"""Helpers for tests and scripts that start ROS processes (loopback-only DDS in a private domain)
+and message checks shared by the packages' tests.
+
+Every process of the project that starts rclpy must run with ROS_AUTOMATIC_DISCOVERY_RANGE set to
+LOCALHOST and an explicit ROS_DOMAIN_ID. ``DomainLease`` hands out a domain id that no other
+landair process on this machine holds (an exclusive ``flock`` on a file per id, released by the
+kernel when the holder dies), so two test runs or two experiment workers never see each other.
+This module imports neither rclpy nor pytest at import time (pytest is a test dependency only:
+``session_domain_fixture`` imports it when a conftest asks for the fixture).
+"""
+import fcntl
+import os
+import tempfile
+
+import numpy as np
+
+# Domain ids 0..101 and 215..232 are safe with Fast DDS's default port mapping; keep clear of 0
+# (the default every stray ROS process uses) and leave 1..9 for users.
+DOMAIN_RANGE = range(10, 101)
+_LOCK_DIR = os.path.join(tempfile.gettempdir(), 'landair-domains')
+
+
+class DomainLease:
+    """An exclusively held ROS_DOMAIN_ID. Use as a context manager, or call release()."""
+
+    def __init__(self, preferred=None):
+        self._fd = None
+        os.makedirs(_LOCK_DIR, exist_ok=True)
+        start = DOMAIN_RANGE.index(preferred) if preferred in DOMAIN_RANGE else (
+            os.getpid() % len(DOMAIN_RANGE))
+        ids = list(DOMAIN_RANGE)
+        for domain in ids[start:] + ids[:start]:
+            fd = os.open(os.path.join(_LOCK_DIR, f'{domain}.lock'), os.O_CREAT | os.O_RDWR, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                os.close(fd)
+                continue
+            self.domain_id = domain
+            self._fd = fd
+            return
+        raise RuntimeError('no free ROS domain id in '
+                           f'{DOMAIN_RANGE.start}..{DOMAIN_RANGE.stop - 1}')
+
+    def env(self, base=None):
+        """Return a copy of ``base`` (default os.environ) set to this domain on loopback only."""
+        env = dict(os.environ if base is None else base)
+        env['ROS_DOMAIN_ID'] = str(self.domain_id)
+        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        env.pop('ROS_STATIC_PEERS', None)
+        return env
+
+    def apply(self):
+        """Set this process's environment to the domain (before rclpy.init)."""
+        os.environ.update(self.env())
+
+    def release(self):
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.release()
+
+
+def session_domain_fixture():
+    """A session-scoped, autouse pytest fixture that leases a private ROS domain, loopback only,
+    into os.environ for the whole test session. In a conftest: ``ros_domain =
+    session_domain_fixture()``."""
+    import pytest
+
+    @pytest.fixture(scope='session', autouse=True)
+    def ros_domain():
+        with DomainLease() as lease:
+            lease.apply()
+            yield lease
+    return ros_domain
+
+
+def message_key(msg):
+    """Every field of a message, recursively, as (name, type, exact value): numpy arrays by
+    dtype, shape and bytes, floats by repr (bit-exact). Raises if a slot was never written."""
+    if hasattr(msg, 'get_fields_and_field_types'):
+        return (type(msg).__name__,) + tuple(
+            (name, message_key(getattr(msg, '_' + name)))
+            for name in msg.get_fields_and_field_types())
+    if isinstance(msg, np.ndarray):
+        return ('ndarray', msg.dtype.str, msg.shape, msg.tobytes())
+    if isinstance(msg, (list, tuple)):
+        return (type(msg).__name__,) + tuple(message_key(v) for v in msg)
+    return (type(msg).__name__, repr(msg))
+
+
+def assert_same_message(fast, ref, serialize=True):
+    """``fast`` (built without the generated __init__) is ``ref`` (built with the constructor
+    and setters): equal, field by field and Python type by type, and with ``serialize`` it
+    serializes to as many bytes and reads back equal (the CDR padding bytes rclpy writes are
+    not initialized, so the bytes themselves are not compared)."""
+    assert fast == ref
+    assert message_key(fast) == message_key(ref)
+    assert fast._check_fields == ref._check_fields
+    if serialize:
+        from rclpy.serialization import deserialize_message, serialize_message
+        data = serialize_message(fast)
+        assert len(data) == len(serialize_message(ref))
+        assert deserialize_message(data, type(ref)) == ref
