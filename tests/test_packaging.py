@@ -16,6 +16,7 @@ import pytest
 import rclpy
 
 from landair_common.process import ManagedProcess, executable_path, wait_until
+from landair_common.testing import run_without_rclpy
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..'))
 PACKAGES = ('landair_sim', 'landair_fsm', 'landair_control', 'landair_bringup')
@@ -100,32 +101,16 @@ def core_modules():
     return modules
 
 
-BLOCK_RCLPY = '''
-import importlib, sys
-class Block:
-    def find_spec(self, name, path=None, target=None):
-        if name == 'rclpy' or name.startswith('rclpy.'):
-            raise ImportError('rclpy is unavailable in this test')
-sys.meta_path.insert(0, Block())
-for name in sys.argv[1:]:
-    importlib.import_module(name)
-assert not any(m == 'rclpy' or m.startswith('rclpy.') for m in sys.modules)
-print('imported', len(sys.argv) - 1)
-'''
-
-
 def test_core_modules_import_without_rclpy():
     modules = core_modules()
     assert len(modules) >= 3
-    done = subprocess.run([sys.executable, '-c', BLOCK_RCLPY, *modules], capture_output=True,
-                          text=True, timeout=120)
+    done = run_without_rclpy(modules, "print('imported', len(sys.argv) - 1)")
     assert done.returncode == 0, done.stderr
     assert f'imported {len(modules)}' in done.stdout
 
 
 def test_blocker_really_blocks_rclpy():
-    done = subprocess.run([sys.executable, '-c', BLOCK_RCLPY, 'landair_common.qos'],
-                          capture_output=True, text=True, timeout=60)
+    done = run_without_rclpy(['landair_common.qos'])
     assert done.returncode != 0 and 'rclpy is unavailable' in done.stderr
 
 

@@ -3,10 +3,10 @@
 Used by system tests to talk to the real executables: subscribe and collect, publish, and spin
 until a predicate holds or a deadline passes (TimeoutError naming what was awaited).
 """
-import time
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
+from landair_common.testing import spin_for, spin_until
 
 
 class Probe:
@@ -30,20 +30,11 @@ class Probe:
         return box
 
     def spin_until(self, predicate, timeout, what):
-        deadline = time.monotonic() + timeout
-        while True:
-            value = predicate()
-            if value:
-                return value
-            if time.monotonic() >= deadline:
-                raise TimeoutError(f'timed out after {timeout:g} s waiting for {what}')
-            self.executor.spin_once(timeout_sec=0.01)
+        return spin_until(self.executor, predicate, timeout, what)
 
     def spin_for(self, seconds):
-        """Spin for a wall-time budget (used where the absence of something is the check)."""
-        deadline = time.monotonic() + seconds
-        while time.monotonic() < deadline:
-            self.executor.spin_once(timeout_sec=0.01)
+        """Spin for a wall-time budget (where the absence of something is the check)."""
+        spin_for(self.executor, seconds)
 
     def close(self):
         self.executor.shutdown()

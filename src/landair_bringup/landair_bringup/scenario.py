@@ -369,13 +369,7 @@ class Scenario:
         plant = {
             'physics_rate_hz': self.rates['physics_hz'],
             'control_rate_hz': self.rates['control_hz'],
-            'seed': int(seed),
-            'slope_deg': float(slope_deg),
-            'slope_heading': math.radians(terrain['slope_heading_deg']),
-            'slope_start': terrain['slope_start_m'],
-            'roughness_class': terrain['roughness_class'],
-            'friction_flat': terrain['friction_flat'],
-            'friction_slope': terrain['friction_slope'],
+            **terrain_values(dict(terrain, slope_deg=slope_deg), seed),
             'initial_x': self.initial['x_m'],
             'initial_y': self.initial['y_m'],
             'initial_yaw': math.radians(self.initial['yaw_deg']),
@@ -400,17 +394,23 @@ class Scenario:
                        record=dict(self.record), source=self.source)
 
 
+def terrain_values(terrain, seed):
+    """The plant node's terrain parameters (landair_sim.terrain_params) for a scenario terrain
+    section: slope_deg deg, slope_heading rad (the section's slope_heading_deg), slope_start m,
+    roughness_class, friction_flat, friction_slope, seed."""
+    return {'seed': int(seed), 'slope_deg': float(terrain['slope_deg']),
+            'slope_heading': math.radians(terrain['slope_heading_deg']),
+            'slope_start': terrain['slope_start_m'],
+            'roughness_class': terrain['roughness_class'],
+            'friction_flat': terrain['friction_flat'],
+            'friction_slope': terrain['friction_slope']}
+
+
 def terrain_of(terrain, seed):
-    """landair_model.terrain.Terrain for a scenario terrain section (slope_deg etc.)."""
-    from landair_model.terrain import Terrain, TerrainParams
-    rc = terrain['roughness_class']
-    return Terrain(TerrainParams(
-        slope_deg=float(terrain['slope_deg']),
-        slope_heading=math.radians(terrain['slope_heading_deg']),
-        slope_start=float(terrain['slope_start_m']),
-        roughness_class=None if rc == 'none' else rc,
-        friction_flat=terrain['friction_flat'], friction_slope=terrain['friction_slope'],
-        seed=int(seed)))
+    """landair_model.terrain.Terrain for a scenario terrain section (slope_deg etc.): the one
+    the plant node builds from terrain_values."""
+    from landair_model.terrain import terrain_from_values
+    return terrain_from_values(terrain_values(terrain, seed))
 
 
 def resolve_goals(mission, terrain, seed):

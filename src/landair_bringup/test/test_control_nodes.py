@@ -6,7 +6,6 @@ are real plant states (landair_sim.plant, converted by landair_sim.conversions a
 does); the expected outputs come from independent instances of the cores fed the same inputs.
 """
 import math
-import time
 
 import numpy as np
 import pytest
@@ -31,6 +30,7 @@ from landair_model.params import load_plant_params
 from landair_common.params_ros import ConfigError
 from landair_sim.plant import Plant
 from landair_model.terrain import Terrain, TerrainParams
+from landair_common.testing import spin_for, spin_until
 
 PARAMS = load_plant_params()
 TOUCHDOWN = (2.0, 0.0, 0.0)
@@ -82,16 +82,11 @@ class Harness:
         self.executor.add_node(self.node)
 
     def spin_until(self, predicate, timeout, what):
-        deadline = time.monotonic() + timeout
-        while not predicate():
-            if time.monotonic() >= deadline:
-                raise TimeoutError(f'timed out after {timeout:g} s waiting for {what}')
-            self.executor.spin_once(timeout_sec=0.01)
+        return spin_until(self.executor, predicate, timeout, what)
 
     def spin_for(self, seconds):
-        deadline = time.monotonic() + seconds
-        while time.monotonic() < deadline:
-            self.executor.spin_once(timeout_sec=0.01)
+        """Spin for a wall-time budget (where the absence of something is the check)."""
+        spin_for(self.executor, seconds)
 
     def connect(self, publishers, subscribed):
         self.spin_until(lambda: all(pub.get_subscription_count() >= 1 for pub in publishers)

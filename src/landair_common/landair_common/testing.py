@@ -10,7 +10,10 @@ This module imports neither rclpy nor pytest at import time (pytest is a test de
 """
 import fcntl
 import os
+import subprocess
+import sys
 import tempfile
+import time
 
 import numpy as np
 
@@ -64,6 +67,49 @@ class DomainLease:
 
     def __exit__(self, *exc):
         self.release()
+
+
+def spin_until(executor, predicate, timeout, what):
+    """Spin ``executor`` (spin_once, 10 ms) until ``predicate()`` is truthy; return its value.
+    Raises TimeoutError('timed out after Xs waiting for <what>') after ``timeout`` wall seconds
+    (tests' deadlines are generous: they bound a wait, they never measure speed)."""
+    deadline = time.monotonic() + timeout
+    while True:
+        value = predicate()
+        if value:
+            return value
+        if time.monotonic() >= deadline:
+            raise TimeoutError(f'timed out after {timeout:g} s waiting for {what}')
+        executor.spin_once(timeout_sec=0.01)
+
+
+def spin_for(executor, seconds):
+    """Spin ``executor`` for a wall-time budget (where the absence of something is the check)."""
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.01)
+
+
+_BLOCK_RCLPY = """
+import importlib, sys
+class Block:
+    def find_spec(self, name, path=None, target=None):
+        if name == 'rclpy' or name.startswith('rclpy.'):
+            raise ImportError('rclpy is unavailable in this test')
+sys.meta_path.insert(0, Block())
+for name in sys.argv[1:]:
+    importlib.import_module(name)
+"""
+
+
+def run_without_rclpy(modules, code='', timeout=120):
+    """Import ``modules`` (names) and run ``code`` in a fresh interpreter in which importing
+    rclpy raises ImportError (a sys.meta_path finder), then check that no rclpy module was
+    loaded. Returns the subprocess.CompletedProcess (text output)."""
+    script = _BLOCK_RCLPY + code + (
+        "\nassert not any(m == 'rclpy' or m.startswith('rclpy.') for m in sys.modules)\n")
+    return subprocess.run([sys.executable, '-c', script, *modules], capture_output=True,
+                          text=True, timeout=timeout)
 
 
 def session_domain_fixture():

@@ -2,20 +2,11 @@
 in which importing rclpy raises ImportError (a sys.meta_path finder)."""
 import os
 import pkgutil
-import subprocess
-import sys
 
+from landair_common.testing import run_without_rclpy
 import landair_fsm
 
-BLOCKED_RUN = '''
-import importlib, sys
-class Block:
-    def find_spec(self, name, path=None, target=None):
-        if name == 'rclpy' or name.startswith('rclpy.'):
-            raise ImportError('rclpy is unavailable in this test')
-sys.meta_path.insert(0, Block())
-for name in sys.argv[1:]:
-    importlib.import_module(name)
+TICK = '''
 from landair_fsm.config import FsmConfig
 from landair_fsm.goals import Goal, GoalType
 from landair_fsm.machine import ModeMachine
@@ -23,7 +14,6 @@ from landair_fsm.servo_model import HeadlessRig, KinematicRobot, ServoModel
 rig = HeadlessRig(ModeMachine(FsmConfig.make()), ServoModel(folded=True), KinematicRobot())
 rig.machine.submit_goal(1, Goal(GoalType.TAKEOFF, altitude=2.0))
 out = rig.run_until(lambda o: o.name == 'TAKEOFF', 20.0, 'takeoff')
-assert not any(m == 'rclpy' or m.startswith('rclpy.') for m in sys.modules)
 print('ok', len(sys.argv) - 1, out.name)
 '''
 
@@ -35,8 +25,7 @@ def pure_modules():
 
 
 def run_blocked(modules):
-    return subprocess.run([sys.executable, '-c', BLOCKED_RUN, *modules], capture_output=True,
-                          text=True, timeout=120)
+    return run_without_rclpy(modules, TICK)
 
 
 def test_pure_modules_import_and_run_without_rclpy():

@@ -15,7 +15,6 @@ command, as the plant does. Checked:
 - a malformed PlantState is a fault, and the step is still answered.
 """
 import math
-import time
 
 import numpy as np
 import pytest
@@ -33,6 +32,7 @@ from landair_fsm.goals import GoalType
 from landair_fsm.servo_model import KinematicRobot, ServoModel
 from landair_common import qos, topics
 from landair_common.messages import time_msg, time_of
+from landair_common.testing import spin_until
 
 DT = 0.02
 
@@ -96,14 +96,7 @@ class Harness:
                         and self.client.server_is_ready(), 20.0, 'discovery')
 
     def spin_until(self, predicate, timeout, what):
-        deadline = time.monotonic() + timeout
-        while True:
-            value = predicate()
-            if value:
-                return value
-            if time.monotonic() >= deadline:
-                raise TimeoutError(f'timed out after {timeout:g} s waiting for {what}')
-            self.executor.spin_once(timeout_sec=0.01)
+        return spin_until(self.executor, predicate, timeout, what)
 
     def answer(self, k):
         """Spin until the Mode and ServoCommand of step k have arrived; return them."""

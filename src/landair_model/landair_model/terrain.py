@@ -101,6 +101,23 @@ class TerrainParams:
         object.__setattr__(self, 'roughness_class', rc)
 
 
+def terrain_from_values(values):
+    """Terrain from values named as the plant and viz node parameters: seed, slope_deg (deg),
+    slope_heading (rad), slope_start (m), roughness_class ('none' or an ISO 8608 class A-H),
+    friction_flat, friction_slope. A missing name takes the TerrainParams default, the only owner
+    of each default."""
+    d = TerrainParams()
+    rc = values.get('roughness_class', 'none')
+    return Terrain(TerrainParams(
+        slope_deg=values.get('slope_deg', d.slope_deg),
+        slope_heading=values.get('slope_heading', d.slope_heading),
+        slope_start=values.get('slope_start', d.slope_start),
+        roughness_class=None if rc in ('none', None) else rc,
+        friction_flat=values.get('friction_flat', d.friction_flat),
+        friction_slope=values.get('friction_slope', d.friction_slope),
+        seed=values.get('seed', d.seed)))
+
+
 def terrain_params_from_flat(flat):
     """TerrainParams from a dict keyed 'slope_deg' or 'terrain.slope_deg'; unknown keys raise."""
     names = {f.name for f in dataclasses.fields(TerrainParams)}

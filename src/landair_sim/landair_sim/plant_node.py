@@ -31,7 +31,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState
 
 from landair_common import qos, topics
-from landair_sim import conversions
+from landair_sim import conversions, terrain_params
 from landair_sim.command_check import CommandRejected, check_disturbance
 from landair_sim.held_inputs import HeldInputs
 from landair_common.lockstep import LockstepError, StepGate
@@ -40,9 +40,7 @@ from landair_model.params import ParameterError, load_plant_params
 from landair_common.params_ros import ConfigError, Param, declare
 from landair_sim.plant import ActuatorInput, Disturbance, Plant
 from landair_common.stack_node import StackNode
-from landair_model.terrain import Terrain, TerrainParams
-
-ROUGHNESS = ('none', 'A', 'B', 'C', 'D', 'E', 'F', 'G', 'H')
+from landair_model.terrain import terrain_from_values
 
 PARAMS = (
     Param('plant_config', '', 'plant parameter YAML (plant: ros__parameters:); "" = built-in'),
@@ -59,15 +57,8 @@ PARAMS = (
     Param('duration', 0.0, 'simulated seconds to run, then hold (0 = no limit)', 0.0, 1e6),
     Param('publish_every', 1, 'publish odom, imu and joint states every N steps', 1, 1000),
     Param('diagnostics_period', 1.0, 'simulated seconds between diagnostics', 0.01, 3600.0),
-    Param('seed', 0, 'seed of terrain roughness and random disturbances', 0, 2 ** 31 - 1),
-    Param('slope_deg', 0.0, 'terrain slope angle, deg', 0.0, 35.0),
-    Param('slope_heading', 0.0, 'yaw of the steepest ascent of the slope, rad', -math.pi,
-          math.pi),
-    Param('slope_start', 5.0, 'distance from the origin along the heading to the slope foot, m',
-          -1000.0, 1000.0),
-    Param('roughness_class', 'none', 'ISO 8608 road class', choices=ROUGHNESS),
-    Param('friction_flat', 0.9, 'tire-ground friction coefficient on the flat', 0.01, 2.0),
-    Param('friction_slope', 0.9, 'tire-ground friction coefficient on the slope', 0.01, 2.0),
+    *terrain_params.SHAPE,
+    *terrain_params.FRICTION,
     Param('initial_x', 0.0, 'initial CoM x in odom, m', -1000.0, 1000.0),
     Param('initial_y', 0.0, 'initial CoM y in odom, m', -1000.0, 1000.0),
     Param('initial_yaw', 0.0, 'initial yaw, rad', -math.pi, math.pi),
@@ -137,11 +128,7 @@ class PlantNode(StackNode):
         except (ParameterError, OSError) as exc:
             raise ConfigError(f"plant_config '{cfg.plant_config}': {exc}") from exc
         try:
-            terrain = Terrain(TerrainParams(
-                slope_deg=cfg.slope_deg, slope_heading=cfg.slope_heading,
-                slope_start=cfg.slope_start,
-                roughness_class=None if cfg.roughness_class == 'none' else cfg.roughness_class,
-                friction_flat=cfg.friction_flat, friction_slope=cfg.friction_slope, seed=cfg.seed))
+            terrain = terrain_from_values(dataclasses.asdict(cfg))
             self.plant = Plant(self.params, terrain, physics_rate_hz=cfg.physics_rate_hz,
                                control_rate_hz=cfg.control_rate_hz)
             self.plant.reset(position=(cfg.initial_x, cfg.initial_y, None), yaw=cfg.initial_yaw,

@@ -12,7 +12,6 @@ backwards), so a recorded bag shows it in Foxglove's 3-D panel with no project c
 and ids are stable, lifetimes are zero (markers never expire) and frame_locked is false.
 """
 import dataclasses
-import math
 
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
@@ -24,15 +23,14 @@ from visualization_msgs.msg import Marker, MarkerArray
 from landair_msgs.msg import PlantState
 from landair_common.node_main import run_node
 from landair_common import qos, topics
-from landair_sim import markers
+from landair_sim import markers, terrain_params
 from landair_sim.conversions import WORLD_FRAME
 from landair_model.params import ParameterError, load_plant_params
 from landair_common.params_ros import ConfigError, Param, declare
 from landair_common.stack_node import StackNode
-from landair_model.terrain import ISO_CLASSES, Terrain, TerrainParams
+from landair_model.terrain import terrain_from_values
 
 NODE_NAME = 'viz'
-ROUGHNESS = ('none',) + tuple(ISO_CLASSES)
 KIND = {markers.CUBE: Marker.CUBE, markers.CYLINDER: Marker.CYLINDER,
         markers.TRIANGLE_LIST: Marker.TRIANGLE_LIST}
 
@@ -47,13 +45,7 @@ PARAMS = (
     Param('terrain_center_x', 0.0, 'centre of the terrain patch, odom x, m', -1000.0, 1000.0),
     Param('terrain_center_y', 0.0, 'centre of the terrain patch, odom y, m', -1000.0, 1000.0),
     Param('terrain_resolution', 0.5, 'mesh spacing on rough terrain, m', 0.02, 50.0),
-    Param('seed', 0, 'seed of terrain roughness (as the plant)', 0, 2 ** 31 - 1),
-    Param('slope_deg', 0.0, 'terrain slope angle, deg', 0.0, 35.0),
-    Param('slope_heading', 0.0, 'yaw of the steepest ascent of the slope, rad', -math.pi,
-          math.pi),
-    Param('slope_start', 5.0, 'distance from the origin along the heading to the slope foot, m',
-          -1000.0, 1000.0),
-    Param('roughness_class', 'none', 'ISO 8608 road class', choices=ROUGHNESS),
+    *terrain_params.SHAPE,
     Param('pin_engaged_min', 1.0, 'lock-pin travel counted as engaged (rotor colour)', 0.0,
           1.0),
 )
@@ -119,10 +111,7 @@ class VizNode(StackNode):
         except (ParameterError, OSError) as exc:
             raise ConfigError(f"plant_config '{cfg.plant_config}': {exc}") from exc
         self.style = markers.MarkerStyle(pin_engaged_min=cfg.pin_engaged_min)
-        self.terrain = Terrain(TerrainParams(
-            slope_deg=cfg.slope_deg, slope_heading=cfg.slope_heading, slope_start=cfg.slope_start,
-            roughness_class=None if cfg.roughness_class == 'none' else cfg.roughness_class,
-            seed=cfg.seed))
+        self.terrain = terrain_from_values(dataclasses.asdict(cfg))
         try:
             self.terrain_spec = markers.terrain_marker(
                 self.terrain, cfg.terrain_extent, cfg.terrain_resolution,

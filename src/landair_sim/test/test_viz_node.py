@@ -14,7 +14,6 @@ geometry.rotor_positions_body, as the plant publishes them), so the checks are:
   ConfigError naming the parameter; the node is called 'viz' and runs on sim time.
 """
 import os
-import time
 
 import numpy as np
 import pytest
@@ -35,6 +34,7 @@ from landair_model.params import PlantParams
 from landair_common.params_ros import ConfigError
 from landair_model.terrain import Terrain, TerrainParams
 from landair_sim.viz_node import PARAMS as VIZ_PARAMS, VizNode
+from landair_common.testing import spin_until
 
 PARAMS = PlantParams()
 FOLDED = np.array(PARAMS.folded_angles)
@@ -59,11 +59,7 @@ class Harness:
         self.executor.add_node(self.viz)
 
     def spin_until(self, predicate, timeout, what):
-        deadline = time.monotonic() + timeout
-        while not predicate():
-            if time.monotonic() >= deadline:
-                raise TimeoutError(f'timed out after {timeout:g} s waiting for {what}')
-            self.executor.spin_once(timeout_sec=0.01)
+        return spin_until(self.executor, predicate, timeout, what)
 
     def connect(self):
         self.spin_until(lambda: self.pub.get_subscription_count() >= 1
