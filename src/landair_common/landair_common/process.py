@@ -28,8 +28,9 @@ def executable_path(package, executable):
     return path
 
 
-def wait_until(predicate, timeout, what, interval=0.01):
-    """Call ``predicate()`` until it returns a truthy value or ``timeout`` seconds pass.
+def wait_until(predicate, timeout, what, interval=0.01, idle=None):
+    """Call ``predicate()`` until it returns a truthy value or ``timeout`` seconds pass; between
+    two calls sleep ``interval`` s, or call ``idle()`` instead (e.g. an executor's spin_once).
 
     Returns the value; raises TimeoutError('timed out after Xs waiting for <what>').
     """
@@ -40,7 +41,10 @@ def wait_until(predicate, timeout, what, interval=0.01):
             return value
         if time.monotonic() >= deadline:
             raise TimeoutError(f'timed out after {timeout:g} s waiting for {what}')
-        time.sleep(interval)
+        if idle is None:
+            time.sleep(interval)
+        else:
+            idle()
 
 
 class ManagedProcess:

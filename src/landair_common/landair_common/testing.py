@@ -17,6 +17,8 @@ import time
 
 import numpy as np
 
+from landair_common.process import wait_until
+
 # Domain ids 0..101 and 215..232 are safe with Fast DDS's default port mapping; keep clear of 0
 # (the default every stray ROS process uses) and leave 1..9 for users.
 DOMAIN_RANGE = range(10, 101)
@@ -73,14 +75,8 @@ def spin_until(executor, predicate, timeout, what):
     """Spin ``executor`` (spin_once, 10 ms) until ``predicate()`` is truthy; return its value.
     Raises TimeoutError('timed out after Xs waiting for <what>') after ``timeout`` wall seconds
     (tests' deadlines are generous: they bound a wait, they never measure speed)."""
-    deadline = time.monotonic() + timeout
-    while True:
-        value = predicate()
-        if value:
-            return value
-        if time.monotonic() >= deadline:
-            raise TimeoutError(f'timed out after {timeout:g} s waiting for {what}')
-        executor.spin_once(timeout_sec=0.01)
+    return wait_until(predicate, timeout, what,
+                      idle=lambda: executor.spin_once(timeout_sec=0.01))
 
 
 def spin_for(executor, seconds):

@@ -21,6 +21,7 @@ import math
 
 
 from landair_fsm.errors import GoalRefused
+from landair_model.checks import finite_number
 
 
 class GoalType(enum.IntEnum):
@@ -72,13 +73,7 @@ class Goal:
 
 
 def _number(field, value):
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise GoalRefused(field, f'not a number ({value!r})') from None
-    if not math.isfinite(value):
-        raise GoalRefused(field, f'not finite ({value})')
-    return value
+    return finite_number(field, value, GoalRefused)
 
 
 def _in_range(field, value, lo, hi, unit):

@@ -5,6 +5,7 @@ The plant node holds the last valid command on a rejection and counts rejections
 """
 import dataclasses
 import math
+from landair_model.checks import finite_number
 
 
 @dataclasses.dataclass(frozen=True)
@@ -27,13 +28,7 @@ class CommandRejected(ValueError):
 
 
 def _finite(field, value):
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise CommandRejected(field, f'not a number ({value!r})') from None
-    if not math.isfinite(value):
-        raise CommandRejected(field, f'not finite ({value})')
-    return value
+    return finite_number(field, value, CommandRejected)
 
 
 def _in_range(field, value, lo, hi):
