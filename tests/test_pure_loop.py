@@ -103,38 +103,65 @@ def test_pure_loop_reproduces_the_lockstep_ros_run_bit_for_bit(both):
         (g.type, g.outcome, g.start_s) for g in result.goals]
 
 
-def test_the_pure_loop_builds_the_nodes_default_configurations():
-    from landair_control import controller_node, planner_node
-    from landair_control.planner import planner_config_for
+def _with_params(run, node, values):
+    params = dict(run.params)
+    params[node] = tuple(dict(params.get(node, ()), **values).items())
+    return dataclasses.replace(run, params=tuple(params.items()))
+
+
+def test_the_pure_loop_configures_planner_and_controller_as_the_nodes_do():
+    """Every planner and controller parameter reaches the pure loop's cores as it reaches the
+    nodes' (the same step cores, configured by the same functions from the same tables)."""
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from landair_bringup.pure_loop import PureStack
     from landair_control.controller import ControllerConfig
-    from landair_control.lqr import LqrConfig
+    from landair_control.controller_node import ControllerNode
+    from landair_control.planner import planner_config_for
+    from landair_control.planner_node import PlannerNode
     from landair_fsm import fsm_node
-    from landair_model.params import load_plant_params
-    params = load_plant_params()
-    values = {p.name: p.default for p in planner_node.PARAMS}
-    lists = {name: tuple(default) for name, default, _ in planner_node.LIST_PARAMS}
-    lists.update({name: tuple(default) for name, default, _ in planner_node.MODE_PARAMS})
-    assert planner_node.planner_config_from(values, lists, params) == planner_config_for(params)
-    for kind in ('fusion', 'pid'):
-        values = {p.name: p.default for p in controller_node.BASE_PARAMS
-                  + controller_node.CONTROLLER_PARAMS + controller_node.CASCADE_PARAMS
-                  + controller_node.LQR_PARAMS}
-        values['mode'] = kind
-        node_cfg = controller_node.controller_config_from(values, LqrConfig().heights)
-        assert node_cfg == ControllerConfig(kind=kind)
+    planner_p = {'max_jerk_xy': 9.0, 'jerk_scales': [1.0, 0.5], 'touchdown_modes': ['glide']}
+    ctrl_p = {'cascade.position.kp': 2.0, 'lqr.heights': [0.3, 0.6, 1.2, 2.0]}
+    run = short_mission().runs(controllers=['pid'])[0]
+    default = PureStack(run)
+    stack = PureStack(_with_params(_with_params(run, 'planner', planner_p), 'controller',
+                                   ctrl_p))
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    nodes = []
+    try:
+        for cls, values in ((PlannerNode, planner_p), (ControllerNode, dict(ctrl_p, mode='pid'))):
+            nodes.append(cls(context=context, parameter_overrides=[
+                Parameter(k, value=v) for k, v in values.items()]))
+        planner, controller = nodes
+        assert stack.planner.planner.config == planner.cfg.planner
+        assert stack.controller.controller.config == controller.controller.config
+        assert stack.controller.dt == controller.dt
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    assert stack.planner.planner.config != default.planner.planner.config
+    assert stack.controller.controller.config.cascade.position.kp == 2.0
+    # the defaults: the node tables agree with the cores' own defaults
+    assert default.planner.planner.config == planner_config_for(default.params)
+    assert default.controller.controller.config == ControllerConfig(kind='pid')
     node_defaults = {p.name: p.default for p in fsm_node.NODE_PARAMS}
     for name, value in FSM_NODE_DEFAULTS.items():
         assert node_defaults[name] == value, name
 
 
-def test_unsupported_overrides_are_refused_by_name():
-    scenario = short_mission()
-    run = scenario.runs(controllers=['pid'])[0]
-    params = dict(run.params)
-    params['controller'] = (('cascade.position.kp', 2.0),)
-    bad = dataclasses.replace(run, params=tuple(params.items()))
-    with pytest.raises(PureLoopError, match='cascade.position.kp'):
-        run_pure(bad, say=lambda text: None)
+@pytest.mark.parametrize('node,values,named', [
+    ('controller', {'cascade.position.kpp': 2.0}, 'cascade.position.kpp'),
+    ('controller', {'control_rate_hz': 5.0}, 'control_rate_hz'),
+    ('planner', {'max_jerk_xy': -1.0}, 'max_jerk_xy'),
+    ('planner', {'jerk_scales': ['fast']}, 'jerk_scales'),
+])
+def test_bad_planner_and_controller_parameters_are_refused_by_name(node, values, named):
+    run = _with_params(short_mission().runs(controllers=['pid'])[0], node, values)
+    with pytest.raises(PureLoopError, match=named):
+        run_pure(run, say=lambda text: None)
 
 
 def test_pure_modules_import_without_rclpy():

@@ -6,10 +6,11 @@ Per control step k, exactly what the nodes do with the messages of step k:
 1. plant: state k (landair_sim.conversions.plant_state_msg of the Plant's output);
 2. fsm: ``ModeMachine.tick(t_k, TickInput)`` with the servo sample read from the state (the fsm
    node's default ``servo_feedback_source: plant_state``), Mode k and ServoCommand k;
-3. planner: on TRAJECTORY_PLANNING with a goal id not planned yet, ``plan_landing`` from the
-   state (landair_control.conversions) to the Mode's target, a Trajectory with the next revision;
-   PlannerStatus k names the revision in force;
-4. controller: ``Controller.step(t_k, dt, state, mode, setpoint, trajectory)`` -> ActuatorCommand;
+3. planner: ``landair_control.planner_step.PlannerStep.step`` (the planner node's own step
+   core): on TRAJECTORY_PLANNING with a goal id not planned yet a Trajectory with the next
+   revision; PlannerStatus k names the revision in force;
+4. controller: ``landair_control.controller_step.ControllerStep.step`` (the controller node's
+   own step core) -> ActuatorCommand;
 5. plant: the commands pass the plant node's checks (landair_sim.held_inputs.HeldInputs, as in
    the node) and ``Plant.step`` integrates [t_k, t_k+1) with the scenario disturbance in force.
 
@@ -19,11 +20,12 @@ the same RunSpec gives the same numbers; tests/test_pure_loop.py checks it. Miss
 mission.run_goals's timing rules (goal i+1 after_s after goal i ended, mid-period start times, a
 goal after a holding HOVER queued while it runs) through ``ModeMachine.submit_goal``.
 
-Supported node parameters: the plant's scenario parameters (rates, terrain, start, disturbance),
-the FSM core's parameters (landair_fsm.config.SPECS) and its two pin thresholds, the controller's
-``mode``. Other planner/controller overrides are refused (PureLoopError): the pure loop builds the
-nodes' default configurations (landair_control.planner.planner_config_for, ControllerConfig(kind=...)), which
-a test checks against the nodes' own.
+Node parameters: the plant's scenario parameters (rates, terrain, start, disturbance), the FSM
+core's parameters (landair_fsm.config.SPECS) and its two pin thresholds, and every planner and
+controller parameter, validated and turned into the cores' configurations by the same functions
+the nodes use (``planner_config_of``, ``controller_of``); a bad or unknown one raises
+PureLoopError naming it. Plant parameters that only concern the middleware (stepping,
+publishing, re-sends) or that the loop cannot honour are refused by name.
 """
 import dataclasses
 import gc
@@ -32,24 +34,22 @@ import time
 
 import numpy as np
 
-from landair_control import conversions as cconv
-from landair_control.planner import planner_config_for
-from landair_control.controller import Controller, ControllerConfig
-from landair_control.planner import JltPlanner, KinematicState, PlanningInputError
+from landair_common.params_ros import ConfigError
+from landair_control.controller_step import ControllerStep, controller_of
+from landair_control.planner_step import PlannerStep, planner_config_of
 from landair_fsm import config as fsm_config
 from landair_fsm import conversions as fsm_conv
 from landair_fsm.errors import GoalRefused
 from landair_fsm.goals import Goal as FsmGoal
 from landair_fsm.goals import GoalOutcome as FsmOutcome
 from landair_fsm.machine import ModeMachine
-from landair_model.modes import Mode
+from landair_model.commands import Disturbance
+from landair_model.params import load_plant_params
+from landair_model.terrain import Terrain, TerrainParams
 from landair_sim import conversions as sconv
 from landair_sim.command_check import CommandRejected
 from landair_sim.held_inputs import HeldInputs
-from landair_model.params import load_plant_params
-from landair_model.commands import Disturbance
 from landair_sim.plant import Plant
-from landair_model.terrain import Terrain, TerrainParams
 
 GOAL_TYPES = {'DRIVE_TO': 0, 'TAKEOFF': 1, 'FLY_TO': 2, 'HOVER': 3, 'LAND': 4}
 PLANT_KEYS = {'physics_rate_hz', 'control_rate_hz', 'seed', 'slope_deg', 'slope_heading',
@@ -73,7 +73,9 @@ def fsm_node_defaults():
     return {name: table[name] for name in FSM_NODE_DEFAULTS}
 
 
-PLANNING_MODES = (Mode.TRAJECTORY_PLANNING, Mode.LANDING)
+def _without_ros_own(params):
+    """Node parameters less the ones rclpy itself reads (use_sim_time)."""
+    return {k: v for k, v in params.items() if k != 'use_sim_time'}
 
 
 class PureLoopError(ValueError):
@@ -134,17 +136,6 @@ class PureStack:
         if extra:
             raise PureLoopError(f'plant parameter(s) {", ".join(extra)} are not supported by '
                                 'the pure loop')
-        for node in ('planner', 'viz', 'record'):
-            unknown = [k for k in run.node_params(node) if k != 'use_sim_time'] if (
-                node == 'planner') else []
-            if unknown:
-                raise PureLoopError(f'planner parameter(s) {", ".join(unknown)}: the pure loop '
-                                    'runs the planner node\'s defaults only')
-        ctrl_p = {k: v for k, v in run.node_params('controller').items()
-                  if k not in ('use_sim_time', 'mode')}
-        if ctrl_p:
-            raise PureLoopError(f'controller parameter(s) {", ".join(sorted(ctrl_p))}: the '
-                                'pure loop runs the controller node\'s defaults only')
         self.params = load_plant_params(plant_p.get('plant_config') or None)
         rc = plant_p.get('roughness_class', 'none')
         terrain = Terrain(TerrainParams(
@@ -174,16 +165,20 @@ class PureStack:
             raise PureLoopError(f'fsm parameter(s) {", ".join(other)} are not supported by the '
                                 'pure loop')
         self.machine = ModeMachine(fsm_config.FsmConfig.make(**core))
-        self.planner = JltPlanner(planner_config_for(self.params))
-        kind = run.node_params('controller').get('mode', run.controller)
-        self.controller = Controller(ControllerConfig(kind=kind), self.params)
+        planner_p = _without_ros_own(run.node_params('planner'))
+        ctrl_p = dict(_without_ros_own(run.node_params('controller')))
+        ctrl_p.setdefault('mode', run.controller)
+        ctrl_p.setdefault('control_rate_hz', plant_p.get('control_rate_hz', 250.0))
+        try:
+            self.planner = PlannerStep(planner_config_of(planner_p, self.params))
+            controller, dt = controller_of(ctrl_p, self.params)
+        except ConfigError as exc:
+            raise PureLoopError(str(exc)) from None
+        self.controller = ControllerStep(controller, dt)
         self.dt = 1.0 / plant_p.get('control_rate_hz', 250.0)
-        # Planner node state.
-        self.revision = 0
-        self.planned_goal = None
-        self.in_force = 0
-        self.trajectories = {}
-        self.trajectory_refs = cconv.TrajectoryRefCache()
+        if dt != self.dt:
+            raise PureLoopError(f'controller control_rate_hz {1.0 / dt:g} differs from the '
+                                f'plant\'s {1.0 / self.dt:g}: the lockstep needs one rate')
         self.rejected = 0
 
     # -- the nodes, one step each ---------------------------------------------------------------
@@ -198,46 +193,15 @@ class PureStack:
         return out, fsm_conv.mode_msg(out, k, stamp), fsm_conv.servo_msg(out, k, stamp)
 
     def planner_step(self, state_msg, mode_msg):
-        """planner_node.on_step: returns (PlannerStatus, Trajectory or None)."""
-        k, stamp = int(state_msg.step), state_msg.header.stamp
-        mode = Mode(mode_msg.mode)
-        traj = None
-        if mode not in PLANNING_MODES:
-            self.in_force, self.planned_goal = 0, None
-            return cconv.planner_status_msg(k, stamp, 0, False, f'not planning in {mode.name}'), \
-                None
-        setpoint = cconv.setpoint_from_mode(mode_msg)
-        if mode == Mode.TRAJECTORY_PLANNING and setpoint.goal_id != self.planned_goal:
-            state = cconv.state_from_msg(state_msg)
-            start = KinematicState(state.position, state.velocity_world)
-            try:
-                plan = self.planner.plan_landing(
-                    start, setpoint.position, setpoint.slope_angle, setpoint.slope_heading,
-                    setpoint.yaw, floor_height=min(state.terrain_height, setpoint.position[2]))
-            except PlanningInputError:
-                self.planned_goal, self.in_force = setpoint.goal_id, 0
-            else:
-                self.revision += 1
-                self.planned_goal = setpoint.goal_id
-                self.in_force = self.revision if plan.feasible else 0
-                traj = cconv.trajectory_msg(plan, self.revision, setpoint.goal_id, k, stamp,
-                                            state.t)
-                self.trajectories[self.revision] = traj
-        status = cconv.planner_status_msg(
-            k, stamp, self.in_force, self.in_force > 0,
-            'trajectory in force' if self.in_force else 'no feasible trajectory')
-        return status, traj
+        """The planner node's step: returns (PlannerStatus, Trajectory or None)."""
+        answer = self.planner.step(state_msg, mode_msg)
+        if answer.trajectory is not None:
+            self.controller.add_trajectory(answer.trajectory)
+        return answer.status, answer.trajectory
 
     def controller_step(self, state_msg, mode_msg, status):
-        state = cconv.state_from_msg(state_msg)
-        setpoint = cconv.setpoint_from_mode(mode_msg)
-        trajectory = None
-        if status.revision:
-            trajectory = self.trajectory_refs.get(self.trajectories[int(status.revision)],
-                                                  setpoint.yaw)
-        command = self.controller.step(state.t, self.dt, state, Mode(mode_msg.mode), setpoint,
-                                       trajectory)
-        return cconv.actuator_msg(command, int(state_msg.step), state_msg.header.stamp)
+        """The controller node's step: returns the ActuatorCommand."""
+        return self.controller.step(state_msg, mode_msg, status)[0]
 
     def plant_step(self, act_msg, servo_msg):
         """plant_node.on_actuator / on_servo / advance."""

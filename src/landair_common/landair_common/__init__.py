@@ -1,4 +1,4 @@
-"""Common ROS plumbing of the landair nodes (rclpy and message types; no robot model or node logic).
+"""Common ROS plumbing of the landair nodes: rclpy and message types, no robot model or node logic.
 
 - ``topics``, ``qos``: topic names and QoS profiles by role.
 - ``lockstep``: the step bookkeeping of the lockstep protocol (StepJoin).

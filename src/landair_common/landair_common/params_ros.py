@@ -85,7 +85,7 @@ def declare(node, params, also=()):
     the command line or in a --params-file that the node does not have (a typo, another node's
     file) raises ConfigError naming it, instead of being ignored. ``also``: names of the
     parameters the node declares itself (lists, for instance)."""
-    overrides = getattr(node, '_parameter_overrides', None) or {}
+    overrides = node.given_parameters()   # a StackNode (landair_common.stack_node)
     _refuse_unknown({p.name for p in params} | set(also), overrides, node.get_name())
     values = {}
     for p in params:

@@ -11,9 +11,15 @@ TimeSource.
 
 Where a publisher from outside the stack plugs in (the plant's command inputs), the node asks
 for ``incompatible_qos_warning``: the same warning as rclpy's default, with one handler.
+
+``given_parameters()`` and ``default_to_sim_time()`` hold the stack's only use of an rclpy
+internal: rclpy 7 (Jazzy) keeps the parameter values of the command line and the parameter
+files in ``Node._parameter_overrides`` and has no public call that tells a value the user gave
+from a default (``get_parameter('use_sim_time')`` is False both when unset and when set false).
 """
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import qos_policy_name_from_kind
 
 QUIET_PUBLISHER = PublisherEventCallbacks(use_default_callbacks=False)
@@ -41,3 +47,12 @@ class StackNode(Node):
                            f'QoS. No messages will be received from it. Last incompatible '
                            f'policy: {policy}')
         return SubscriptionEventCallbacks(incompatible_qos=warn, use_default_callbacks=False)
+
+    def given_parameters(self):
+        """{name: Parameter} the user gave this node (command line, --params-file)."""
+        return dict(getattr(self, '_parameter_overrides', None) or {})
+
+    def default_to_sim_time(self):
+        """Run on simulation time (the plant's /clock) unless the user set use_sim_time."""
+        if 'use_sim_time' not in self.given_parameters():
+            self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])

@@ -1,8 +1,9 @@
 """The `controller` executable: the fusion / cascade-PID controller as a ROS 2 node in the
 lockstep.
 
-Wiring only: parameters -> one frozen ControllerConfig -> the core Controller -> publishers and
-subscriptions. Control laws live in landair_control.controller (and lqr, pid, mixer, drive).
+Wiring only: parameters -> one frozen ControllerConfig -> the step core (landair_control.
+controller_step.ControllerStep, which the pure loop calls too) -> publishers and subscriptions.
+Control laws live in landair_control.controller (and lqr, pid, mixer, drive).
 
 Lockstep part: once it holds PlantState k, Mode k and PlannerStatus k, and the Trajectory of the
 revision that status names (latched; it may arrive after the status), the node runs one
@@ -19,85 +20,23 @@ declared with its built-in default and a range; the core validates the combinati
 bad field.
 """
 import dataclasses
-import math
 
-from landair_msgs.msg import ActuatorCommand, PlannerStatus, PlantState, Trajectory
-from landair_msgs.msg import Mode as ModeMsg
-from rclpy.parameter import Parameter
-
-from landair_control import conversions
-from landair_control.controller import (Controller, ControllerConfig, ControllerConfigError,
-                                        ControllerInputError)
-from landair_control.lqr import LqrConfig, LqrConfigError
-from landair_control.pid import CascadeConfig, PidConfigError, PidGains
-from landair_control.segments import SegmentError
-from landair_model.modes import Mode
-from landair_common.node_main import run_node
 from landair_common import qos, topics
 from landair_common.lockstep import StepJoin
-from landair_model.params import ParameterError, load_plant_params
-from landair_common.params_ros import ConfigError, Param, declare
+from landair_common.node_main import run_node
+from landair_common.params_ros import ConfigError, declare
 from landair_common.stack_node import StackNode
+from landair_control.controller import ControllerConfig
+from landair_control.controller_step import (ALL_PARAMS, BASE_PARAMS, CASCADE_PARAMS,
+                                             CONTROLLER_PARAMS, LQR_PARAMS, ControllerStep,
+                                             controller_from)
+from landair_control.lqr import LqrConfig
+from landair_model.params import ParameterError, load_plant_params
+from landair_msgs.msg import ActuatorCommand, PlannerStatus, PlantState, Trajectory
+from landair_msgs.msg import Mode as ModeMsg
 
-BASE_PARAMS = (
-    Param('mode', 'fusion', 'controller kind', choices=('fusion', 'pid')),
-    Param('plant_config', '', 'plant parameter YAML (mixer geometry, mass); "" = built-in'),
-    Param('control_rate_hz', 250.0, 'control rate of the lockstep (dt = 1 / rate), Hz', 10.0,
-          2000.0),
-)
-SKIP = {'kind', 'cascade', 'lqr', 'drive', 'ride_height', 'heights'}
-
-
-def _scalar_params(cls, prefix):
-    """Param entries for every scalar field of a config dataclass (its defaults, a wide range;
-    the dataclass itself validates and names the field)."""
-    out = []
-    defaults = cls()
-    for f in dataclasses.fields(cls):
-        if f.name in SKIP:
-            continue
-        value = getattr(defaults, f.name)
-        name = prefix + f.name
-        if isinstance(value, PidGains):
-            for g in dataclasses.fields(PidGains):
-                v = float(getattr(value, g.name))
-                if math.isinf(v):
-                    v = 1e9  # 'no limit'
-                out.append(Param(f'{name}.{g.name}', v, f'{name} PID {g.name}', 0.0, 1e9))
-        elif isinstance(value, bool):
-            out.append(Param(name, value, name))
-        elif isinstance(value, (int, float)):
-            out.append(Param(name, float(value), name, 0.0, 1e9))
-    return tuple(out)
-
-
-CONTROLLER_PARAMS = _scalar_params(ControllerConfig, '')
-CASCADE_PARAMS = _scalar_params(CascadeConfig, 'cascade.')
-LQR_PARAMS = _scalar_params(LqrConfig, 'lqr.')
-
-
-def _section(values, cls, prefix):
-    kwargs = {}
-    for f in dataclasses.fields(cls):
-        name = prefix + f.name
-        if f.name in SKIP:
-            continue
-        default = getattr(cls(), f.name)
-        if isinstance(default, PidGains):
-            g = {k.name: values[f'{name}.{k.name}'] for k in dataclasses.fields(PidGains)}
-            g = {k: (math.inf if v >= 1e9 else v) for k, v in g.items()}
-            kwargs[f.name] = PidGains(**g)
-        elif name in values:
-            kwargs[f.name] = values[name]
-    return kwargs
-
-
-def controller_config_from(values, heights):
-    """ControllerConfig from the declared parameter values (raises the cores' typed errors)."""
-    cascade = CascadeConfig(**_section(values, CascadeConfig, 'cascade.'))
-    lqr = LqrConfig(heights=heights, **_section(values, LqrConfig, 'lqr.'))
-    return ControllerConfig(kind=values['mode'], cascade=cascade, lqr=lqr,
-                            **_section(values, ControllerConfig, ''))
+__all__ = ('BASE_PARAMS', 'CONTROLLER_PARAMS', 'CASCADE_PARAMS', 'LQR_PARAMS',
+           'ControllerNode', 'main')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -111,29 +50,22 @@ class ControllerNode(StackNode):
 
     def __init__(self, **kwargs):
         super().__init__('controller', **kwargs)
-        if 'use_sim_time' not in self._parameter_overrides:
-            self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
-        values = declare(self, BASE_PARAMS + CONTROLLER_PARAMS + CASCADE_PARAMS + LQR_PARAMS,
-                         also=('lqr.heights',))
+        self.default_to_sim_time()
+        values = declare(self, ALL_PARAMS, also=('lqr.heights',))
         heights = self.declare_parameter('lqr.heights', list(LqrConfig().heights)).value
         try:
             params = load_plant_params(values['plant_config'] or None)
         except (ParameterError, OSError) as exc:
             raise ConfigError(f"plant_config '{values['plant_config']}': {exc}") from exc
-        try:
-            core = controller_config_from(values, tuple(float(h) for h in heights))
-            self.controller = Controller(core, params)
-        except (ControllerConfigError, LqrConfigError, PidConfigError, ValueError) as exc:
-            raise ConfigError(str(exc)) from exc
+        self.controller = controller_from(values, heights, params)
+        core = self.controller.config
         self.cfg = ControllerNodeConfig(values['plant_config'], values['control_rate_hz'], core)
         self.dt = 1.0 / self.cfg.control_rate_hz
+        self.core = ControllerStep(self.controller, self.dt)
         self.join = StepJoin(('state', 'mode', 'status'))
-        self.trajectories = {}       # revision -> Trajectory message (latched, kept a few)
-        self.trajectory_refs = conversions.TrajectoryRefCache()
         self.pending = None          # inputs of a step waiting for its trajectory
         self.last_step = -1
         self.cache = None            # ActuatorCommand of the last answered step
-        self.refused = 0
         self.pub_cmd = self.create_publisher(ActuatorCommand, topics.ACTUATOR_COMMAND,
                                              qos.COMMAND)
         self.create_subscription(PlantState, topics.PLANT_STATE, self.on_state, qos.STATE)
@@ -142,6 +74,14 @@ class ControllerNode(StackNode):
                                  qos.COMMAND)
         self.create_subscription(Trajectory, topics.TRAJECTORY, self.on_trajectory, qos.LATCHED)
         self.get_logger().info(f'controller up: {core.kind}, {self.cfg.control_rate_hz:g} Hz')
+
+    @property
+    def refused(self):
+        return self.core.refused
+
+    @property
+    def trajectories(self):
+        return self.core.trajectories
 
     # -- inputs -------------------------------------------------------------------------------
     def on_state(self, msg):
@@ -164,12 +104,9 @@ class ControllerNode(StackNode):
             self.offer('status', int(msg.step), msg)
 
     def on_trajectory(self, msg):
-        self.trajectories[int(msg.revision)] = msg
-        for old in sorted(self.trajectories)[:-4]:
-            del self.trajectories[old]
-        if self.pending is not None and int(msg.revision) == int(
-                self.pending[2].revision):
-            step, inputs, _ = self.pending
+        self.core.add_trajectory(msg)
+        if self.pending is not None and self.core.has_trajectory(self.pending[1]['status']):
+            step, inputs = self.pending
             self.pending = None
             self.on_step(step, inputs)
 
@@ -177,31 +114,16 @@ class ControllerNode(StackNode):
         inputs = self.join.offer(name, step, msg)
         if inputs is None:
             return
-        revision = int(inputs['status'].revision)
-        if revision and revision not in self.trajectories:
-            self.pending = (step, inputs, inputs['status'])  # its Trajectory is on the way
+        if not self.core.has_trajectory(inputs['status']):
+            self.pending = (step, inputs)  # its Trajectory is on the way
             return
         self.on_step(step, inputs)
 
     # -- one lockstep step --------------------------------------------------------------------
     def on_step(self, step, inputs):
-        state_msg, mode_msg, status = inputs['state'], inputs['mode'], inputs['status']
-        stamp = state_msg.header.stamp
-        try:
-            state = conversions.state_from_msg(state_msg)
-            mode = Mode(mode_msg.mode)
-            setpoint = conversions.setpoint_from_mode(mode_msg)
-            trajectory = None
-            if status.revision:
-                trajectory = self.trajectory_refs.get(
-                    self.trajectories[int(status.revision)], setpoint.yaw)
-            command = self.controller.step(state.t, self.dt, state, mode, setpoint, trajectory)
-        except (ControllerInputError, SegmentError, ValueError) as exc:
-            self.refused += 1
-            self.get_logger().error(f'step {step}: refused input ({exc}); safe command',
-                                    throttle_duration_sec=1.0)
-            command = self.controller.safe_command()
-        msg = conversions.actuator_msg(command, step, stamp)
+        msg, error = self.core.step(inputs['state'], inputs['mode'], inputs['status'])
+        if error is not None:
+            self.get_logger().error(error, throttle_duration_sec=1.0)
         self.pub_cmd.publish(msg)
         self.cache = msg
         self.last_step = step

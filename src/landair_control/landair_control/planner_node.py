@@ -1,7 +1,8 @@
 """The `planner` executable: the JLT landing planner as a ROS 2 node in the lockstep.
 
-Wiring only: parameters -> one frozen PlannerConfig -> the core JltPlanner -> publishers and
-subscriptions. Planning, checks and costs live in landair_control.planner.
+Wiring only: parameters -> one frozen PlannerConfig -> the step core (landair_control.
+planner_step.PlannerStep, which the pure loop calls too) -> publishers and subscriptions.
+Planning, checks and costs live in landair_control.planner.
 
 Lockstep part: once it holds PlantState k and Mode k (same step), the node
 - replans when the mode is TRAJECTORY_PLANNING with a goal id it has not planned for yet: a
@@ -16,56 +17,20 @@ refused with a throttled error; the answer is then a status with no trajectory i
 controller's safe fallback).
 """
 import dataclasses
-import math
 
-import numpy as np
-from landair_msgs.msg import Mode as ModeMsg
-from landair_msgs.msg import PlannerStatus, PlantState, Trajectory
-from rclpy.parameter import Parameter
-
-from landair_control import conversions
-from landair_control.controller import contact_height, contact_points
-from landair_control.planner import (JltPlanner, KinematicState, PlannerConfig,
-                                     PlannerConfigError, PlanningInputError)
-from landair_model.modes import Mode
-from landair_common.node_main import run_node
 from landair_common import qos, topics
 from landair_common.lockstep import StepJoin
-from landair_model.params import ParameterError, load_plant_params
-from landair_common.params_ros import ConfigError, Param, declare
+from landair_common.node_main import run_node
+from landair_common.params_ros import ConfigError, declare
 from landair_common.stack_node import StackNode
+from landair_control.planner import PlannerConfig
+from landair_control.planner_step import (LIST_NAMES, LIST_PARAMS, MODE_PARAMS, PARAMS,
+                                          PlannerStep, list_values, planner_config_of)
+from landair_model.params import ParameterError, load_plant_params
+from landair_msgs.msg import Mode as ModeMsg
+from landair_msgs.msg import PlannerStatus, PlantState, Trajectory
 
-PARAMS = (
-    Param('plant_config', '', 'plant parameter YAML for mass, thrust and geometry; "" = built-in'),
-    Param('max_velocity_xy', 6.0, 'horizontal velocity limit per axis, m/s', 0.1, 20.0),
-    Param('max_climb_speed', 1.5, 'vertical velocity limit up, m/s', 0.1, 10.0),
-    Param('max_descent_speed', 1.5, 'vertical velocity limit down, m/s', 0.1, 10.0),
-    Param('max_acceleration_xy', 7.0, 'horizontal acceleration limit per axis, m/s^2', 0.1, 30.0),
-    Param('max_acceleration_up', 3.0, 'vertical acceleration limit up, m/s^2', 0.1, 30.0),
-    Param('max_acceleration_down', 4.0, 'vertical acceleration limit down, m/s^2', 0.1, 9.0),
-    Param('max_jerk_xy', 12.0, 'horizontal jerk limit per axis, m/s^3', 0.1, 200.0),
-    Param('max_jerk_z', 8.0, 'vertical jerk limit, m/s^3', 0.1, 200.0),
-    Param('max_body_rate', 2.0, 'body-rate bound along the trajectory, rad/s', 0.05, 20.0),
-    Param('min_thrust_to_weight', 0.3, 'f_min as a fraction of the weight', 0.0, 1.0),
-    Param('max_thrust_fraction', 0.8, 'f_max as a fraction of the rotors maximum thrust', 0.1,
-          1.0),
-    Param('max_duration', 30.0, 'longest accepted trajectory, s', 1.0, 600.0),
-    Param('clearance_tolerance', 0.02, 'allowed CoM dip below the touchdown height, m', 0.0, 1.0),
-    Param('wheel_clearance', 0.03, 'least wheel clearance before the settle segment, m', 0.0,
-          1.0),
-    Param('check_all_candidates', False, 'check every candidate, not only up to the winner'),
-)
-LIST_PARAMS = (
-    ('approach_speeds', [0.2, 0.3], 'candidate touchdown speeds along the normal, m/s'),
-    ('settle_times', [0.4], 'candidate durations of the final zero-jerk segment, s'),
-    ('velocity_scales', [1.0, 0.6], 'candidate scalings of the velocity limits'),
-    ('jerk_scales', [1.0, 0.5, 0.25], 'candidate scalings of the jerk limits'),
-    ('duration_scales', [1.0, 1.5], 'candidate stretches of the time-optimal duration'),
-)
-MODE_PARAMS = (
-    ('touchdown_modes', ['level', 'glide'], 'candidate terminal accelerations (level, glide)'),
-)
-PLANNING_MODES = (Mode.TRAJECTORY_PLANNING, Mode.LANDING)
+__all__ = ('PARAMS', 'LIST_PARAMS', 'MODE_PARAMS', 'PlannerNode', 'main')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -74,64 +39,23 @@ class PlannerNodeConfig:
     planner: PlannerConfig
 
 
-def planner_config_from(values, lists, params):
-    """PlannerConfig from the node's parameter values and the plant parameters."""
-    weight = params.mass * params.gravity
-    v_xy, a_xy, j_xy = values['max_velocity_xy'], values['max_acceleration_xy'], \
-        values['max_jerk_xy']
-    return PlannerConfig(
-        mass=params.mass, gravity=params.gravity,
-        min_thrust=values['min_thrust_to_weight'] * weight,
-        max_thrust=values['max_thrust_fraction'] * 4.0 * params.c_T
-        * params.max_rotor_speed ** 2,
-        max_velocity=(v_xy, v_xy, values['max_climb_speed']),
-        min_velocity=(-v_xy, -v_xy, -values['max_descent_speed']),
-        max_acceleration=(a_xy, a_xy, values['max_acceleration_up']),
-        min_acceleration=(-a_xy, -a_xy, -values['max_acceleration_down']),
-        max_jerk=(j_xy, j_xy, values['max_jerk_z']),
-        max_body_rate=values['max_body_rate'],
-        touchdown_height=contact_height(params),
-        contact_points=tuple(map(tuple, contact_points(params).tolist())),
-        max_duration=values['max_duration'],
-        clearance_tolerance=values['clearance_tolerance'],
-        wheel_clearance=values['wheel_clearance'],
-        check_all_candidates=values['check_all_candidates'], **lists)
-
-
-def declare_lists(node, table, kind):
-    out = {}
-    for name, default, text in table:
-        value = node.declare_parameter(name, default).value
-        try:
-            out[name] = tuple(kind(v) for v in value)
-        except (TypeError, ValueError) as exc:
-            raise ConfigError(f"parameter '{name}' must be a list ({text}): {exc}") from exc
-    return out
-
-
 class PlannerNode(StackNode):
 
     def __init__(self, **kwargs):
         super().__init__('planner', **kwargs)
-        if 'use_sim_time' not in self._parameter_overrides:
-            self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
-        values = declare(self, PARAMS, also=[n for n, _, _ in LIST_PARAMS + MODE_PARAMS])
-        lists = declare_lists(self, LIST_PARAMS, float)
-        lists.update(declare_lists(self, MODE_PARAMS, str))
+        self.default_to_sim_time()
+        values = declare(self, PARAMS, also=LIST_NAMES)
+        lists = {name: self.declare_parameter(name, default).value
+                 for name, default, _ in LIST_PARAMS + MODE_PARAMS}
+        list_values(lists)     # a malformed list is named before the plant file is read
         try:
             params = load_plant_params(values['plant_config'] or None)
         except (ParameterError, OSError) as exc:
             raise ConfigError(f"plant_config '{values['plant_config']}': {exc}") from exc
-        try:
-            planner_cfg = planner_config_from(values, lists, params)
-        except PlannerConfigError as exc:
-            raise ConfigError(str(exc)) from exc
-        self.cfg = PlannerNodeConfig(values['plant_config'], planner_cfg)
-        self.planner = JltPlanner(self.cfg.planner)
+        config = planner_config_of(dict(values, **lists), params)
+        self.cfg = PlannerNodeConfig(values['plant_config'], config)
+        self.core = PlannerStep(config)
         self.join = StepJoin(('state', 'mode'))
-        self.revision = 0
-        self.planned_goal = None     # goal id of the trajectory in force
-        self.in_force = 0            # revision in force (0 = none)
         self.last_step = -1
         self.cache = None            # PlannerStatus of the last answered step
         self.pub_traj = self.create_publisher(Trajectory, topics.TRAJECTORY, qos.LATCHED)
@@ -140,9 +64,17 @@ class PlannerNode(StackNode):
         self.create_subscription(PlantState, topics.PLANT_STATE, self.on_state, qos.STATE)
         self.create_subscription(ModeMsg, topics.MODE, self.on_mode, qos.LATCHED)
         self.get_logger().info(
-            f'planner up: {len(self.cfg.planner.approach_speeds)} approach speeds, '
-            f'{len(self.cfg.planner.jerk_scales)} jerk scalings, touchdown height '
-            f'{self.cfg.planner.touchdown_height:.3f} m')
+            f'planner up: {len(config.approach_speeds)} approach speeds, '
+            f'{len(config.jerk_scales)} jerk scalings, touchdown height '
+            f'{config.touchdown_height:.3f} m')
+
+    @property
+    def planner(self):
+        return self.core.planner
+
+    @property
+    def in_force(self):
+        return self.core.in_force
 
     # -- inputs -------------------------------------------------------------------------------
     def on_state(self, msg):
@@ -169,58 +101,18 @@ class PlannerNode(StackNode):
 
     # -- one lockstep step --------------------------------------------------------------------
     def on_step(self, step, state_msg, mode_msg):
-        stamp = state_msg.header.stamp
-        try:
-            state = conversions.state_from_msg(state_msg)
-            mode = Mode(mode_msg.mode)
-            setpoint = conversions.setpoint_from_mode(mode_msg)
-            if not (np.all(np.isfinite(state.position)) and np.all(np.isfinite(
-                    state.velocity_world)) and math.isfinite(state.terrain_height)):
-                raise PlanningInputError('plant state position/velocity/terrain_height not '
-                                         'finite')
-        except (ValueError, PlanningInputError) as exc:
-            self.get_logger().error(f'step {step}: refused input ({exc}); no trajectory in '
-                                    'force', throttle_duration_sec=1.0)
-            self.in_force = 0
-            self.answer(step, stamp, False, f'refused input: {exc}')
-            return
-        if mode not in PLANNING_MODES:
-            self.in_force = 0
-            self.planned_goal = None
-            self.answer(step, stamp, False, f'not planning in {mode.name}')
-            return
-        if mode == Mode.TRAJECTORY_PLANNING and setpoint.goal_id != self.planned_goal:
-            self.replan(step, stamp, state, setpoint)
-        self.answer(step, stamp, self.in_force > 0,
-                    'trajectory in force' if self.in_force else 'no feasible trajectory')
-
-    def replan(self, step, stamp, state, setpoint):
-        start = KinematicState(state.position, state.velocity_world)
-        try:
-            plan = self.planner.plan_landing(
-                start, setpoint.position, setpoint.slope_angle, setpoint.slope_heading,
-                setpoint.yaw, floor_height=min(state.terrain_height, setpoint.position[2]))
-        except PlanningInputError as exc:
-            self.get_logger().error(f'goal {setpoint.goal_id}: cannot plan: {exc}')
-            self.planned_goal = setpoint.goal_id
-            self.in_force = 0
-            return
-        self.revision += 1
-        self.planned_goal = setpoint.goal_id
-        self.in_force = self.revision if plan.feasible else 0
-        self.pub_traj.publish(conversions.trajectory_msg(
-            plan, self.revision, setpoint.goal_id, step, stamp, state.t))
-        text = f'goal {setpoint.goal_id}: revision {self.revision}: {plan.reason}'
-        # rclpy fixes the severity of a call site at its first call: one site per severity.
-        if plan.feasible:
-            self.get_logger().info(text)
-        else:
-            self.get_logger().error(text)
-
-    def answer(self, step, stamp, planning, reason):
-        msg = conversions.planner_status_msg(step, stamp, self.in_force, planning, reason)
-        self.pub_status.publish(msg)
-        self.cache = msg
+        answer = self.core.step(state_msg, mode_msg)
+        if answer.trajectory is not None:
+            self.pub_traj.publish(answer.trajectory)
+        if answer.log is not None:
+            # rclpy fixes the severity of a call site at its first call: one site per severity.
+            level, text = answer.log
+            if level == 'info':
+                self.get_logger().info(text)
+            else:
+                self.get_logger().error(text, throttle_duration_sec=1.0)
+        self.pub_status.publish(answer.status)
+        self.cache = answer.status
         self.last_step = step
 
 

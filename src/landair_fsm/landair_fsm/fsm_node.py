@@ -37,7 +37,6 @@ from landair_msgs.msg import Mode as ModeMsg
 from landair_msgs.msg import PlantState, ServoCommand, ServoFeedback
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.clock import Clock, ClockType
-from rclpy.parameter import Parameter
 
 from landair_fsm import config as core_config
 from landair_fsm.errors import ConfigError as CoreConfigError
@@ -101,10 +100,7 @@ class FsmNode(StackNode):
 
     def __init__(self, **kwargs):
         super().__init__('fsm', **kwargs)
-        # Simulation time by default, unless the user set use_sim_time (rclpy keeps the
-        # overrides of the command line and parameter files in _parameter_overrides).
-        if 'use_sim_time' not in self._parameter_overrides:
-            self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
+        self.default_to_sim_time()
         values = declare(self, PARAMS)
         try:
             core = core_config.FsmConfig.make(
