@@ -122,7 +122,7 @@ def test_the_pure_loop_configures_planner_and_controller_as_the_nodes_do():
     from landair_control.planner_node import PlannerNode
     from landair_fsm import fsm_node
     planner_p = {'max_jerk_xy': 9.0, 'jerk_scales': [1.0, 0.5], 'touchdown_modes': ['glide']}
-    ctrl_p = {'cascade.position.kp': 2.0, 'lqr.heights': [0.3, 0.6, 1.2, 2.0]}
+    ctrl_p = {'cascade.pos_xy.kp': 2.0, 'lqr.heights': [0.3, 0.6, 1.2, 2.0]}
     run = short_mission().runs(controllers=['pid'])[0]
     default = PureStack(run)
     stack = PureStack(_with_params(_with_params(run, 'planner', planner_p), 'controller',
@@ -143,7 +143,7 @@ def test_the_pure_loop_configures_planner_and_controller_as_the_nodes_do():
             node.destroy_node()
         rclpy.try_shutdown(context=context)
     assert stack.planner.planner.config != default.planner.planner.config
-    assert stack.controller.controller.config.cascade.position.kp == 2.0
+    assert stack.controller.controller.config.cascade.pos_xy.kp == 2.0
     # the defaults: the node tables agree with the cores' own defaults
     assert default.planner.planner.config == planner_config_for(default.params)
     assert default.controller.controller.config == ControllerConfig(kind='pid')
@@ -153,7 +153,7 @@ def test_the_pure_loop_configures_planner_and_controller_as_the_nodes_do():
 
 
 @pytest.mark.parametrize('node,values,named', [
-    ('controller', {'cascade.position.kpp': 2.0}, 'cascade.position.kpp'),
+    ('controller', {'cascade.pos_xy.kpp': 2.0}, 'cascade.pos_xy.kpp'),
     ('controller', {'control_rate_hz': 5.0}, 'control_rate_hz'),
     ('planner', {'max_jerk_xy': -1.0}, 'max_jerk_xy'),
     ('planner', {'jerk_scales': ['fast']}, 'jerk_scales'),
