@@ -22,7 +22,7 @@ from landair_model.modes import Mode
 from landair_model.params import load_plant_params
 from landair_model.commands import Disturbance, ServoInput
 from landair_sim.plant import Plant
-from landair_model.terrain import Terrain, TerrainParams
+from landair_model.terrain import terrain_from_values
 
 
 @dataclass(frozen=True)
@@ -72,9 +72,9 @@ class LandingResult:
 
 
 def make_plant(params, scenario):
-    terrain = Terrain(TerrainParams(slope_deg=scenario.slope_deg,
-                                    slope_heading=scenario.slope_heading,
-                                    slope_start=scenario.slope_start))
+    terrain = terrain_from_values({'slope_deg': scenario.slope_deg,
+                                   'slope_heading': scenario.slope_heading,
+                                   'slope_start': scenario.slope_start})
     return Plant(params, terrain, physics_rate_hz=1000.0, control_rate_hz=250.0), terrain
 
 

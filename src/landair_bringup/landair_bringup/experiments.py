@@ -149,12 +149,9 @@ def _worker_argv(opts, scenario=None, run=None, run_dir=None):
     return argv
 
 
-def main(argv=None):
-    opts = parse_args(sys.argv[1:] if argv is None else argv)
-    if opts.worker:
-        return worker(opts)
-    if opts.serve:
-        return serve(opts)
+def _plan(opts):
+    """(selected scenario runs, run count, worker count), or an exit status: 2 for refused
+    scenarios or options (nothing started), 0 after a --dry-run listing."""
     try:
         selected = select_runs(opts)
         if opts.backend == 'processes':
@@ -176,6 +173,19 @@ def main(argv=None):
             for r in runs:
                 print(f'  {r.run_id}')
         return 0
+    return selected, total, workers
+
+
+def main(argv=None):
+    opts = parse_args(sys.argv[1:] if argv is None else argv)
+    if opts.worker:
+        return worker(opts)
+    if opts.serve:
+        return serve(opts)
+    plan = _plan(opts)
+    if isinstance(plan, int):
+        return plan
+    selected, total, workers = plan
     from landair_common.process import ManagedProcess
     stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
     root = os.path.abspath(os.path.join(opts.out, f'{stamp}-experiments'))

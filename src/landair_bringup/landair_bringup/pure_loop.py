@@ -45,7 +45,7 @@ from landair_fsm.goals import GoalOutcome as FsmOutcome
 from landair_fsm.machine import ModeMachine
 from landair_model.commands import Disturbance
 from landair_model.params import load_plant_params
-from landair_model.terrain import Terrain, TerrainParams
+from landair_model.terrain import terrain_from_values
 from landair_sim import conversions as sconv
 from landair_sim.command_check import CommandRejected
 from landair_sim.held_inputs import HeldInputs
@@ -137,14 +137,7 @@ class PureStack:
             raise PureLoopError(f'plant parameter(s) {", ".join(extra)} are not supported by '
                                 'the pure loop')
         self.params = load_plant_params(plant_p.get('plant_config') or None)
-        rc = plant_p.get('roughness_class', 'none')
-        terrain = Terrain(TerrainParams(
-            slope_deg=plant_p.get('slope_deg', 0.0),
-            slope_heading=plant_p.get('slope_heading', 0.0),
-            slope_start=plant_p.get('slope_start', 5.0),
-            roughness_class=None if rc == 'none' else rc,
-            friction_flat=plant_p.get('friction_flat', 0.9),
-            friction_slope=plant_p.get('friction_slope', 0.9), seed=plant_p.get('seed', 0)))
+        terrain = terrain_from_values(plant_p)
         self.plant = Plant(self.params, terrain,
                            physics_rate_hz=plant_p.get('physics_rate_hz', 1000.0),
                            control_rate_hz=plant_p.get('control_rate_hz', 250.0))
