@@ -27,11 +27,38 @@ def ground_effect_ratio(z, speed, radius, v_induced, z_min):
         raise ValueError(f'z_min = {z_min} m must exceed radius/4 = {radius / 4.0} m')
     if not v_induced > 0.0:
         raise ValueError(f'v_induced = {v_induced} m/s must be > 0')
+    s = speed / v_induced
+    return ground_effect_ratio_s2(z, s * s, radius, z_min)
+
+
+# The plant's scalar-fast entry points: the same law without the argument checks (the plant
+# validated its parameters once), with the speed term precomputed once per physics step. The
+# plant calls these, so the law the tests check is the one that runs. ground_effect_ratio_s2 is
+# ground_effect_ratio's own evaluation; ground_effect_ratio_sq is the integrator's evaluation
+# order, which rounds differently (agrees to ~1e-16 relative, tested); both are kept as they
+# are so that the plant's results stay bit for bit what they were.
+
+def ground_effect_ratio_s2(z, s2, radius, z_min):
+    """1, T_IGE / T_OGE = 1 / (1 - (R / 4z)^2 / (1 + s2)) with z clamped at z_min from below.
+
+    z: m, hub height above the terrain; s2: 1, (V / v_i)^2 (>= 0); radius: m, R; z_min: m
+    (> R/4, not checked). Evaluated as ground_effect_ratio does (q = R / (4 z), q q).
+    """
     if z < z_min:
         z = z_min
     q = radius / (4.0 * z)
-    s = speed / v_induced
-    return 1.0 / (1.0 - q * q / (1.0 + s * s))
+    return 1.0 / (1.0 - q * q / (1.0 + s2))
+
+
+def ground_effect_ratio_sq(z, r4_sq, wake, z_min):
+    """1, T_IGE / T_OGE in the physics step's evaluation order: 1 / (1 - (R/4)^2 / z^2 / wake).
+
+    z: m, hub height above the terrain (clamped at z_min, m, > R/4, not checked); r4_sq: m^2,
+    (R / 4)^2; wake: 1, 1 + V^2 / v_i^2 (the forward-speed term, computed once per step).
+    """
+    if z < z_min:
+        z = z_min
+    return 1.0 / (1.0 - r4_sq / (z * z) / wake)
 
 
 def hover_induced_velocity(thrust, air_density, radius):
@@ -40,10 +67,17 @@ def hover_induced_velocity(thrust, air_density, radius):
 
 
 def rotor_thrust(c_t, omega):
-    """N, out-of-ground-effect thrust c_T Omega^2."""
+    """N, out-of-ground-effect thrust c_T Omega^2, evaluated (c_T Omega) Omega."""
     return c_t * omega * omega
 
 
 def rotor_drag_torque(c_q, omega):
-    """N m, aerodynamic drag torque c_Q Omega^2 (opposes the spin)."""
+    """N m, aerodynamic drag torque c_Q Omega^2 (opposes the spin), evaluated (c_Q Omega) Omega
+    (the rotor loop's order)."""
     return c_q * omega * omega
+
+
+def rotor_drag_torque_pow(c_q, omega):
+    """N m, the same c_Q Omega^2 evaluated c_Q (Omega^2): the order of the arm joints' reaction
+    moment (landair_sim.arms); differs from rotor_drag_torque by rounding only."""
+    return c_q * omega ** 2

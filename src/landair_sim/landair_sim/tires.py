@@ -27,7 +27,12 @@ import math
 
 def magic_formula(x, b, c, e):
     """1, the unit magic-formula curve sin(C atan(B x - E (B x - atan(B x)))) (D = 1)."""
-    bx = b * x
+    return magic_formula_scaled(b * x, c, e)
+
+
+def magic_formula_scaled(bx, c, e):
+    """1, the unit curve at a given stiffness-scaled slip bx = B x: sin(C atan(bx - E (bx -
+    atan(bx)))). For callers that form B x in their own order (see deflection_forces)."""
     return math.sin(c * math.atan(bx - e * (bx - math.atan(bx))))
 
 
@@ -59,16 +64,34 @@ def combined_forces(kappa, alpha, normal_force, mu, tp, damp_x=0.0, damp_y=0.0):
     d = mu * normal_force
     fx = d * magic_formula(kappa, tp.B_x, tp.C_x, tp.E_x) + damp_x
     fy = d * magic_formula(alpha, tp.B_y, tp.C_y, tp.E_y) + damp_y
+    return friction_circle(fx, fy, d)
+
+
+def friction_circle(fx, fy, d):
+    """(F_x, F_y) N limited by the friction circle of radius d = mu F_N (N, >= 0): first
+    |F_x| <= d, then |F_y| <= sqrt(d^2 - F_x^2)."""
     if fx > d:
         fx = d
     elif fx < -d:
         fx = -d
-    lim = math.sqrt(max(d * d - fx * fx, 0.0))
+    lim = d * d - fx * fx
+    lim = math.sqrt(lim) if lim > 0.0 else 0.0
     if fy > lim:
         fy = lim
     elif fy < -lim:
         fy = -lim
     return fx, fy
+
+
+def deflection_forces(u, v, d, tc):
+    """(F_x, F_y) N, pure-slip forces from the carcass deflections (transient slip, see the
+    module docstring): the magic formula at kappa' = u / sigma_x and alpha' = atan(v / sigma_y)
+    with peak d = mu F_N (N). u, v: m, longitudinal and lateral deflection; tc: (B_x, C_x, E_x,
+    B_y, C_y, E_y, sigma_x, sigma_y) (TireParams values, sigma in m). B kappa' is formed as
+    B_x u / sigma_x (the plant's order since the first version); no friction circle here."""
+    b_x, c_x, e_x, b_y, c_y, e_y, sig_x, sig_y = tc
+    return (d * magic_formula_scaled(b_x * u / sig_x, c_x, e_x),
+            d * magic_formula_scaled(b_y * math.atan(v / sig_y), c_y, e_y))
 
 
 def lateral_force(alpha, normal_force, mu, tp):
