@@ -77,13 +77,12 @@ import math
 
 import numpy as np
 
-from landair_sim import geometry
+from landair_sim import aero, forces, geometry
+# drive_mode values, as in landair_msgs/ActuatorCommand.msg (defined with the drive train)
+from landair_sim.forces.chassis import DRIVE_TORQUE, DRIVE_WHEEL_SPEED
 from landair_sim.params import PlantParams
 from landair_sim.terrain import Terrain
 
-# drive_mode values, as in landair_msgs/ActuatorCommand.msg
-DRIVE_TORQUE = 0
-DRIVE_WHEEL_SPEED = 1
 # rad, accepted overshoot of fold targets beyond [0, folded angle]
 FOLD_SLACK = 1e-9
 # rad, arm motion after which the arm-dependent geometry is recomputed (see _refresh_geometry)
@@ -442,25 +441,34 @@ class Plant:
         self._J_arm = geometry.arm_inertia_about_pivot(p)
         self._psi0 = [float(a) for a in geometry.unfolded_azimuths(p)]
         self._v_i = p.hover_induced_velocity
-        self._rotor_alpha = 1.0 - math.exp(-self.dt_physics / p.rotors.motor_time_constant)
         self._spin = list(p.rotors.spin_direction)
-        self._planes = self.terrain.bounding_planes()
-        self._ic = self._integration_constants()
-        ch = p.chassis
+        ch, ae = p.chassis, p.aero
         self._input_limits = (p.rotors.max_speed, ch.drive_torque_max, ch.drive_no_load_speed,
                               ch.max_steering_angle)
-        sv, ar = p.servos, p.arms
-        self._arm_consts = (sv.pin_stroke_time, sv.pin_block_travel, self._L, self._J_arm,
-                            ar.tip_mass + 0.5 * ar.arm_mass, sv.position_gain, sv.velocity_gain,
-                            sv.rate_max, sv.torque_max, sv.stop_stiffness, sv.stop_damping,
-                            sv.joint_damping, sv.tilt_min, sv.tilt_max, sv.lock_tolerance,
-                            p.rotors.c_Q, p.rotors.rotor_inertia)
+        # the force modules (landair_sim.forces), each with its constants
+        dt = self.dt_physics
+        self._ground = forces.ground.Ground(self.terrain)
+        self._rotors = forces.rotors.Rotors(p.rotors, dt, self._ground)
+        self._chassis = forces.chassis.Chassis(p, dt)
+        self._cars = forces.suspension.QuarterCars(p, dt, self._ground)
+        self._body_contact_model = forces.contact.BodyContact(p.contact, self._ground)
+        # per arm: index, folded angle and tilt, fold sign, unfolded azimuth, -spin direction
+        self._arms = forces.arms.Arms(p, self._L, self._J_arm, zip(
+            range(4), self._folded, self._folded_tilt, geometry.FOLD_SIGN, self._psi0,
+            [-sgn for sgn in self._spin]))
+        # what _integrate reads besides the modules: physics step, gravity, linear and
+        # quadratic aerodynamic drag, 1 / v_i^2 for the ground effect's speed term
+        self._ic = (dt, self._g, ae.linear_drag_xy, ae.linear_drag_z, ae.rotational_damping,
+                    0.5 * ae.air_density * ae.drag_coefficient * ae.frontal_area,
+                    1.0 / (self._v_i * self._v_i), ch.brake_torque_max, ch.wheel_radius)
         # per rotor for _refresh_geometry: -spin direction, J_r * spin direction
         self._spin_jr = tuple((-sgn, p.rotors.rotor_inertia * sgn) for sgn in self._spin)
-        # per arm for _step_arms: index, folded angle and tilt, fold sign, unfolded azimuth,
-        # -spin direction
-        self._arm_geo = tuple(zip(range(4), self._folded, self._folded_tilt, geometry.FOLD_SIGN,
-                                  self._psi0, [-sgn for sgn in self._spin]))
+        self._setup_mass_constants()
+
+    def _setup_mass_constants(self):
+        """Arm-independent parts of the geometry: body box corners, pivots, strut attachment
+        points, the fixed first and second mass moments, the own inertias of body and arms."""
+        p = self.params
         # body box corners in the chassis frame (footprint length x width, body height)
         hx, hy, hz = p.body.length / 2.0, p.body.width / 2.0, p.body.height / 2.0
         self._box_half = (hx, hy, hz)
@@ -492,52 +500,6 @@ class Plant:
         self._arm_local = (ma / 12.0 * (sw * sw + sh * sh), ma / 12.0 * (L * L + sh * sh),
                            ma / 12.0 * (L * L + sw * sw))
 
-    def _integration_constants(self):
-        """The parameters _integrate reads, in the order it unpacks them (computed once: the
-        parameters are frozen), with the terrain's planar pieces (Terrain.planar) and their
-        normals for the inline terrain evaluation on smooth ground."""
-        p = self.params
-        rp_, tp, sp, ch, ae, cp = p.rotors, p.tires, p.suspension, p.chassis, p.aero, p.contact
-        dt = self.dt_physics
-        m, mu_w, g = self._m, self._mu, self._g
-        pieces = self.terrain.planar()
-        # Terrain.surface must be the class's own (smooth or rough) evaluation for the inline
-        # copy to be exact
-        own = getattr(self.terrain.surface, '__func__', None) in (
-            Terrain._surface_smooth, Terrain._surface_rough)
-        planar = pieces is not None and own
-        if planar:
-            t_ch, t_sh, t_d0, t_tan, mu_flat, mu_slope = pieces
-        else:
-            t_ch = t_sh = t_d0 = t_tan = 0.0
-            mu_flat = mu_slope = 0.0
-
-        def normal(gx, gy, mu):
-            # (1 / sqrt(1 + |grad h|^2), unit normal, friction) as _integrate computes them
-            inv = 1.0 / math.sqrt(1.0 + gx * gx + gy * gy)
-            return inv, -gx * inv, -gy * inv, inv, mu
-        flat_c = normal(0.0, 0.0, mu_flat)
-        slope_c = normal(t_tan * t_ch, t_tan * t_sh, mu_slope)
-        # flat everywhere (h = 0): the rotor hubs' heights need no terrain look-up
-        flat0 = planar and t_tan == 0.0
-        return (dt, m, mu_w, g, mu_w * g, m * g, rp_.c_Q, rp_.rotor_inertia,
-                rp_.motor_torque_max, self._rotor_alpha, (rp_.radius / 4.0) ** 2,
-                rp_.ground_effect_z_min, 1.0 / (self._v_i * self._v_i),
-                ae.linear_drag_xy, ae.linear_drag_z, ae.rotational_damping,
-                0.5 * ae.air_density * ae.drag_coefficient * ae.frontal_area,
-                ch.wheel_radius, ch.wheel_inertia, tp.vertical_stiffness, tp.vertical_damping,
-                sp.stiffness, sp.damping, sp.stroke_max, sp.stop_stiffness, sp.stop_damping,
-                sp.strut_length, tp.B_x, tp.C_x, tp.E_x, tp.B_y, tp.C_y, tp.E_y,
-                tp.relaxation_length_x, tp.relaxation_length_y,
-                tp.relaxation_length_x * tp.max_slip_ratio,
-                tp.relaxation_length_y * math.tan(tp.max_slip_angle),
-                tp.low_speed_damping_x, tp.low_speed_damping_y, tp.low_speed,
-                ch.rolling_resistance, ch.rolling_speed_eps, ch.brake_torque_max,
-                ch.drive_torque_max, ch.drive_no_load_speed, ch.wheel_speed_kp,
-                ch.wheel_speed_ki, ch.steering_rate * dt, rp_.c_T, cp.stiffness, cp.damping,
-                cp.friction_factor, cp.friction_speed, planar, flat0, flat_c, slope_c,
-                t_ch, t_sh, t_d0, t_tan)
-
     def _refresh_geometry(self, force=False):
         """Bring the arm-dependent geometry up to date after the arms moved.
 
@@ -552,6 +514,32 @@ class Plant:
         if not (self._arms_dirty or force):
             return
         self._arms_dirty = False
+        tips, axes, frames, com = self._arm_kinematics()
+        c0, c1, c2 = com
+        self._rp = rp = [[tx - c0, ty - c1, tz - c2] for tx, ty, tz in tips]
+        self._ra = axes
+        # per rotor for _integrate: hub, axis, -spin direction, J_r * spin direction
+        self._rotor_geo = tuple((*r, *n, *sj) for r, n, sj in zip(rp, axes, self._spin_jr))
+        self._wa = [[ax - c0, ay - c1, az - c2] for ax, ay, az in self._attach]
+        # per wheel for _integrate: attachment point, index
+        self._wheel_idx = tuple(zip(self._wa, range(4)))
+        # body contact points relative to the CoM: the body box corners and the rotor hubs,
+        # and their bounding box (centre, half extents) for the quick all-clear test
+        # (the points themselves are listed only when needed: _contact_points)
+        self._com = com
+        self._cpts = None
+        self._cbox = self._contact_box(rp, com)
+        self._span, self._area = self._footprint(tips)
+        if not self._inertia_due(force):
+            return
+        self._I = inertia = self._inertia(frames, axes, com)
+        self._m_lim = _point_mass_bound(self._m, inertia, self._contact_points())
+        self._Kinv = self._stroke_block_inverse(inertia)
+
+    def _arm_kinematics(self):
+        """(tips, axes, frames, com) of the current arm angles in the chassis frame: rotor hubs
+        (4,3) m, rotor axes (4,3), per arm (d_x, d_y, d_z, lat_x, lat_y) (the arm direction and
+        the horizontal direction across it), the centre of mass (3,) m."""
         p = self.params
         phi, beta = self._phi, self._beta
         L, m = self._L, self._m
@@ -571,17 +559,12 @@ class Plant:
             cx += w_arm * px_ + lev * L * dx
             cy += w_arm * py_ + lev * L * dy
             cz += w_arm * pz_ + lev * L * dz
-        c0, c1, c2 = com = (cx / m, cy / m, cz / m)
-        self._rp = rp = [[tx - c0, ty - c1, tz - c2] for tx, ty, tz in tips]
-        self._ra = axes
-        # per rotor for _integrate: hub, axis, -spin direction, J_r * spin direction
-        self._rotor_geo = tuple((*r, *n, *sj) for r, n, sj in zip(rp, axes, self._spin_jr))
-        self._wa = [[ax - c0, ay - c1, az - c2] for ax, ay, az in self._attach]
-        # body contact points relative to the CoM: the body box corners and the rotor hubs,
-        # and their bounding box (centre, half extents) for the quick all-clear test
-        # (the points themselves are listed only when needed: _contact_points)
-        self._com = com
-        self._cpts = None
+        return tips, axes, frames, (cx / m, cy / m, cz / m)
+
+    def _contact_box(self, rp, com):
+        """((3,) centre, (3,) half extents) m, body axes rel. CoM: the bounding box of the body
+        box corners and the rotor hubs rp (4,3) m (rel. CoM) for the quick all-clear test."""
+        c0, c1, c2 = com
         centre, half_ext = [], []
         (r0x, r0y, r0z), (r1x, r1y, r1z), (r2x, r2y, r2z), (r3x, r3y, r3z) = rp
         for vals, half, ck in (((r0x, r1x, r2x, r3x), self._box_half[0], c0),
@@ -591,16 +574,27 @@ class Plant:
             hi = max(max(vals), half - ck)
             centre.append(0.5 * (lo + hi))
             half_ext.append(0.5 * (hi - lo))
-        self._cbox = tuple(centre), tuple(half_ext)
+        return tuple(centre), tuple(half_ext)
+
+    def _footprint(self, tips):
+        """(span m, projected area m^2) of the body footprint and the rotor hubs tips (4,3) m
+        (chassis frame) seen from above."""
+        p = self.params
         hx, hy = p.body.length / 2.0, p.body.width / 2.0
         (t0x, t0y, _), (t1x, t1y, _), (t2x, t2y, _), (t3x, t3y, _) = tips
         xs = (hx, -hx, t0x, t1x, t2x, t3x)
         ys = (hy, -hy, t0y, t1y, t2y, t3y)
-        self._span = max(max(xs) - min(xs), max(ys) - min(ys))
-        self._area = geometry.hull_area_floats(
+        span = max(max(xs) - min(xs), max(ys) - min(ys))
+        area = geometry.hull_area_floats(
             [(hx, hy), (hx, -hy), (-hx, -hy), (-hx, hy), (t0x, t0y), (t1x, t1y), (t2x, t2y),
              (t3x, t3y)])
-        key = tuple(phi) + tuple(beta)
+        return span, area
+
+    def _inertia_due(self, force):
+        """True (and the arm angles noted) when the inertia is to be recomputed: forced, first
+        time, an arm moved by GEOMETRY_TOLERANCE since the last time, or the arms came to rest
+        after moving."""
+        key = tuple(self._phi) + tuple(self._beta)
         old_key = self._geom_key
         if old_key is not None and not force:
             moved = 0.0
@@ -610,10 +604,17 @@ class Plant:
                     moved = d
             if moved < GEOMETRY_TOLERANCE and not (moved > 0.0 and not any(self._phid)
                                                    and not any(self._betad)):
-                return
+                return False
         self._geom_key = key
-        # inertia about the CoM: own inertias + second moment about the chassis origin, shifted
-        # to the CoM (parallel-axis theorem), I = sum(local) + tr(S) E - S
+        return True
+
+    def _inertia(self, frames, axes, com):
+        """(3,3) kg m^2 (list of rows), the inertia about the CoM: own inertias + second moment
+        about the chassis origin, shifted to the CoM (parallel-axis theorem),
+        I = sum(local) + tr(S) E - S. frames, axes, com as _arm_kinematics returns them."""
+        p = self.params
+        L, m = self._L, self._m
+        ma, mt = p.arms.arm_mass, p.arms.tip_mass
         (s00, s01, s02), (_, s11, s12), (_, _, s22) = self._fixed_second
         l00, l11, l22 = self._body_local
         l01 = l02 = l12 = 0.0
@@ -646,14 +647,14 @@ class Plant:
         s22 -= m * c2 * c2
         tr = s00 + s11 + s22
         i01, i02, i12 = l01 - s01, l02 - s02, l12 - s12
-        inertia = [[l00 + tr - s00, i01, i02], [i01, l11 + tr - s11, i12],
-                   [i02, i12, l22 + tr - s22]]
-        self._I = inertia
-        self._m_lim = _point_mass_bound(m, inertia, self._contact_points())
-        # body-z translation + rotation block of the mass matrix with the strokes eliminated:
-        # [[m - 4 m_u, -m_u sum(c_i)^T], [-m_u sum(c_i), I - m_u sum(c_i c_i^T)]],
-        # c_i = r_i x z = (y_i, -x_i, 0)
-        mu = p.suspension.unsprung_mass
+        return [[l00 + tr - s00, i01, i02], [i01, l11 + tr - s11, i12],
+                [i02, i12, l22 + tr - s22]]
+
+    def _stroke_block_inverse(self, inertia):
+        """(4,4) list, the inverse of the body-z translation + rotation block of the mass
+        matrix with the strokes eliminated: [[m - 4 m_u, -m_u sum(c_i)^T], [-m_u sum(c_i),
+        I - m_u sum(c_i c_i^T)]], c_i = r_i x z = (y_i, -x_i, 0) (inertia (3,3) kg m^2)."""
+        m, mu = self._m, self.params.suspension.unsprung_mass
         sy = sum(w[1] for w in self._wa)
         sx = sum(w[0] for w in self._wa)
         syy = sum(w[1] * w[1] for w in self._wa)
@@ -663,7 +664,7 @@ class Plant:
              [-mu * sy, inertia[0][0] - mu * syy, inertia[0][1] + mu * sxy, inertia[0][2]],
              [mu * sx, inertia[1][0] + mu * sxy, inertia[1][1] - mu * sxx, inertia[1][2]],
              [0.0, inertia[2][0], inertia[2][1], inertia[2][2]]]
-        self._Kinv = np.linalg.inv(np.array(k)).tolist()
+        return np.linalg.inv(np.array(k)).tolist()
 
     def _contact_points(self):
         """The 12 body contact points (x, y, z) m, body frame relative to the CoM: the body box
@@ -1002,455 +1003,94 @@ class Plant:
         contact, specific force are set; nothing is advanced) and return the body-frame
         accelerations (abx, aby, abz, dwx, dwy, dwz) and the four stroke accelerations.
 
-        Written for the interpreter: plain floats in locals, every parameter and every quantity
-        that is constant over the control period (per-rotor and per-wheel geometry, see
-        _refresh_geometry; the terrain's planar pieces, see Terrain.planar) read once before the
-        substep loop, products shared between force components, the terrain evaluated inline
-        on smooth ground. Every float operation is the one the model's equations prescribe, in
-        the same order (see the equivalence note in the README's Performance section).
+        Each physics step: aerodynamic drag and the disturbance, the rotors (forces.rotors),
+        steering and drive torque (forces.chassis), the four quarter cars (forces.suspension),
+        the body contact points (forces.contact), the coupled accelerations
+        (forces.rigid_body); then velocities, wheel spins, strokes and tire deflections
+        (_advance_corners), positions and attitude, the arms (forces.arms). The state is held
+        in plain floats and (4,) lists for the period; the float operations and their order
+        are those of the model's equations (see the equivalence note in the README's
+        Performance section).
         """
         (om_cmd, mode, torque_cmd, wspeed_cmd, steer_cmd, brake, fold_target, lock_engage,
          dist_f, dist_t) = cmd
-        (dt, m, mu_w, g, mug, mg, c_q, jr, tq_max, alpha_r, r4sq, z_min, inv_vi2, d_xy, d_z,
-         d_rot, k_quad, rw, jw, k_t, c_tire, k_s, c_s, s_max, k_stop, c_stop, strut,
-         bx, cx, ex, by, cy, ey, sig_x, sig_y, u_lim, y_lim, cdx, cdy, v_low, c_rr, v_eps,
-         brake_max, t_max, w0, kp_w, ki_w, steer_step, c_t, kb, cb_, fric_b, eps_b,
-         planar, flat0, flat_c, slope_c, t_ch, t_sh, t_d0, t_tan) = self._ic
-        surface = self.terrain.surface
-        # geometry of this control period
-        wa = self._wa
-        rotor_geo = self._rotor_geo
-        (a0x, a0y, _), (a1x, a1y, _), (a2x, a2y, _), (a3x, a3y, _) = wa
-        (i00, i01, i02), (i10, i11, i12), (i20, i21, i22) = self._I
+        dt, g, d_xy, d_z, d_rot, k_quad, inv_vi2, brake_max, _ = self._ic
+        rotor_model, chassis, cars = self._rotors, self._chassis, self._cars
+        contact_model = self._body_contact_model
         t_brake = brake * brake_max
         dfx, dfy, dfz = dist_f
         dtx, dty, dtz = dist_t
         arms_static = all(lock_engage) and all(pv >= 1.0 for pv in self._pin)
         # rotors stopped and commanded to stay stopped: skip their loops
         om, omd, thrust = self._om, self._omd, self._thrust
-        rotors_on = any(om_cmd) or any(om)
-        if rotors_on:
-            rotors = tuple(zip(rotor_geo, om_cmd, range(4)))
+        if any(om_cmd) or any(om):
+            rotors = tuple(zip(self._rotor_geo, om_cmd, range(4)))
         else:
             rotors = ()
             omd[:] = [0.0] * 4
             thrust[:] = [0.0] * 4
-
+        body = self._body_constants()
+        wheels = self._wheel_idx
         px, py, pz = self._p
         vx, vy, vz = self._v
-        qx, qy, qz, qw = self._q
+        q = tuple(self._q)
         wx, wy, wz = self._wv
-        s, sd, wheel, ub, yb = self._s, self._sd, self._wheel, self._u, self._yb
-        fn_out, contact = self._fn, self._contact
         delta = self._delta
-        steer_l, steer_r = self._steer
+        steer = self._steer
+        steer_cs = (math.cos(steer[0]), math.sin(steer[0]), math.cos(steer[1]),
+                    math.sin(steer[1]))
         wint = self._wheel_int
-        sin, atan, sqrt, tanh = math.sin, math.atan, math.sqrt, math.tanh
-        cos_l, sin_l, cos_r, sin_r = (math.cos(steer_l), math.sin(steer_l), math.cos(steer_r),
-                                      math.sin(steer_r))
-        # per-wheel scratch
-        tl = [None] * 4
-        fx_w = [0.0] * 4
-        q_l = [0.0] * 4
-        ((k00, k01, k02, k03), (k10, k11, k12, k13), (k20, k21, k22, k23),
-         (k30, k31, k32, k33)) = self._Kinv
-        # body contact: points (body, rel. CoM), their bounding box, the terrain's planes
-        planes = self._planes
-        # Terrain.bounding_planes: the flat plane first, then the ramp's (if any)
-        flat_top = planes[0][2]
-        ramp = planes[1] if len(planes) > 1 else None
-        (bbx, bby, bbz), (bhx, bhy, bhz) = self._cbox
+        # per-wheel state and scratch of the step (see forces.suspension.QuarterCars)
+        st = (self._s, self._sd, self._wheel, self._u, self._yb, self._fn, self._contact,
+              [0.0] * 4, [0.0] * 4, [None] * 4)
+        arm_st = (self._pin, self._phi, self._beta, self._phid, self._betad, om, omd, thrust)
+        box = self._cbox
         eps_gain = dt / self._m_lim
-        wheel_idx = tuple(zip(wa, range(4)))
+        zero3 = (0.0, 0.0, 0.0)
         for _ in range(n_sub):
-            # rotation matrix body -> world
-            xx, yy, zz = qx * qx, qy * qy, qz * qz
-            xy, xz, yz = qx * qy, qx * qz, qy * qz
-            xw, yw, zw = qx * qw, qy * qw, qz * qw
-            r00 = 1.0 - 2.0 * (yy + zz)
-            r01 = 2.0 * (xy - zw)
-            r02 = 2.0 * (xz + yw)
-            r10 = 2.0 * (xy + zw)
-            r11 = 1.0 - 2.0 * (xx + zz)
-            r12 = 2.0 * (yz - xw)
-            r20 = 2.0 * (xz - yw)
-            r21 = 2.0 * (yz + xw)
-            r22 = 1.0 - 2.0 * (xx + yy)
+            r = forces.rigid_body.rotation(*q)
+            r00, r01, r02, r10, r11, r12, r20, r21, r22 = r
+            p, v, w = (px, py, pz), (vx, vy, vz), (wx, wy, wz)
             # body-frame velocity and world angular velocity
             vbx = r00 * vx + r10 * vy + r20 * vz
             vby = r01 * vx + r11 * vy + r21 * vz
             vbz = r02 * vx + r12 * vy + r22 * vz
-            owx = r00 * wx + r01 * wy + r02 * wz
-            owy = r10 * wx + r11 * wy + r12 * wz
-            owz = r20 * wx + r21 * wy + r22 * wz
-            # body-frame force and torque accumulators (world force separately)
-            fbx = -d_xy * vbx
-            fby = -d_xy * vby
-            fbz = -d_z * vbz
-            mbx = dtx - d_rot * wx
-            mby = dty - d_rot * wy
-            mbz = dtz - d_rot * wz
-            kv = k_quad * sqrt(vx * vx + vy * vy + vz * vz)
-            fwx = dfx - kv * vx
-            fwy = dfy - kv * vy
-            fwz = dfz - kv * vz
-            mwx = mwy = mwz = 0.0
-            # ---- rotors
-            hx = hy = hz = 0.0
-            vh1 = 1.0 + (vx * vx + vy * vy) * inv_vi2
-            for (rx, ry, rz, nx, ny, nz, nsgn, jr_sgn), target, i in rotors:
-                o = om[i]
-                if o == 0.0 and target == 0.0:
-                    omd[i] = 0.0
-                    thrust[i] = 0.0
-                    continue
-                q_aero = c_q * o * o
-                # exact first-order lag, then the motor torque limit
-                acc = (target - o) * alpha_r / dt
-                tq = q_aero + jr * acc
-                if tq > tq_max:
-                    acc = (tq_max - q_aero) / jr
-                    tq = q_aero + jr * acc
-                elif tq < -tq_max:
-                    acc = (-tq_max - q_aero) / jr
-                    tq = q_aero + jr * acc
-                omd[i] = acc
-                # ground effect from the hub's height above the terrain below it
-                hub_z = pz + r20 * rx + r21 * ry + r22 * rz
-                if flat0:
-                    zr = hub_z
-                else:
-                    hub_x = px + r00 * rx + r01 * ry + r02 * rz
-                    hub_y = py + r10 * rx + r11 * ry + r12 * rz
-                    if planar:
-                        d = hub_x * t_ch + hub_y * t_sh - t_d0
-                        zr = hub_z - (t_tan * d if d > 0.0 else 0.0)
-                    else:
-                        zr = hub_z - surface(hub_x, hub_y)[0]
-                if zr < z_min:
-                    zr = z_min
-                t = c_t * o * o * (1.0 / (1.0 - r4sq / (zr * zr) / vh1))
-                thrust[i] = t
-                fbx += t * nx
-                fby += t * ny
-                fbz += t * nz
-                react = nsgn * tq
-                rtx, rty, rtz = rx * t, ry * t, rz * t
-                mbx += rty * nz - rtz * ny + react * nx
-                mby += rtz * nx - rtx * nz + react * ny
-                mbz += rtx * ny - rty * nx + react * nz
-                hj = jr_sgn * o
-                hx += hj * nx
-                hy += hj * ny
-                hz += hj * nz
-                if not evaluate:
-                    o += acc * dt
-                    om[i] = o if o > 0.0 else 0.0
-            # gyroscopic torque of the spinning rotors: -w x h
-            mbx -= wy * hz - wz * hy
-            mby -= wz * hx - wx * hz
-            mbz -= wx * hy - wy * hx
-            # ---- steering (rate-limited) and Ackermann angles
+            ow = (r00 * wx + r01 * wy + r02 * wz, r10 * wx + r11 * wy + r12 * wz,
+                  r20 * wx + r21 * wy + r22 * wz)
+            # force and torque accumulators: linear damping and the disturbance torque in body
+            # axes, quadratic drag and the disturbance force in the world
+            fb = (-d_xy * vbx, -d_xy * vby, -d_z * vbz)
+            mb = (dtx - d_rot * wx, dty - d_rot * wy, dtz - d_rot * wz)
+            kv = k_quad * math.sqrt(vx * vx + vy * vy + vz * vz)
+            fw = (dfx - kv * vx, dfy - kv * vy, dfz - kv * vz)
+            fb, mb = rotor_model.forces(rotors, om, omd, thrust, p, r,
+                                        1.0 + (vx * vx + vy * vy) * inv_vi2, w, fb, mb,
+                                        not evaluate)
             if delta != steer_cmd:
-                dd = steer_cmd - delta
-                if dd > steer_step:
-                    dd = steer_step
-                elif dd < -steer_step:
-                    dd = -steer_step
-                delta += dd
-                steer_l, steer_r = geometry.ackermann_angles(self.params, delta)
-                cos_l, sin_l, cos_r, sin_r = (math.cos(steer_l), math.sin(steer_l),
-                                              math.cos(steer_r), math.sin(steer_r))
-            # ---- drive torque (rear axle, open differential)
-            w_rear = 0.5 * (wheel[2] + wheel[3])
-            if mode == DRIVE_WHEEL_SPEED:
-                err = wspeed_cmd - w_rear
-                t_req = kp_w * err + ki_w * wint
+                delta, steer, steer_cs = chassis.steer(delta, steer_cmd)
+            wheel = st[2]
+            t_drive, wint = chassis.drive_torque(mode, 0.5 * (wheel[2] + wheel[3]), torque_cmd,
+                                                 wspeed_cmd, wint)
+            fw, mw, qs = cars.forces(wheels, st, p, v, r, ow, w, wx * wx + wy * wy + wz * wz,
+                                     steer_cs, fw, zero3)
+            if contact_model.clear(p, r, box):
+                bc, n_body = zero3, 0
             else:
-                err = 0.0
-                t_req = torque_cmd
-            if t_req * w_rear > 0.0:
-                avail = t_max * (1.0 - abs(w_rear) / w0)
-                if avail < 0.0:
-                    avail = 0.0
-            else:
-                avail = t_max
-            if t_req > avail:
-                t_drive = avail
-            elif t_req < -avail:
-                t_drive = -avail
-            else:
-                t_drive = t_req
-                if mode == DRIVE_WHEEL_SPEED:
-                    wint += err * dt    # integrate only while unsaturated (anti-windup)
-            # ---- wheels, suspension, tires
-            e0, e1, e2 = r02, r12, r22
-            wr2 = wx * wx + wy * wy + wz * wz
-            mgr = mug * r22
-            q_sum = qc_x = qc_y = 0.0
-            for (ax, ay, az), i in wheel_idx:
-                si = s[i]
-                sdi = sd[i]
-                # wheel centre relative to the CoM, world axes
-                cz_b = az - (strut - si)
-                rcz = r20 * ax + r21 * ay + r22 * cz_b
-                # suspension force (compression positive), with end stops
-                fs = k_s * si + c_s * sdi
-                if si < 0.0:
-                    fs += k_stop * si + c_stop * sdi
-                elif si > s_max:
-                    fs += k_stop * (si - s_max) + c_stop * sdi
-                # generalised force on the stroke: -spring, gravity, centripetal (tire below)
-                qi = -fs - mgr - mu_w * (wz * (wx * ax + wy * ay + wz * cz_b) - cz_b * wr2)
-                if flat0 and pz + rcz >= rw:
-                    # flat ground (h = 0, normal z) and the wheel clears it: the rest of the
-                    # wheel's geometry is needed only in contact
-                    pen = 0.0
-                else:
-                    rcx = r00 * ax + r01 * ay + r02 * cz_b
-                    rcy = r10 * ax + r11 * ay + r12 * cz_b
-                    # terrain below the wheel centre: height, unit normal, inverse normal z
-                    # component, friction
-                    if planar:
-                        d = (px + rcx) * t_ch + (py + rcy) * t_sh - t_d0
-                        if d > 0.0:
-                            h = t_tan * d
-                            inv, nx, ny, nz, mu = slope_c
-                        else:
-                            h = 0.0
-                            inv, nx, ny, nz, mu = flat_c
-                    else:
-                        h, gx, gy, mu = surface(px + rcx, py + rcy)
-                        inv = 1.0 / sqrt(1.0 + gx * gx + gy * gy)
-                        nx, ny, nz = -gx * inv, -gy * inv, inv
-                    dist = (pz + rcz - h) * inv
-                    pen = rw - dist
-                if pen <= 0.0:
-                    contact[i] = False
-                    fn_out[i] = 0.0
-                    fx_w[i] = 0.0
-                    tl[i] = None
-                    ub[i] = 0.0
-                    yb[i] = 0.0
-                    q_l[i] = qi
-                    q_sum += qi
-                    qc_x += ay * qi
-                    qc_y -= ax * qi
-                    continue
-                # contact-point velocity (wheel centre: body point + strut motion)
-                vcx = vx + owy * rcz - owz * rcy + e0 * sdi
-                vcy = vy + owz * rcx - owx * rcz + e1 * sdi
-                vcz = vz + owx * rcy - owy * rcx + e2 * sdi
-                vn = vcx * nx + vcy * ny + vcz * nz
-                fn = k_t * pen - c_tire * vn
-                if fn < 0.0:
-                    fn = 0.0
-                # in contact while the compressed tire pushes (not while it lifts off faster
-                # than it springs back)
-                contact[i] = fn > 0.0
-                fn_out[i] = fn
-                # wheel heading in the world (rear wheels: body x), projected on the terrain
-                # plane
-                if i >= 2:
-                    fx_, fy_, fz_ = r00, r10, r20
-                elif i == 0:
-                    fx_ = r00 * cos_l + r01 * sin_l
-                    fy_ = r10 * cos_l + r11 * sin_l
-                    fz_ = r20 * cos_l + r21 * sin_l
-                else:
-                    fx_ = r00 * cos_r + r01 * sin_r
-                    fy_ = r10 * cos_r + r11 * sin_r
-                    fz_ = r20 * cos_r + r21 * sin_r
-                fdn = fx_ * nx + fy_ * ny + fz_ * nz
-                lx, ly, lz = fx_ - fdn * nx, fy_ - fdn * ny, fz_ - fdn * nz
-                ln = lx * lx + ly * ly + lz * lz
-                if ln < 1e-12:
-                    # wheel heading along the terrain normal (robot on its nose or tail): the
-                    # tire presses with its side, no rolling direction, normal force only
-                    fwx += fn * nx
-                    fwy += fn * ny
-                    fwz += fn * nz
-                    cpx, cpy, cpz = rcx - dist * nx, rcy - dist * ny, rcz - dist * nz
-                    mwx += fn * (cpy * nz - cpz * ny)
-                    mwy += fn * (cpz * nx - cpx * nz)
-                    mwz += fn * (cpx * ny - cpy * nx)
-                    qi += fn * (nx * e0 + ny * e1 + nz * e2)
-                    fx_w[i] = 0.0
-                    tl[i] = None
-                    ub[i] = 0.0
-                    yb[i] = 0.0
-                    q_l[i] = qi
-                    q_sum += qi
-                    qc_x += ay * qi
-                    qc_y -= ax * qi
-                    continue
-                ln = 1.0 / sqrt(ln)
-                lx, ly, lz = lx * ln, ly * ln, lz * ln
-                tx, ty, tz = ny * lz - nz * ly, nz * lx - nx * lz, nx * ly - ny * lx
-                vlong = vcx * lx + vcy * ly + vcz * lz
-                vlat = vcx * tx + vcy * ty + vcz * tz
-                # magic formula on the carcass deflections, low-speed damping, friction circle
-                d_peak = mu * fn
-                # magic formula, inlined (same as landair_sim.tires.magic_formula)
-                xs = bx * ub[i] / sig_x
-                fx = d_peak * sin(cx * atan(xs - ex * (xs - atan(xs))))
-                xs = by * atan(yb[i] / sig_y)
-                fy = d_peak * sin(cy * atan(xs - ey * (xs - atan(xs))))
-                avx = abs(vlong)
-                if avx < v_low:
-                    fade = 1.0 - avx / v_low
-                    fx += cdx * fade * (wheel[i] * rw - vlong)
-                    fy -= cdy * fade * vlat
-                if fx > d_peak:
-                    fx = d_peak
-                elif fx < -d_peak:
-                    fx = -d_peak
-                lim = d_peak * d_peak - fx * fx
-                lim = sqrt(lim) if lim > 0.0 else 0.0
-                if fy > lim:
-                    fy = lim
-                elif fy < -lim:
-                    fy = -lim
-                fx_w[i] = fx
-                ftx = fn * nx + fx * lx + fy * tx
-                fty = fn * ny + fx * ly + fy * ty
-                ftz = fn * nz + fx * lz + fy * tz
-                # the whole tire force acts on the system at the contact point; its component
-                # along the strut also drives the stroke
-                qi += ftx * e0 + fty * e1 + ftz * e2
-                q_l[i] = qi
-                q_sum += qi
-                qc_x += ay * qi
-                qc_y -= ax * qi
-                # contact patch: the wheel centre's foot on the terrain (deflected radius)
-                cpx, cpy, cpz = rcx - dist * nx, rcy - dist * ny, rcz - dist * nz
-                fwx += ftx
-                fwy += fty
-                fwz += ftz
-                mwx += cpy * ftz - cpz * fty
-                mwy += cpz * ftx - cpx * ftz
-                mwz += cpx * fty - cpy * ftx
-                # for the deflection update with the new velocities
-                tl[i] = (lx, ly, lz, tx, ty, tz, rcx, rcy, rcz)
-            # ---- body box corners and rotor hubs against the terrain (penalty contact). First
-            # the bounding box of all points against the terrain's bounding planes: nothing
-            # below any plane means nothing touches (flight, and upright on the wheels).
-            bcx_ = bcy_ = bcz_ = 0.0
-            n_body = 0
-            # lowest box corner above the flat plane (z = top), then above the ramp's plane
-            oz = pz + r20 * bbx + r21 * bby + r22 * bbz
-            clear = oz - flat_top > ((r20 if r20 > 0.0 else -r20) * bhx
-                                     + (r21 if r21 > 0.0 else -r21) * bhy
-                                     + (r22 if r22 > 0.0 else -r22) * bhz)
-            if clear and ramp is not None:
-                pa, pb, pc = ramp
-                g0 = r20 - pa * r00 - pb * r10
-                g1 = r21 - pa * r01 - pb * r11
-                g2 = r22 - pa * r02 - pb * r12
-                ox = px + r00 * bbx + r01 * bby + r02 * bbz
-                oy = py + r10 * bbx + r11 * bby + r12 * bbz
-                clear = oz - pa * ox - pb * oy - pc > (
-                    (g0 if g0 > 0.0 else -g0) * bhx + (g1 if g1 > 0.0 else -g1) * bhy
-                    + (g2 if g2 > 0.0 else -g2) * bhz)
-            if not clear:
-                for cbx, cby, cbz in self._contact_points():
-                    rx = r00 * cbx + r01 * cby + r02 * cbz
-                    ry = r10 * cbx + r11 * cby + r12 * cbz
-                    rz = r20 * cbx + r21 * cby + r22 * cbz
-                    qx_, qy_, qz_ = px + rx, py + ry, pz + rz
-                    for pa, pb, pc in planes:
-                        if qz_ - pa * qx_ - pb * qy_ - pc <= 0.0:
-                            break
-                    else:
-                        continue                  # above every bounding plane
-                    if planar:
-                        d = qx_ * t_ch + qy_ * t_sh - t_d0
-                        if d > 0.0:
-                            h = t_tan * d
-                            inv, nx, ny, nz, mu = slope_c
-                        else:
-                            h = 0.0
-                            inv, nx, ny, nz, mu = flat_c
-                        pen = (h - qz_) * inv
-                        if pen <= 0.0:
-                            continue
-                    else:
-                        h, gx, gy, mu = surface(qx_, qy_)
-                        inv = 1.0 / sqrt(1.0 + gx * gx + gy * gy)
-                        pen = (h - qz_) * inv
-                        if pen <= 0.0:
-                            continue
-                        nx, ny, nz = -gx * inv, -gy * inv, inv
-                    vpx = vx + owy * rz - owz * ry
-                    vpy = vy + owz * rx - owx * rz
-                    vpz = vz + owx * ry - owy * rx
-                    vn = vpx * nx + vpy * ny + vpz * nz
-                    fn = kb * pen - cb_ * vn
-                    if fn <= 0.0:
-                        continue
-                    # regularized Coulomb friction against the sliding velocity; the
-                    # regularization speed grows with the load so that its viscous slope
-                    # mu fn / eps stays below m_lim / dt (explicit stability)
-                    vtx, vty, vtz = vpx - vn * nx, vpy - vn * ny, vpz - vn * nz
-                    mub = mu * fric_b
-                    eps = mub * fn * eps_gain
-                    if eps < eps_b:
-                        eps = eps_b
-                    ff = mub * fn / sqrt(vtx * vtx + vty * vty + vtz * vtz + eps * eps)
-                    fcx = fn * nx - ff * vtx
-                    fcy = fn * ny - ff * vty
-                    fcz = fn * nz - ff * vtz
-                    fwx += fcx
-                    fwy += fcy
-                    fwz += fcz
-                    mwx += ry * fcz - rz * fcy
-                    mwy += rz * fcx - rx * fcz
-                    mwz += rx * fcy - ry * fcx
-                    bcx_ += fcx
-                    bcy_ += fcy
-                    bcz_ += fcz
-                    n_body += 1
-            # ---- coupled body + stroke dynamics (body axes). Generalised coordinates: CoM
-            # translation, rotation, the four strokes s_i along body z. Mass matrix
-            #   [[m I, 0, m_u z], [0, I, m_u c_i], [m_u z^T, m_u c_i^T, m_u]],
-            # c_i = r_i x z = (y_i, -x_i, 0); the strokes are eliminated exactly, leaving the
-            # constant 4x4 block K (body z translation + rotation) inverted at geometry refresh.
-            fbx += r00 * fwx + r10 * fwy + r20 * fwz - mg * r20
-            fby += r01 * fwx + r11 * fwy + r21 * fwz - mg * r21
-            fbz += r02 * fwx + r12 * fwy + r22 * fwz - mg * r22
-            mbx += r00 * mwx + r10 * mwy + r20 * mwz
-            mby += r01 * mwx + r11 * mwy + r21 * mwz
-            mbz += r02 * mwx + r12 * mwy + r22 * mwz
-            # relative momentum of the strokes: m_u sum(s') z and m_u sum(c_i s'_i)
-            sd0, sd1, sd2, sd3 = sd
-            pz_rel = mu_w * (0.0 + sd0 + sd1 + sd2 + sd3)
-            hcx = mu_w * (sd0 * a0y + sd1 * a1y + sd2 * a2y + sd3 * a3y)
-            hcy = -mu_w * (sd0 * a0x + sd1 * a1x + sd2 * a2x + sd3 * a3x)
-            fbx -= wy * pz_rel
-            fby += wx * pz_rel
-            lwx = i00 * wx + i01 * wy + i02 * wz + hcx
-            lwy = i10 * wx + i11 * wy + i12 * wz + hcy
-            lwz = i20 * wx + i21 * wy + i22 * wz
-            tqx = mbx - (wy * lwz - wz * lwy) - qc_x
-            tqy = mby - (wz * lwx - wx * lwz) - qc_y
-            tqz = mbz - (wx * lwy - wy * lwx)
-            rz_ = fbz - q_sum
-            abx = fbx / m
-            aby = fby / m
-            abz = k00 * rz_ + k01 * tqx + k02 * tqy + k03 * tqz
-            dwx = k10 * rz_ + k11 * tqx + k12 * tqy + k13 * tqz
-            dwy = k20 * rz_ + k21 * tqx + k22 * tqy + k23 * tqz
-            dwz = k30 * rz_ + k31 * tqx + k32 * tqy + k33 * tqz
+                fw, mw, bc, n_body = contact_model.forces(self._contact_points(), p, v, r, ow,
+                                                          eps_gain, fw, mw)
+            abx, aby, abz, dwx, dwy, dwz = forces.rigid_body.accelerations(
+                fb, mb, fw, mw, r, w, st[1], qs, body)
             if evaluate:
-                self._f_spec = [abx + g * r20, aby + g * r21, abz + g * r22]
-                self._body_contact = n_body > 0
-                self._body_force = sqrt(bcx_ * bcx_ + bcy_ * bcy_ + bcz_ * bcz_)
-                ql0, ql1, ql2, ql3 = q_l
+                self._set_step_outputs((abx, aby, abz), r, bc, n_body)
+                mu_w, (a0x, a0y, _), (a1x, a1y, _), (a2x, a2y, _), (a3x, a3y, _) = \
+                    self._mu, *self._wa
+                sacc = forces.rigid_body.stroke_acceleration
+                q_l = st[8]
                 return ((abx, aby, abz, dwx, dwy, dwz),
-                        [ql0 / mu_w - abz - (a0y * dwx - a0x * dwy),
-                         ql1 / mu_w - abz - (a1y * dwx - a1x * dwy),
-                         ql2 / mu_w - abz - (a2y * dwx - a2x * dwy),
-                         ql3 / mu_w - abz - (a3y * dwx - a3x * dwy)])
+                        [sacc(q_l[0], mu_w, abz, dwx, dwy, a0x, a0y),
+                         sacc(q_l[1], mu_w, abz, dwx, dwy, a1x, a1y),
+                         sacc(q_l[2], mu_w, abz, dwx, dwy, a2x, a2y),
+                         sacc(q_l[3], mu_w, abz, dwx, dwy, a3x, a3y)])
             ax_ = r00 * abx + r01 * aby + r02 * abz
             ay_ = r10 * abx + r11 * aby + r12 * abz
             az_ = r20 * abx + r21 * aby + r22 * abz
@@ -1461,256 +1101,157 @@ class Plant:
             wx += dwx * dt
             wy += dwy * dt
             wz += dwz * dt
-            owx = r00 * wx + r01 * wy + r02 * wz
-            owy = r10 * wx + r11 * wy + r12 * wz
-            owz = r20 * wx + r21 * wy + r22 * wz
             wr2 = wx * wx + wy * wy + wz * wz
-            t_half = 0.5 * t_drive
-            for (rax_, ray_, _), i in wheel_idx:
-                sdd = q_l[i] / mu_w - abz - (ray_ * dwx - rax_ * dwy)
-                sdi = sd[i] + sdd * dt
-                sd[i] = sdi
-                s[i] += sdi * dt
-                # wheel spin: drive, rolling resistance, tire, brake (stiction)
-                t_w = -fx_w[i] * rw
-                if i >= 2:
-                    t_w += t_half
-                w_old = wheel[i]
-                if c_rr > 0.0 and contact[i]:
-                    t_w -= c_rr * fn_out[i] * rw * tanh(w_old * rw / v_eps)
-                w_free = w_old + t_w * dt / jw
-                if t_brake > 0.0:
-                    hold = t_brake * dt / jw
-                    if abs(w_free) <= hold:
-                        w_free = 0.0
-                    elif w_free > 0.0:
-                        w_free -= hold
-                    else:
-                        w_free += hold
-                wheel[i] = w_free
-                geo = tl[i]
-                if geo is None:
-                    continue
-                # carcass deflections with the new contact-point velocities (implicit decay):
-                # wheel-centre velocity from the new body and stroke velocities, same geometry
-                lx, ly, lz, tx, ty, tz, rcx, rcy, rcz = geo
-                vcx = vx + owy * rcz - owz * rcy + e0 * sdi
-                vcy = vy + owz * rcx - owx * rcz + e1 * sdi
-                vcz = vz + owx * rcy - owy * rcx + e2 * sdi
-                vl = vcx * lx + vcy * ly + vcz * lz
-                vt = vcx * tx + vcy * ty + vcz * tz
-                avl = abs(vl)
-                u = (ub[i] + dt * (w_free * rw - vl)) / (1.0 + dt * avl / sig_x)
-                ub[i] = u_lim if u > u_lim else (-u_lim if u < -u_lim else u)
-                yv = (yb[i] - dt * vt) / (1.0 + dt * avl / sig_y)
-                yb[i] = y_lim if yv > y_lim else (-y_lim if yv < -y_lim else yv)
+            self._advance_corners(st, (abz, dwx, dwy), t_drive, t_brake, (vx, vy, vz), r,
+                                  (wx, wy, wz))
             # ---- positions n -> n+1
             px += vx * dt
             py += vy * dt
             pz += vz * dt
-            th = sqrt(wr2) * dt
-            if th > 0.0:
-                k = math.sin(0.5 * th) / (th / dt)
-                dqx, dqy, dqz, dqw = wx * k, wy * k, wz * k, math.cos(0.5 * th)
-                qx, qy, qz, qw = (qw * dqx + qx * dqw + qy * dqz - qz * dqy,
-                                  qw * dqy - qx * dqz + qy * dqw + qz * dqx,
-                                  qw * dqz + qx * dqy - qy * dqx + qz * dqw,
-                                  qw * dqw - qx * dqx - qy * dqy - qz * dqz)
-                qn = 1.0 / sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-                qx, qy, qz, qw = qx * qn, qy * qn, qz * qn, qw * qn
-            # ---- arms and lock pins
+            q = forces.rigid_body.rotate(q, (wx, wy, wz), wr2, dt)
+            # ---- arms and lock pins, under the apparent gravity in body axes
             if not arms_static:
                 gab = (-(r00 * ax_ + r10 * ay_ + r20 * (az_ + g)),
                        -(r01 * ax_ + r11 * ay_ + r21 * (az_ + g)),
                        -(r02 * ax_ + r12 * ay_ + r22 * (az_ + g)))
-                self._step_arms(dt, fold_target, lock_engage, gab)
-        # specific force (accelerometer) in body axes at the last substep: a - g
-        self._f_spec = [abx + g * r20, aby + g * r21, abz + g * r22]
-        self._body_contact = n_body > 0
-        self._body_force = sqrt(bcx_ * bcx_ + bcy_ * bcy_ + bcz_ * bcz_)
+                if self._arms.step(dt, fold_target, lock_engage, gab, arm_st):
+                    self._arms_dirty = True
+        self._set_step_outputs((abx, aby, abz), r, bc, n_body)
         self._p = [px, py, pz]
         self._v = [vx, vy, vz]
-        self._q = [qx, qy, qz, qw]
+        self._q = list(q)
         self._wv = [wx, wy, wz]
         self._delta = delta
-        self._steer = (steer_l, steer_r)
+        self._steer = steer
         self._wheel_int = wint
 
-    def _step_arms(self, dt, fold_target, lock_engage, gab):
-        """One physics step of the four arms and pins. gab: apparent gravity (3,) body m/s^2.
+    def _body_constants(self):
+        """The rigid_body.accelerations constants of the current geometry: m, m g, m_u, the
+        strut attachment points' x, y, the inertia tensor and the 4x4 block inverse (flat)."""
+        (a0x, a0y, _), (a1x, a1y, _), (a2x, a2y, _), (a3x, a3y, _) = self._wa
+        return (self._m, self._m * self._g, self._mu, a0x, a0y, a1x, a1y, a2x, a2y, a3x, a3y,
+                *self._I[0], *self._I[1], *self._I[2], *self._Kinv[0], *self._Kinv[1],
+                *self._Kinv[2], *self._Kinv[3])
 
-        Servo loop (fold and tilt alike): rate demand position_gain * (target - angle) within
-        +-rate_max, torque velocity_gain * (demand - rate) within +-torque_max. Inlined here
-        and in _make_output, with every parameter read once: this runs every physics step
-        while an arm is free.
+    def _set_step_outputs(self, ab, r, bc, n_body):
+        """Note what the output reports of the last physics step: the specific force
+        (accelerometer, body axes, a - g) from the body acceleration ab (3,) m/s^2 and the
+        rotation r, and the body contact (total force bc (3,) N, n_body pressing points)."""
+        g = self._g
+        self._f_spec = [ab[0] + g * r[6], ab[1] + g * r[7], ab[2] + g * r[8]]
+        self._body_contact = n_body > 0
+        self._body_force = math.sqrt(bc[0] * bc[0] + bc[1] * bc[1] + bc[2] * bc[2])
+
+    def _advance_corners(self, st, acc, t_drive, t_brake, v, r, w):
+        """Advance the four corners by one step after the body velocities: strokes (rate from
+        the stroke acceleration, then position), wheel spins (tire, drive, rolling resistance,
+        brake) and the tire carcass deflections from the new contact-point velocities.
+
+        st: the per-wheel lists (forces.suspension.QuarterCars.forces); acc: (a_z m/s^2,
+        dw_x, dw_y rad/s^2) body axes; t_drive: N m rear axle (split equally); t_brake: N m per
+        wheel; v: (3,) m/s new CoM velocity; r: 9-tuple of the step; w: (3,) rad/s new body
+        angular velocity.
         """
-        (pin_time, pb, L, J, lump, kp, kv, r_max, t_max, k_stop, c_stop, c_joint, tilt_min,
-         tilt_max, tol, c_q, j_r) = self._arm_consts
-        L_lump = L * lump
-        pin_rate = dt / pin_time
-        cos, sin = math.cos, math.sin
-        gx, gy, gz = gab
-        pins, phis, betas = self._pin, self._phi, self._beta
-        phids, betads = self._phid, self._betad
-        oms, omds, thrusts = self._om, self._omd, self._thrust
-        free = False
-        for i, f_end, f_tilt, fsign, psi0, nspin in self._arm_geo:
-            pin = pins[i]
-            # lock pin travel
-            if lock_engage[i]:
-                if pin < 1.0:
-                    new = pin + pin_rate
-                    if new > 1.0:
-                        new = 1.0
-                    if pin <= pb < new:
-                        phi, beta = phis[i], betas[i]
-                        lock = None
-                        for a, b in ((0.0, 0.0), (f_end, f_tilt)):   # _lock_positions
-                            if abs(phi - a) <= tol and abs(beta - b) <= tol:
-                                lock = (a, b)
-                        if lock is None:
-                            new = pb          # pin stalls against the arm
-                        else:                 # chamfer centres the arm, then it is rigid
-                            phis[i], betas[i] = lock
-                            phids[i] = betads[i] = 0.0
-                            self._arms_dirty = True
-                    pin = new
-                    pins[i] = pin
-            elif pin > 0.0:
-                pin -= pin_rate
-                if pin < 0.0:
-                    pin = 0.0
-                pins[i] = pin
-            if pin > pb:
-                phids[i] = betads[i] = 0.0
-                continue
-            free = True
-            phi, beta = phis[i], betas[i]
-            phid, betad = phids[i], betads[i]
-            c = phi / f_end
-            beta_t = f_tilt * (0.0 if c < 0.0 else (1.0 if c > 1.0 else c))
-            # servo velocity loops inside the rate and torque limits
-            wd = kp * (fold_target[i] - phi)
-            wd = r_max if wd > r_max else (-r_max if wd < -r_max else wd)
-            tau_f = kv * (wd - phid)
-            tau_f = t_max if tau_f > t_max else (-t_max if tau_f < -t_max else tau_f)
-            wd = kp * (beta_t - beta)
-            wd = r_max if wd > r_max else (-r_max if wd < -r_max else wd)
-            tau_t = kv * (wd - betad)
-            tau_t = t_max if tau_t > t_max else (-t_max if tau_t < -t_max else tau_t)
-            psi = psi0 + fsign * phi
-            cp, spn, cb, sb = cos(psi), sin(psi), cos(beta), sin(beta)
-            nsb = -sb
-            g_n = gx * (nsb * cp) + gy * (nsb * spn) + gz * cb
-            g_l = gx * (-spn) + gy * cp
-            om = oms[i]
-            react = nspin * (c_q * om ** 2 + j_r * omds[i])
-            q_tilt = L * thrusts[i] + L_lump * g_n
-            q_fold = fsign * (L * cb * lump * g_l + react * cb)
-            # end stops
-            if phi < 0.0:
-                q_fold += -k_stop * phi - c_stop * phid
-            elif phi > f_end:
-                q_fold += -k_stop * (phi - f_end) - c_stop * phid
-            if beta < tilt_min:
-                q_tilt += -k_stop * (beta - tilt_min) - c_stop * betad
-            elif beta > tilt_max:
-                q_tilt += -k_stop * (beta - tilt_max) - c_stop * betad
-            phid += dt * (tau_f + q_fold - c_joint * phid) / J
-            betad += dt * (tau_t + q_tilt - c_joint * betad) / J
-            phids[i], betads[i] = phid, betad
-            phis[i] = phi + dt * phid
-            betas[i] = beta + dt * betad
-        if free:
-            self._arms_dirty = True
+        s, sd, wheel, ub, yb, fn_out, contact, fx_w, q_l, tl = st
+        dt, mu_w = self._ic[0], self._mu
+        rw = self._ic[8]
+        abz, dwx, dwy = acc
+        wx, wy, wz = w
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = r
+        ow = (r00 * wx + r01 * wy + r02 * wz, r10 * wx + r11 * wy + r12 * wz,
+              r20 * wx + r21 * wy + r22 * wz)
+        e = (r02, r12, r22)
+        t_half = 0.5 * t_drive
+        spin, deflections = self._chassis.spin, self._cars.deflections
+        sacc = forces.rigid_body.stroke_acceleration
+        for (rax_, ray_, _), i in self._wheel_idx:
+            sdi = sd[i] + sacc(q_l[i], mu_w, abz, dwx, dwy, rax_, ray_) * dt
+            sd[i] = sdi
+            s[i] += sdi * dt
+            # wheel spin: drive, rolling resistance, tire, brake (stiction)
+            t_w = -fx_w[i] * rw
+            if i >= 2:
+                t_w += t_half
+            w_free = spin(wheel[i], t_w, fn_out[i], contact[i], t_brake)
+            wheel[i] = w_free
+            geo = tl[i]
+            if geo is not None:
+                ub[i], yb[i] = deflections(geo, ub[i], yb[i], w_free, sdi, v, ow, e)
 
     # ------------------------------------------------------------------ outputs
-    def _make_output(self):
-        P = self.params
-        ic = self._ic
-        px, py, pz = self._p
-        q = self._q
-        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = _rot(q)
-        vx, vy, vz = self._v
-        surface = self.terrain.surface
-        planar, t_ch, t_sh, t_d0, t_tan = ic[-8], ic[-4], ic[-3], ic[-2], ic[-1]
-        # one flat list of every float field in PlantOutput order of the views below
-        flat = [*self._phi, *self._phid]
-        fold_tau, tilt_tau, saturated = [], [], []
-        sv = P.servos
+    def _servo_outputs(self):
+        """(fold torques (4,), tilt torques (4,), saturated (4,) bool): what the servo loops
+        (forces.arms.servo_torque) command now, also while the pin holds the arm."""
+        sv = self.params.servos
         kp, kv, r_max, t_max = sv.position_gain, sv.velocity_gain, sv.rate_max, sv.torque_max
+        servo, tilt_target = forces.arms.servo_torque, forces.arms.tilt_target
+        fold_tau, tilt_tau, saturated = [], [], []
         for phi, phid, beta, betad, target, f_end, f_tilt in zip(
                 self._phi, self._phid, self._beta, self._betad, self._fold_target, self._folded,
                 self._folded_tilt):
-            # what the servo loop (see _step_arms) commands now, also while the pin holds the
-            # arm
-            c = phi / f_end
-            beta_t = f_tilt * (0.0 if c < 0.0 else (1.0 if c > 1.0 else c))
-            wd = kp * (target - phi)
-            wd = r_max if wd > r_max else (-r_max if wd < -r_max else wd)
-            tau = kv * (wd - phid)
-            tau_f = t_max if tau > t_max else (-t_max if tau < -t_max else tau)
-            wd = kp * (beta_t - beta)
-            wd = r_max if wd > r_max else (-r_max if wd < -r_max else wd)
-            tau = kv * (wd - betad)
-            tau_t = t_max if tau > t_max else (-t_max if tau < -t_max else tau)
+            tau_f = servo(target, phi, phid, kp, kv, r_max, t_max)
+            tau_t = servo(tilt_target(phi, f_end, f_tilt), beta, betad, kp, kv, r_max, t_max)
             fold_tau.append(tau_f)
             tilt_tau.append(tau_t)
             saturated.append(abs(tau_f) >= t_max or abs(tau_t) >= t_max)
-        pin = self._pin
-        flat += fold_tau
-        flat += pin
-        flat += self._om
-        # rotor hubs in the world, their height above the terrain below them, ground effect
-        # and thrust of the current state
+        return fold_tau, tilt_tau, saturated
+
+    def _rotor_outputs(self, r):
+        """(hub positions (12,) m world flat, heights above the terrain below them (4,) m,
+        ground-effect ratios (4,), thrusts (4,) N) of the current state (rotation r 9-tuple)."""
+        rp_ = self.params.rotors
+        px, py, pz = self._p
+        vx, vy, _ = self._v
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = r
+        height = self._ground.height
         rotor_pos, rotor_h, ge, thrust = [], [], [], []
         s2 = (vx * vx + vy * vy) / (self._v_i * self._v_i)
-        z_min, r4 = P.rotors.ground_effect_z_min, P.rotors.radius / 4.0
-        c_t = P.rotors.c_T
         for (rx, ry, rz), om in zip(self._rp, self._om):
             wx = px + r00 * rx + r01 * ry + r02 * rz
             wy = py + r10 * rx + r11 * ry + r12 * rz
             wz = pz + r20 * rx + r21 * ry + r22 * rz
             rotor_pos += (wx, wy, wz)
-            if planar:
-                d = wx * t_ch + wy * t_sh - t_d0
-                zr = wz - (t_tan * d if d > 0.0 else 0.0)
-            else:
-                zr = wz - surface(wx, wy)[0]
+            zr = wz - height(wx, wy)
             rotor_h.append(zr)
-            q_ = r4 / (zr if zr > z_min else z_min)
-            ratio = 1.0 / (1.0 - q_ * q_ / (1.0 + s2))
+            ratio = aero.ground_effect_ratio_s2(zr, s2, rp_.radius, rp_.ground_effect_z_min)
             ge.append(ratio)
-            thrust.append(c_t * om * om * ratio)
-        flat += thrust
-        flat += rotor_h
-        flat += ge
-        flat += self._wheel
-        flat += self._s
-        flat += self._sd
-        flat += self._fn
-        flat += self._beta
-        flat += self._betad
-        flat += tilt_tau
-        flat += self._p
-        flat += (r00 * vx + r10 * vy + r20 * vz, r01 * vx + r11 * vy + r21 * vz,
-                 r02 * vx + r12 * vy + r22 * vz)
-        flat += self._wv
-        flat += self._v
-        flat += self._f_spec
-        h, gx, gy, _ = surface(px, py)
-        inv = 1.0 / math.sqrt(1.0 + gx * gx + gy * gy)
-        flat += (-gx * inv, -gy * inv, inv)
-        flat += self._dist_f
-        flat += self._dist_t
-        flat += q
-        flat += self._steer
-        flat += rotor_pos
-        strut = P.suspension.strut_length
+            thrust.append(aero.rotor_thrust(rp_.c_T, om) * ratio)
+        return rotor_pos, rotor_h, ge, thrust
+
+    def _wheel_positions(self, r):
+        """(12,) m world, the wheel centres (flat) of the current state (rotation r 9-tuple)."""
+        px, py, pz = self._p
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = r
+        strut = self.params.suspension.strut_length
+        out = []
         for (ax, ay, az), si in zip(self._wa, self._s):
             cz = az - (strut - si)
-            flat += (px + r00 * ax + r01 * ay + r02 * cz, py + r10 * ax + r11 * ay + r12 * cz,
-                     pz + r20 * ax + r21 * ay + r22 * cz)
+            out += (px + r00 * ax + r01 * ay + r02 * cz, py + r10 * ax + r11 * ay + r12 * cz,
+                    pz + r20 * ax + r21 * ay + r22 * cz)
+        return out
+
+    def _make_output(self):
+        """The PlantOutput of the current state (see PlantOutput)."""
+        P = self.params
+        px, py, pz = self._p
+        q = self._q
+        rows = _rot(q)
+        r = (*rows[0], *rows[1], *rows[2])
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rows
+        vx, vy, vz = self._v
+        fold_tau, tilt_tau, saturated = self._servo_outputs()
+        rotor_pos, rotor_h, ge, thrust = self._rotor_outputs(r)
+        h, gx, gy, _ = self.terrain.surface(px, py)
+        inv = 1.0 / math.sqrt(1.0 + gx * gx + gy * gy)
+        pin = self._pin
+        # one flat list of every float field in PlantOutput order of the views below
+        flat = [*self._phi, *self._phid, *fold_tau, *pin, *self._om, *thrust, *rotor_h, *ge,
+                *self._wheel, *self._s, *self._sd, *self._fn, *self._beta, *self._betad,
+                *tilt_tau, *self._p,
+                r00 * vx + r10 * vy + r20 * vz, r01 * vx + r11 * vy + r21 * vz,
+                r02 * vx + r12 * vy + r22 * vz,
+                *self._wv, *self._v, *self._f_spec, -gx * inv, -gy * inv, inv, *self._dist_f,
+                *self._dist_t, *q, *self._steer, *rotor_pos, *self._wheel_positions(r)]
         cos_tilt = (-gx * r02 - gy * r12 + r22) * inv
         tilt = math.acos(max(-1.0, min(1.0, cos_tilt)))
         # One flat float array and one bool array, the fields are views into them (slices:
