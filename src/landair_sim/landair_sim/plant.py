@@ -458,9 +458,9 @@ class Plant:
             [-sgn for sgn in self._spin]))
         # what _integrate reads besides the modules: physics step, gravity, linear and
         # quadratic aerodynamic drag, 1 / v_i^2 for the ground effect's speed term
-        self._ic = (dt, self._g, ae.linear_drag_xy, ae.linear_drag_z, ae.rotational_damping,
-                    0.5 * ae.air_density * ae.drag_coefficient * ae.frontal_area,
-                    1.0 / (self._v_i * self._v_i), ch.brake_torque_max, ch.wheel_radius)
+        self._ic = (dt, self._g, (ae.linear_drag_xy, ae.linear_drag_z, ae.rotational_damping,
+                                  0.5 * ae.air_density * ae.drag_coefficient * ae.frontal_area),
+                    1.0 / (self._v_i * self._v_i), ch.brake_torque_max)
         # per rotor for _refresh_geometry: -spin direction, J_r * spin direction
         self._spin_jr = tuple((-sgn, p.rotors.rotor_inertia * sgn) for sgn in self._spin)
         self._setup_mass_constants()
@@ -1014,21 +1014,13 @@ class Plant:
         """
         (om_cmd, mode, torque_cmd, wspeed_cmd, steer_cmd, brake, fold_target, lock_engage,
          dist_f, dist_t) = cmd
-        dt, g, d_xy, d_z, d_rot, k_quad, inv_vi2, brake_max, _ = self._ic
+        dt, g, drag, inv_vi2, brake_max = self._ic
         rotor_model, chassis, cars = self._rotors, self._chassis, self._cars
         contact_model = self._body_contact_model
         t_brake = brake * brake_max
-        dfx, dfy, dfz = dist_f
-        dtx, dty, dtz = dist_t
         arms_static = all(lock_engage) and all(pv >= 1.0 for pv in self._pin)
-        # rotors stopped and commanded to stay stopped: skip their loops
         om, omd, thrust = self._om, self._omd, self._thrust
-        if any(om_cmd) or any(om):
-            rotors = tuple(zip(self._rotor_geo, om_cmd, range(4)))
-        else:
-            rotors = ()
-            omd[:] = [0.0] * 4
-            thrust[:] = [0.0] * 4
+        rotors = self._active_rotors(om_cmd)
         body = self._body_constants()
         wheels = self._wheel_idx
         px, py, pz = self._p
@@ -1047,22 +1039,17 @@ class Plant:
         box = self._cbox
         eps_gain = dt / self._m_lim
         zero3 = (0.0, 0.0, 0.0)
+        rb = forces.rigid_body
+        rotation, loads, accelerations, rotate = rb.rotation, rb.loads, rb.accelerations, rb.rotate
+        advance_corners = self._advance_corners
         for _ in range(n_sub):
-            r = forces.rigid_body.rotation(*q)
+            r = rotation(*q)
             r00, r01, r02, r10, r11, r12, r20, r21, r22 = r
             p, v, w = (px, py, pz), (vx, vy, vz), (wx, wy, wz)
-            # body-frame velocity and world angular velocity
-            vbx = r00 * vx + r10 * vy + r20 * vz
-            vby = r01 * vx + r11 * vy + r21 * vz
-            vbz = r02 * vx + r12 * vy + r22 * vz
+            # world angular velocity
             ow = (r00 * wx + r01 * wy + r02 * wz, r10 * wx + r11 * wy + r12 * wz,
                   r20 * wx + r21 * wy + r22 * wz)
-            # force and torque accumulators: linear damping and the disturbance torque in body
-            # axes, quadratic drag and the disturbance force in the world
-            fb = (-d_xy * vbx, -d_xy * vby, -d_z * vbz)
-            mb = (dtx - d_rot * wx, dty - d_rot * wy, dtz - d_rot * wz)
-            kv = k_quad * math.sqrt(vx * vx + vy * vy + vz * vz)
-            fw = (dfx - kv * vx, dfy - kv * vy, dfz - kv * vz)
+            fb, mb, fw = loads(r, v, w, dist_f, dist_t, drag)
             fb, mb = rotor_model.forces(rotors, om, omd, thrust, p, r,
                                         1.0 + (vx * vx + vy * vy) * inv_vi2, w, fb, mb,
                                         not evaluate)
@@ -1078,19 +1065,12 @@ class Plant:
             else:
                 fw, mw, bc, n_body = contact_model.forces(self._contact_points(), p, v, r, ow,
                                                           eps_gain, fw, mw)
-            abx, aby, abz, dwx, dwy, dwz = forces.rigid_body.accelerations(
-                fb, mb, fw, mw, r, w, st[1], qs, body)
+            abx, aby, abz, dwx, dwy, dwz = accelerations(fb, mb, fw, mw, r, w, st[1], qs, body)
             if evaluate:
                 self._set_step_outputs((abx, aby, abz), r, bc, n_body)
-                mu_w, (a0x, a0y, _), (a1x, a1y, _), (a2x, a2y, _), (a3x, a3y, _) = \
-                    self._mu, *self._wa
-                sacc = forces.rigid_body.stroke_acceleration
-                q_l = st[8]
                 return ((abx, aby, abz, dwx, dwy, dwz),
-                        [sacc(q_l[0], mu_w, abz, dwx, dwy, a0x, a0y),
-                         sacc(q_l[1], mu_w, abz, dwx, dwy, a1x, a1y),
-                         sacc(q_l[2], mu_w, abz, dwx, dwy, a2x, a2y),
-                         sacc(q_l[3], mu_w, abz, dwx, dwy, a3x, a3y)])
+                        list(rb.stroke_accelerations(st[8], self._mu, (abz, dwx, dwy),
+                                                     self._wa)))
             ax_ = r00 * abx + r01 * aby + r02 * abz
             ay_ = r10 * abx + r11 * aby + r12 * abz
             az_ = r20 * abx + r21 * aby + r22 * abz
@@ -1102,13 +1082,13 @@ class Plant:
             wy += dwy * dt
             wz += dwz * dt
             wr2 = wx * wx + wy * wy + wz * wz
-            self._advance_corners(st, (abz, dwx, dwy), t_drive, t_brake, (vx, vy, vz), r,
-                                  (wx, wy, wz))
+            advance_corners(st, (abz, dwx, dwy), t_drive, t_brake, (vx, vy, vz), r,
+                            (wx, wy, wz))
             # ---- positions n -> n+1
             px += vx * dt
             py += vy * dt
             pz += vz * dt
-            q = forces.rigid_body.rotate(q, (wx, wy, wz), wr2, dt)
+            q = rotate(q, (wx, wy, wz), wr2, dt)
             # ---- arms and lock pins, under the apparent gravity in body axes
             if not arms_static:
                 gab = (-(r00 * ax_ + r10 * ay_ + r20 * (az_ + g)),
@@ -1124,6 +1104,16 @@ class Plant:
         self._delta = delta
         self._steer = steer
         self._wheel_int = wint
+
+    def _active_rotors(self, om_cmd):
+        """((geometry tuple, target rad/s, index), ...) of the rotors to evaluate this control
+        period (forces.rotors.Rotors.forces); none when all are stopped and commanded to stay
+        stopped (their accelerations and thrusts are then zeroed)."""
+        if any(om_cmd) or any(self._om):
+            return tuple(zip(self._rotor_geo, om_cmd, range(4)))
+        self._omd[:] = [0.0] * 4
+        self._thrust[:] = [0.0] * 4
+        return ()
 
     def _body_constants(self):
         """The rigid_body.accelerations constants of the current geometry: m, m g, m_u, the
@@ -1144,39 +1134,26 @@ class Plant:
 
     def _advance_corners(self, st, acc, t_drive, t_brake, v, r, w):
         """Advance the four corners by one step after the body velocities: strokes (rate from
-        the stroke acceleration, then position), wheel spins (tire, drive, rolling resistance,
-        brake) and the tire carcass deflections from the new contact-point velocities.
+        the stroke acceleration, then position), wheel spins (forces.chassis) and the tire
+        carcass deflections from the new contact-point velocities (forces.suspension).
 
         st: the per-wheel lists (forces.suspension.QuarterCars.forces); acc: (a_z m/s^2,
-        dw_x, dw_y rad/s^2) body axes; t_drive: N m rear axle (split equally); t_brake: N m per
-        wheel; v: (3,) m/s new CoM velocity; r: 9-tuple of the step; w: (3,) rad/s new body
-        angular velocity.
+        dw_x, dw_y rad/s^2) body axes; t_drive: N m rear axle; t_brake: N m per wheel; v: (3,)
+        m/s new CoM velocity; r: 9-tuple of the step; w: (3,) rad/s new body angular velocity.
         """
-        s, sd, wheel, ub, yb, fn_out, contact, fx_w, q_l, tl = st
-        dt, mu_w = self._ic[0], self._mu
-        rw = self._ic[8]
-        abz, dwx, dwy = acc
+        s, sd, wheel, _, _, fn_out, contact, fx_w, q_l, _ = st
+        dt = self._ic[0]
+        sdd = forces.rigid_body.stroke_accelerations(q_l, self._mu, acc, self._wa)
+        for i in range(4):
+            sdi = sd[i] + sdd[i] * dt
+            sd[i] = sdi
+            s[i] += sdi * dt
+        self._chassis.spin(wheel, fx_w, fn_out, contact, t_drive, t_brake)
         wx, wy, wz = w
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = r
         ow = (r00 * wx + r01 * wy + r02 * wz, r10 * wx + r11 * wy + r12 * wz,
               r20 * wx + r21 * wy + r22 * wz)
-        e = (r02, r12, r22)
-        t_half = 0.5 * t_drive
-        spin, deflections = self._chassis.spin, self._cars.deflections
-        sacc = forces.rigid_body.stroke_acceleration
-        for (rax_, ray_, _), i in self._wheel_idx:
-            sdi = sd[i] + sacc(q_l[i], mu_w, abz, dwx, dwy, rax_, ray_) * dt
-            sd[i] = sdi
-            s[i] += sdi * dt
-            # wheel spin: drive, rolling resistance, tire, brake (stiction)
-            t_w = -fx_w[i] * rw
-            if i >= 2:
-                t_w += t_half
-            w_free = spin(wheel[i], t_w, fn_out[i], contact[i], t_brake)
-            wheel[i] = w_free
-            geo = tl[i]
-            if geo is not None:
-                ub[i], yb[i] = deflections(geo, ub[i], yb[i], w_free, sdi, v, ow, e)
+        self._cars.update_deflections(st, v, ow, (r02, r12, r22))
 
     # ------------------------------------------------------------------ outputs
     def _servo_outputs(self):

@@ -80,62 +80,62 @@ class Arms:
         """One physics step of the four arms and pins.
 
         fold_target: (4,) rad; lock_engage: (4,) bool; gab: (3,) m/s^2 apparent gravity in
-        body axes; st: (pin, phi, beta, phid, betad, rotor speed, rotor acceleration, thrust)
-        (4,) lists (the first five updated in place). Returns True when the arm geometry
-        changed (an arm moved, or a pin centred it).
+        body axes; st: (pin, phi, beta, phid, betad, rotor speed rad/s, rotor acceleration
+        rad/s^2, thrust N) (4,) lists (the first five updated in place). A free arm (pin at or
+        below the block travel): servo torques (servo_torque; the tilt follows tilt_target),
+        the thrust moment T L and the arm's apparent weight moment on the tilt axis, the rotor's
+        drag and reaction torque and the weight across the arm on the fold axis, end stops,
+        joint damping. Returns True when the arm geometry changed (an arm moved, or a pin
+        centred it).
         """
         pins, phis, betas, phids, betads, oms, omds, thrusts = st
         pin_rate = dt / self.pin_time
-        pb = self.pb
+        kp, kv, r_max, t_max = self.kp, self.kv, self.r_max, self.t_max
+        L, lump, k_stop, c_stop, c_q, j_r = (self.L, self.lump, self.k_stop, self.c_stop,
+                                             self.c_q, self.j_r)
+        c_joint, J, pb = self.c_joint, self.J, self.pb
+        cos, sin = math.cos, math.sin
+        gx, gy, gz = gab
         moved = False
         for i, f_end, f_tilt, fsign, psi0, nspin in self.geo:
-            pin, lock = self.pin(pins[i], lock_engage[i], pin_rate, phis[i], betas[i], f_end,
-                                 f_tilt)
-            pins[i] = pin
-            if lock is not None:      # chamfer centres the arm, then it is rigid
-                phis[i], betas[i] = lock
-                phids[i] = betads[i] = 0.0
-                moved = True
+            pin = pins[i]
+            if (pin < 1.0) if lock_engage[i] else (pin > 0.0):     # the pin is travelling
+                pin, lock = self.pin(pin, lock_engage[i], pin_rate, phis[i], betas[i], f_end,
+                                     f_tilt)
+                pins[i] = pin
+                if lock is not None:      # chamfer centres the arm, then it is rigid
+                    phis[i], betas[i] = lock
+                    phids[i] = betads[i] = 0.0
+                    moved = True
             if pin > pb:
                 phids[i] = betads[i] = 0.0
                 continue
             moved = True
-            phid, betad = self.joint(dt, fold_target[i], phis[i], betas[i], phids[i],
-                                     betads[i], f_end, f_tilt, fsign, psi0, nspin, oms[i],
-                                     omds[i], thrusts[i], gab)
+            phi, beta = phis[i], betas[i]
+            phid, betad = phids[i], betads[i]
+            tau_f = servo_torque(fold_target[i], phi, phid, kp, kv, r_max, t_max)
+            tau_t = servo_torque(tilt_target(phi, f_end, f_tilt), beta, betad, kp, kv, r_max,
+                                 t_max)
+            psi = psi0 + fsign * phi
+            cp, spn, cb, sb = cos(psi), sin(psi), cos(beta), sin(beta)
+            nsb = -sb
+            g_n = gx * (nsb * cp) + gy * (nsb * spn) + gz * cb
+            g_l = gx * (-spn) + gy * cp
+            react = nspin * (aero.rotor_drag_torque_pow(c_q, oms[i]) + j_r * omds[i])
+            q_tilt = L * thrusts[i] + L * lump * g_n
+            q_fold = fsign * (L * cb * lump * g_l + react * cb)
+            # end stops
+            if phi < 0.0:
+                q_fold += -k_stop * phi - c_stop * phid
+            elif phi > f_end:
+                q_fold += -k_stop * (phi - f_end) - c_stop * phid
+            if beta < self.tilt_min:
+                q_tilt += -k_stop * (beta - self.tilt_min) - c_stop * betad
+            elif beta > self.tilt_max:
+                q_tilt += -k_stop * (beta - self.tilt_max) - c_stop * betad
+            phid += dt * (tau_f + q_fold - c_joint * phid) / J
+            betad += dt * (tau_t + q_tilt - c_joint * betad) / J
             phids[i], betads[i] = phid, betad
-            phis[i] = phis[i] + dt * phid
-            betas[i] = betas[i] + dt * betad
+            phis[i] = phi + dt * phid
+            betas[i] = beta + dt * betad
         return moved
-
-    def joint(self, dt, target, phi, beta, phid, betad, f_end, f_tilt, fsign, psi0, nspin, om,
-              omd, thrust, gab):
-        """(fold rate, tilt rate) rad/s of one free arm after one step: servo torques, the
-        thrust moment T L and the arm's apparent weight moment on the tilt axis, the rotor's
-        drag and reaction torque and the weight across the arm on the fold axis, end stops,
-        joint damping. om rad/s, omd rad/s^2, thrust N of the arm's rotor; gab (3,) m/s^2."""
-        kp, kv, r_max, t_max = self.kp, self.kv, self.r_max, self.t_max
-        L, lump, k_stop, c_stop = self.L, self.lump, self.k_stop, self.c_stop
-        gx, gy, gz = gab
-        tau_f = servo_torque(target, phi, phid, kp, kv, r_max, t_max)
-        tau_t = servo_torque(tilt_target(phi, f_end, f_tilt), beta, betad, kp, kv, r_max, t_max)
-        psi = psi0 + fsign * phi
-        cp, spn, cb, sb = math.cos(psi), math.sin(psi), math.cos(beta), math.sin(beta)
-        nsb = -sb
-        g_n = gx * (nsb * cp) + gy * (nsb * spn) + gz * cb
-        g_l = gx * (-spn) + gy * cp
-        react = nspin * (aero.rotor_drag_torque_pow(self.c_q, om) + self.j_r * omd)
-        q_tilt = L * thrust + L * lump * g_n
-        q_fold = fsign * (L * cb * lump * g_l + react * cb)
-        # end stops
-        if phi < 0.0:
-            q_fold += -k_stop * phi - c_stop * phid
-        elif phi > f_end:
-            q_fold += -k_stop * (phi - f_end) - c_stop * phid
-        if beta < self.tilt_min:
-            q_tilt += -k_stop * (beta - self.tilt_min) - c_stop * betad
-        elif beta > self.tilt_max:
-            q_tilt += -k_stop * (beta - self.tilt_max) - c_stop * betad
-        c_joint, J = self.c_joint, self.J
-        return (phid + dt * (tau_f + q_fold - c_joint * phid) / J,
-                betad + dt * (tau_t + q_tilt - c_joint * betad) / J)

@@ -68,21 +68,28 @@ class Chassis:
             wint += err * self.dt    # integrate only while unsaturated (anti-windup)
         return t_req, wint
 
-    def spin(self, w_old, t_w, fn, in_contact, t_brake):
-        """rad/s, a wheel's spin after one step from w_old rad/s under the torque t_w N m
-        (drive and tire), with rolling resistance c_rr F_N r tanh(omega r / v_eps) when in
-        contact (fn N) and the brake torque t_brake N m as stiction (a wheel that the brake can
-        stop within the step is held at 0)."""
-        dt, rw, jw, c_rr = self.dt, self.rw, self.jw, self.c_rr
-        if c_rr > 0.0 and in_contact:
-            t_w -= c_rr * fn * rw * math.tanh(w_old * rw / self.v_eps)
-        w_free = w_old + t_w * dt / jw
-        if t_brake > 0.0:
-            hold = t_brake * dt / jw
-            if abs(w_free) <= hold:
-                w_free = 0.0
-            elif w_free > 0.0:
-                w_free -= hold
-            else:
-                w_free += hold
-        return w_free
+    def spin(self, wheel, fx, fn, contact, t_drive, t_brake):
+        """Advance the four wheel spins (wheel (4,) rad/s, in place) by one step: the tire's
+        longitudinal force fx (4,) N at the wheel radius, half the rear-axle drive torque t_drive
+        N m on each rear wheel, rolling resistance c_rr F_N r tanh(omega r / v_eps) on the wheels
+        in contact (fn (4,) N, contact (4,) bool), and the brake torque t_brake N m per wheel as
+        stiction (a wheel that the brake can stop within the step is held at 0)."""
+        dt, rw, jw, c_rr, v_eps = self.dt, self.rw, self.jw, self.c_rr, self.v_eps
+        t_half = 0.5 * t_drive
+        for i in range(4):
+            t_w = -fx[i] * rw
+            if i >= 2:
+                t_w += t_half
+            w_old = wheel[i]
+            if c_rr > 0.0 and contact[i]:
+                t_w -= c_rr * fn[i] * rw * math.tanh(w_old * rw / v_eps)
+            w_free = w_old + t_w * dt / jw
+            if t_brake > 0.0:
+                hold = t_brake * dt / jw
+                if abs(w_free) <= hold:
+                    w_free = 0.0
+                elif w_free > 0.0:
+                    w_free -= hold
+                else:
+                    w_free += hold
+            wheel[i] = w_free

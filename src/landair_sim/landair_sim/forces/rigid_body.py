@@ -16,6 +16,29 @@ def rotation(qx, qy, qz, qw):
             2.0 * (xz - yw), 2.0 * (yz + xw), 1.0 - 2.0 * (xx + yy))
 
 
+def loads(r, v, w, dist_f, dist_t, drag):
+    """(fb, mb, fw): the force and moment accumulators' start values of a step, (3,) each:
+    linear damping -D v (body axes, v in body axes) and the disturbance torque less the
+    rotational damping D_rot w in body axes (N, N m); the disturbance force less the quadratic
+    drag 1/2 rho c_w A |v| v in the world (N).
+
+    r: 9-tuple body -> world; v: (3,) m/s CoM velocity (world); w: (3,) rad/s body angular
+    velocity; dist_f: (3,) N world; dist_t: (3,) N m body; drag: (D_xy N s/m, D_z N s/m, D_rot
+    N m s/rad, 1/2 rho c_w A kg/m).
+    """
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = r
+    vx, vy, vz = v
+    wx, wy, wz = w
+    d_xy, d_z, d_rot, k_quad = drag
+    dfx, dfy, dfz = dist_f
+    dtx, dty, dtz = dist_t
+    kv = k_quad * math.sqrt(vx * vx + vy * vy + vz * vz)
+    return ((-d_xy * (r00 * vx + r10 * vy + r20 * vz), -d_xy * (r01 * vx + r11 * vy + r21 * vz),
+             -d_z * (r02 * vx + r12 * vy + r22 * vz)),
+            (dtx - d_rot * wx, dty - d_rot * wy, dtz - d_rot * wz),
+            (dfx - kv * vx, dfy - kv * vy, dfz - kv * vz))
+
+
 def accelerations(fb, mb, fw, mw, r, w, sd, qs, body):
     """(a_x, a_y, a_z, dw_x, dw_y, dw_z): CoM acceleration m/s^2 and angular acceleration
     rad/s^2 in body axes.
@@ -67,11 +90,17 @@ def accelerations(fb, mb, fw, mw, r, w, sd, qs, body):
             k30 * rz_ + k31 * tqx + k32 * tqy + k33 * tqz)
 
 
-def stroke_acceleration(q, mu_w, abz, dwx, dwy, ax, ay):
-    """m/s^2, the stroke acceleration of a corner: generalised stroke force q N over m_u kg,
-    less the body's acceleration along body z at the attachment point (ax, ay) m (abz m/s^2,
-    dwx, dwy rad/s^2 body axes)."""
-    return q / mu_w - abz - (ay * dwx - ax * dwy)
+def stroke_accelerations(q, mu_w, acc, wa):
+    """(4,) m/s^2, the stroke accelerations of the corners: generalised stroke force q_i N
+    (q (4,)) over m_u kg, less the body's acceleration along body z at the attachment point
+    (wa: (4,3) m body axes rel. CoM; acc: (a_z m/s^2, dw_x, dw_y rad/s^2) body axes)."""
+    abz, dwx, dwy = acc
+    (a0x, a0y, _), (a1x, a1y, _), (a2x, a2y, _), (a3x, a3y, _) = wa
+    q0, q1, q2, q3 = q
+    return (q0 / mu_w - abz - (a0y * dwx - a0x * dwy),
+            q1 / mu_w - abz - (a1y * dwx - a1x * dwy),
+            q2 / mu_w - abz - (a2y * dwx - a2x * dwy),
+            q3 / mu_w - abz - (a3y * dwx - a3x * dwy))
 
 
 def rotate(q, w, wr2, dt):

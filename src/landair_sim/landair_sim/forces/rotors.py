@@ -30,21 +30,6 @@ class Rotors:
         self.z_min = rp.ground_effect_z_min
         self.ground = ground
 
-    def motor(self, o, target):
-        """(dOmega/dt rad/s^2, motor torque N m) of a rotor at speed o rad/s commanded to
-        target rad/s: the exact first-order lag, limited so |Q + J_r dOmega/dt| <= torque max."""
-        jr, tq_max = self.jr, self.tq_max
-        q_aero = aero.rotor_drag_torque(self.c_q, o)
-        acc = (target - o) * self.alpha / self.dt
-        tq = q_aero + jr * acc
-        if tq > tq_max:
-            acc = (tq_max - q_aero) / jr
-            tq = q_aero + jr * acc
-        elif tq < -tq_max:
-            acc = (-tq_max - q_aero) / jr
-            tq = q_aero + jr * acc
-        return acc, tq
-
     def forces(self, rotors, om, omd, thrust, p, r, wake, w, fb, mb, advance):
         """Add the rotors' thrust and torques to the body-axes accumulators.
 
@@ -61,6 +46,7 @@ class Rotors:
         px, py, pz = p
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = r
         ground, c_t, r4_sq, z_min, dt = self.ground, self.c_t, self.r4_sq, self.z_min, self.dt
+        c_q, jr, tq_max, alpha = self.c_q, self.jr, self.tq_max, self.alpha
         flat0 = ground.flat0
         hx = hy = hz = 0.0
         for (rx, ry, rz, nx, ny, nz, nsgn, jr_sgn), target, i in rotors:
@@ -69,7 +55,16 @@ class Rotors:
                 omd[i] = 0.0
                 thrust[i] = 0.0
                 continue
-            acc, tq = self.motor(o, target)
+            # exact first-order lag, then the motor torque limit |Q + J_r dOmega/dt| <= max
+            q_aero = aero.rotor_drag_torque(c_q, o)
+            acc = (target - o) * alpha / dt
+            tq = q_aero + jr * acc
+            if tq > tq_max:
+                acc = (tq_max - q_aero) / jr
+                tq = q_aero + jr * acc
+            elif tq < -tq_max:
+                acc = (-tq_max - q_aero) / jr
+                tq = q_aero + jr * acc
             omd[i] = acc
             # ground effect from the hub's height above the terrain below it
             hub_z = pz + r20 * rx + r21 * ry + r22 * rz

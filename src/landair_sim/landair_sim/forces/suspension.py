@@ -41,16 +41,6 @@ class QuarterCars:
         self.dt = dt
         self.ground = ground
 
-    def strut_force(self, s, sd):
-        """N, strut force (compression positive) at stroke s m and rate sd m/s: k s + c s'
-        plus the stiff end stops below 0 (full extension) and above stroke_max."""
-        fs = self.k_s * s + self.c_s * sd
-        if s < 0.0:
-            fs += self.k_stop * s + self.c_stop * sd
-        elif s > self.s_max:
-            fs += self.k_stop * (s - self.s_max) + self.c_stop * sd
-        return fs
-
     def forces(self, wheels, st, p, v, r, ow, w, wr2, steer_cs, fw, mw):
         """Strut and tire forces of the four corners for one step.
 
@@ -69,6 +59,7 @@ class QuarterCars:
         fwx, fwy, fwz = fw
         mwx, mwy, mwz = mw
         mu_w, strut, rw, ground = self.mu_w, self.strut, self.rw, self.ground
+        k_s, c_s, s_max, k_stop, c_stop = self.k_s, self.c_s, self.s_max, self.k_stop, self.c_stop
         flat0 = ground.flat0
         mgr = self.mug * r22
         q_sum = qc_x = qc_y = 0.0
@@ -78,9 +69,15 @@ class QuarterCars:
             # wheel centre relative to the CoM, world axes
             cz_b = az - (strut - si)
             rcz = r20 * ax + r21 * ay + r22 * cz_b
+            # strut force (compression positive): k s + c s', stiff end stops below 0 (full
+            # extension) and above stroke_max
+            fs = k_s * si + c_s * sdi
+            if si < 0.0:
+                fs += k_stop * si + c_stop * sdi
+            elif si > s_max:
+                fs += k_stop * (si - s_max) + c_stop * sdi
             # generalised force on the stroke: -spring, gravity, centripetal (tire below)
-            qi = (-self.strut_force(si, sdi) - mgr
-                  - mu_w * (wz * (wx * ax + wy * ay + wz * cz_b) - cz_b * wr2))
+            qi = -fs - mgr - mu_w * (wz * (wx * ax + wy * ay + wz * cz_b) - cz_b * wr2)
             if flat0 and pz + rcz >= rw:
                 # flat ground (h = 0, normal z) and the wheel clears it: the rest of the
                 # wheel's geometry is needed only in contact
@@ -195,25 +192,34 @@ class QuarterCars:
                                   cpx * fty - cpy * ftx),
                 ftx * e0 + fty * e1 + ftz * e2, fx, (lx, ly, lz, tx, ty, tz, rcx, rcy, rcz))
 
-    def deflections(self, geo, u, y, spin, sdi, v, ow, e):
-        """(u, y) m, the tire carcass deflections after one step (implicit decay, clamped to the
-        slip limits), from the contact-point velocity with the new body and stroke velocities
-        and the step's tire frame geo (see tire). spin: rad/s new wheel spin; sdi: m/s new
-        stroke rate; v, ow: (3,) new CoM velocity and world angular velocity; e: (3,) body z in
-        the world."""
-        lx, ly, lz, tx, ty, tz, rcx, rcy, rcz = geo
+    def update_deflections(self, st, v, ow, e):
+        """Advance the tire carcass deflections ub, yb of the wheels in contact (geo not None)
+        by one step (implicit decay, clamped to the slip limits), from the contact-point
+        velocities with the new body, stroke and wheel velocities and the step's tire frames.
+
+        st: the per-wheel lists (see forces; sd and the wheel spins already advanced); v: (3,)
+        m/s new CoM velocity; ow: (3,) rad/s new world angular velocity; e: (3,) body z in the
+        world (the step's rotation).
+        """
+        _, sd, wheel, ub, yb, _, _, _, _, tl = st
         vx, vy, vz = v
         owx, owy, owz = ow
         e0, e1, e2 = e
-        dt = self.dt
-        vcx = vx + owy * rcz - owz * rcy + e0 * sdi
-        vcy = vy + owz * rcx - owx * rcz + e1 * sdi
-        vcz = vz + owx * rcy - owy * rcx + e2 * sdi
-        vl = vcx * lx + vcy * ly + vcz * lz
-        vt = vcx * tx + vcy * ty + vcz * tz
-        avl = abs(vl)
+        dt, rw, sig_x, sig_y = self.dt, self.rw, self.sig_x, self.sig_y
         u_lim, y_lim = self.u_lim, self.y_lim
-        u = (u + dt * (spin * self.rw - vl)) / (1.0 + dt * avl / self.sig_x)
-        yv = (y - dt * vt) / (1.0 + dt * avl / self.sig_y)
-        return (u_lim if u > u_lim else (-u_lim if u < -u_lim else u),
-                y_lim if yv > y_lim else (-y_lim if yv < -y_lim else yv))
+        for i in range(4):
+            geo = tl[i]
+            if geo is None:
+                continue
+            lx, ly, lz, tx, ty, tz, rcx, rcy, rcz = geo
+            sdi = sd[i]
+            vcx = vx + owy * rcz - owz * rcy + e0 * sdi
+            vcy = vy + owz * rcx - owx * rcz + e1 * sdi
+            vcz = vz + owx * rcy - owy * rcx + e2 * sdi
+            vl = vcx * lx + vcy * ly + vcz * lz
+            vt = vcx * tx + vcy * ty + vcz * tz
+            avl = abs(vl)
+            u = (ub[i] + dt * (wheel[i] * rw - vl)) / (1.0 + dt * avl / sig_x)
+            ub[i] = u_lim if u > u_lim else (-u_lim if u < -u_lim else u)
+            yv = (yb[i] - dt * vt) / (1.0 + dt * avl / sig_y)
+            yb[i] = y_lim if yv > y_lim else (-y_lim if yv < -y_lim else yv)
