@@ -8,7 +8,9 @@ the wheel spin omega and the tire carcass deflections (longitudinal u, lateral v
 landair_sim.tires); the actual steering angle; the wheel-speed loop integrator; per arm the fold
 angle and rate, the tilt angle and rate (dual-axis servo) and the lock-pin travel.
 
-Model (every parameter in landair_sim.params, units there):
+Model (every parameter in landair_sim.params, units there; the forces are computed by the
+modules of landair_sim.forces, which the physics step calls: rotors, chassis, suspension,
+contact, arms, rigid_body, with the laws of landair_sim.aero and landair_sim.tires):
 
 - Rigid body: Newton-Euler of the whole robot about its centre of mass, with the inertia tensor and
   the centre of mass of the current arm configuration (landair_sim.geometry). While the arms
@@ -1158,16 +1160,16 @@ class Plant:
     # ------------------------------------------------------------------ outputs
     def _servo_outputs(self):
         """(fold torques (4,), tilt torques (4,), saturated (4,) bool): what the servo loops
-        (forces.arms.servo_torque) command now, also while the pin holds the arm."""
+        (forces.arms.servo_torques) command now, also while the pin holds the arm."""
         sv = self.params.servos
-        kp, kv, r_max, t_max = sv.position_gain, sv.velocity_gain, sv.rate_max, sv.torque_max
-        servo, tilt_target = forces.arms.servo_torque, forces.arms.tilt_target
+        gains = (sv.position_gain, sv.velocity_gain, sv.rate_max, sv.torque_max)
+        t_max = sv.torque_max
+        servo = forces.arms.servo_torques
         fold_tau, tilt_tau, saturated = [], [], []
         for phi, phid, beta, betad, target, f_end, f_tilt in zip(
                 self._phi, self._phid, self._beta, self._betad, self._fold_target, self._folded,
                 self._folded_tilt):
-            tau_f = servo(target, phi, phid, kp, kv, r_max, t_max)
-            tau_t = servo(tilt_target(phi, f_end, f_tilt), beta, betad, kp, kv, r_max, t_max)
+            tau_f, tau_t = servo(target, phi, phid, beta, betad, f_end, f_tilt, gains)
             fold_tau.append(tau_f)
             tilt_tau.append(tau_t)
             saturated.append(abs(tau_f) >= t_max or abs(tau_t) >= t_max)

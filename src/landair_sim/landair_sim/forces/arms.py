@@ -8,20 +8,24 @@ import math
 from landair_sim import aero
 
 
-def servo_torque(target, angle, rate, kp, kv, r_max, t_max):
-    """N m, the servo's torque: rate demand kp (target - angle) within +-r_max (rad/s), torque
-    kv (demand - rate) within +-t_max. target, angle rad; rate rad/s; kp 1/s; kv N m s/rad."""
-    wd = kp * (target - angle)
-    wd = r_max if wd > r_max else (-r_max if wd < -r_max else wd)
-    tau = kv * (wd - rate)
-    return t_max if tau > t_max else (-t_max if tau < -t_max else tau)
-
-
-def tilt_target(phi, f_end, f_tilt):
-    """rad, the tilt the servo schedule gives fold angle phi rad (staggered folding): f_tilt
-    times phi / f_end clamped to [0, 1] (f_end, f_tilt: the arm's folded angle and tilt)."""
+def servo_torques(fold_target, phi, phid, beta, betad, f_end, f_tilt, gains):
+    """(fold torque, tilt torque) N m of an arm's dual-axis servo. Each axis: rate demand kp
+    (target - angle) within +-r_max (rad/s), torque kv (demand - rate) within +-t_max. The fold
+    target is fold_target rad; the tilt target follows the fold angle (staggered folding):
+    f_tilt times phi / f_end clamped to [0, 1] (f_end, f_tilt: the arm's folded angle and tilt,
+    rad). phi, beta rad and phid, betad rad/s: fold and tilt angles and rates; gains: (kp 1/s,
+    kv N m s/rad, r_max rad/s, t_max N m)."""
+    kp, kv, r_max, t_max = gains
     c = phi / f_end
-    return f_tilt * (0.0 if c < 0.0 else (1.0 if c > 1.0 else c))
+    beta_t = f_tilt * (0.0 if c < 0.0 else (1.0 if c > 1.0 else c))
+    wd = kp * (fold_target - phi)
+    wd = r_max if wd > r_max else (-r_max if wd < -r_max else wd)
+    tau = kv * (wd - phid)
+    tau_f = t_max if tau > t_max else (-t_max if tau < -t_max else tau)
+    wd = kp * (beta_t - beta)
+    wd = r_max if wd > r_max else (-r_max if wd < -r_max else wd)
+    tau = kv * (wd - betad)
+    return tau_f, t_max if tau > t_max else (-t_max if tau < -t_max else tau)
 
 
 class Arms:
@@ -82,7 +86,7 @@ class Arms:
         fold_target: (4,) rad; lock_engage: (4,) bool; gab: (3,) m/s^2 apparent gravity in
         body axes; st: (pin, phi, beta, phid, betad, rotor speed rad/s, rotor acceleration
         rad/s^2, thrust N) (4,) lists (the first five updated in place). A free arm (pin at or
-        below the block travel): servo torques (servo_torque; the tilt follows tilt_target),
+        below the block travel): servo torques (servo_torques),
         the thrust moment T L and the arm's apparent weight moment on the tilt axis, the rotor's
         drag and reaction torque and the weight across the arm on the fold axis, end stops,
         joint damping. Returns True when the arm geometry changed (an arm moved, or a pin
@@ -90,7 +94,7 @@ class Arms:
         """
         pins, phis, betas, phids, betads, oms, omds, thrusts = st
         pin_rate = dt / self.pin_time
-        kp, kv, r_max, t_max = self.kp, self.kv, self.r_max, self.t_max
+        gains = (self.kp, self.kv, self.r_max, self.t_max)
         L, lump, k_stop, c_stop, c_q, j_r = (self.L, self.lump, self.k_stop, self.c_stop,
                                              self.c_q, self.j_r)
         c_joint, J, pb = self.c_joint, self.J, self.pb
@@ -113,9 +117,8 @@ class Arms:
             moved = True
             phi, beta = phis[i], betas[i]
             phid, betad = phids[i], betads[i]
-            tau_f = servo_torque(fold_target[i], phi, phid, kp, kv, r_max, t_max)
-            tau_t = servo_torque(tilt_target(phi, f_end, f_tilt), beta, betad, kp, kv, r_max,
-                                 t_max)
+            tau_f, tau_t = servo_torques(fold_target[i], phi, phid, beta, betad, f_end, f_tilt,
+                                         gains)
             psi = psi0 + fsign * phi
             cp, spn, cb, sb = cos(psi), sin(psi), cos(beta), sin(beta)
             nsb = -sb
