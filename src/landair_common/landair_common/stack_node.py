@@ -56,3 +56,29 @@ class StackNode(Node):
         """Run on simulation time (the plant's /clock) unless the user set use_sim_time."""
         if 'use_sim_time' not in self.given_parameters():
             self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
+
+    # -- answering the lockstep ----------------------------------------------------------------
+    def start_answering(self):
+        """Before the first step: nothing answered yet (last_step -1, no cached answer)."""
+        self.last_step = -1
+        self.cache = None
+
+    def is_new_state(self, msg, publisher):
+        """For a PlantState: True when its step is new to this node. A step answered already
+        (the plant re-sends state k while it waits) gets the cached answer again on
+        ``publisher``; an older step is stale and logged (throttled)."""
+        step = int(msg.step)
+        if step == self.last_step and self.cache is not None:
+            publisher.publish(self.cache)
+            return False
+        if step < self.last_step:
+            self.get_logger().error(f'stale PlantState step {step} (answered {self.last_step})',
+                                    throttle_duration_sec=1.0)
+            return False
+        return True
+
+    def answer(self, step, msg, publisher):
+        """Publish the answer of ``step`` and keep it for re-sends."""
+        publisher.publish(msg)
+        self.cache = msg
+        self.last_step = step

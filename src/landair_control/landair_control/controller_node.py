@@ -64,8 +64,7 @@ class ControllerNode(StackNode):
         self.core = ControllerStep(self.controller, self.dt)
         self.join = StepJoin(('state', 'mode', 'status'))
         self.pending = None          # inputs of a step waiting for its trajectory
-        self.last_step = -1
-        self.cache = None            # ActuatorCommand of the last answered step
+        self.start_answering()
         self.pub_cmd = self.create_publisher(ActuatorCommand, topics.ACTUATOR_COMMAND,
                                              qos.COMMAND)
         self.create_subscription(PlantState, topics.PLANT_STATE, self.on_state, qos.STATE)
@@ -85,15 +84,8 @@ class ControllerNode(StackNode):
 
     # -- inputs -------------------------------------------------------------------------------
     def on_state(self, msg):
-        step = int(msg.step)
-        if step == self.last_step and self.cache is not None:
-            self.pub_cmd.publish(self.cache)   # the plant re-sent state k: answer again
-            return
-        if step < self.last_step:
-            self.get_logger().error(f'stale PlantState step {step} (answered {self.last_step})',
-                                    throttle_duration_sec=1.0)
-            return
-        self.offer('state', step, msg)
+        if self.is_new_state(msg, self.pub_cmd):
+            self.offer('state', int(msg.step), msg)
 
     def on_mode(self, msg):
         if int(msg.step) > self.last_step:
@@ -124,9 +116,7 @@ class ControllerNode(StackNode):
         msg, error = self.core.step(inputs['state'], inputs['mode'], inputs['status'])
         if error is not None:
             self.get_logger().error(error, throttle_duration_sec=1.0)
-        self.pub_cmd.publish(msg)
-        self.cache = msg
-        self.last_step = step
+        self.answer(step, msg, self.pub_cmd)
 
 
 def main(args=None):

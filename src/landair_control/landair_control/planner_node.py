@@ -56,8 +56,7 @@ class PlannerNode(StackNode):
         self.cfg = PlannerNodeConfig(values['plant_config'], config)
         self.core = PlannerStep(config)
         self.join = StepJoin(('state', 'mode'))
-        self.last_step = -1
-        self.cache = None            # PlannerStatus of the last answered step
+        self.start_answering()
         self.pub_traj = self.create_publisher(Trajectory, topics.TRAJECTORY, qos.LATCHED)
         self.pub_status = self.create_publisher(PlannerStatus, topics.PLANNER_STATUS,
                                                 qos.COMMAND)
@@ -78,15 +77,8 @@ class PlannerNode(StackNode):
 
     # -- inputs -------------------------------------------------------------------------------
     def on_state(self, msg):
-        step = int(msg.step)
-        if step == self.last_step and self.cache is not None:
-            self.pub_status.publish(self.cache)   # the plant re-sent state k: answer again
-            return
-        if step < self.last_step:
-            self.get_logger().error(f'stale PlantState step {step} (answered {self.last_step})',
-                                    throttle_duration_sec=1.0)
-            return
-        self.offer('state', step, msg)
+        if self.is_new_state(msg, self.pub_status):
+            self.offer('state', int(msg.step), msg)
 
     def on_mode(self, msg):
         step = int(msg.step)
@@ -111,9 +103,7 @@ class PlannerNode(StackNode):
                 self.get_logger().info(text)
             else:
                 self.get_logger().error(text, throttle_duration_sec=1.0)
-        self.pub_status.publish(answer.status)
-        self.cache = answer.status
-        self.last_step = step
+        self.answer(step, answer.status, self.pub_status)
 
 
 def main(args=None):
