@@ -18,6 +18,14 @@ planner:
     clearance_tolerance: 0.02  # allowed CoM dip below the touchdown height, m
     wheel_clearance: 0.03  # least wheel clearance before the settle segment, m
     check_all_candidates: false  # check every candidate, not only up to the winner
+    # Selection: the shortest feasible duration T_min is the preferred duration; the jerk cost
+    # J ranks the feasible candidates no longer than T_min (1 + duration_window). J alone falls
+    # as ~T^-6 for one manoeuvre, so it always chose the slowest candidate (30 deg: 7.9 s with
+    # a 6 m back-off instead of a feasible 3.0 s plan). 0.15: a jerk-limited duration scales as
+    # j_max^(-1/3), so the halved-jerk family is >= 26 % slower than the full-jerk one; a
+    # window below that keeps the winner within the fastest jerk family while the approach
+    # speed, touchdown mode and velocity-scale variants (3-15 % apart) are ranked by J.
+    duration_window: 0.15  # fraction of the shortest feasible duration, [0, 10]
     approach_speeds: [0.2, 0.3]  # candidate touchdown speeds along the normal, m/s
     settle_times: [0.4]  # candidate durations of the final zero-jerk segment, s
     velocity_scales: [1.0, 0.6]  # candidate scalings of the velocity limits

@@ -22,8 +22,16 @@ limit scalings, duration stretches); each one is checked along its whole length 
 - duration <= max_duration.
 - jerk cost J = (1/T) sum_i d_i |j_i|^2, exact for piecewise-constant jerk.
 
-The cheapest feasible candidate wins. An infeasible goal gives a Plan with feasible=False and a
-reason naming the failed checks; bad *arguments* (non-finite state, bad config) raise.
+Selection (time first, smoothness among comparable durations, as the paper frames it: T is the
+preferred duration, J ranks trajectories of comparable duration): the shortest feasible
+duration T_min is found by checking the candidates in order of duration; then the feasible
+candidate with the smallest J among those no longer than T_min (1 + duration_window) wins.
+J alone is no selection rule: for one manoeuvre it falls roughly as T^-6 (jerk-limited
+durations scale as j_max^(-1/3), J as j_max^2), so it always prefers the slowest candidate
+(on 30 deg a 7.9 s plan with a 6 m back-off over a feasible 3.0 s one). Every check stays
+exact; only the order in which candidates are checked and the rule that picks the winner
+changed. An infeasible goal gives a Plan with feasible=False and a reason naming the failed
+checks; bad *arguments* (non-finite state, bad config) raise.
 
 Slope landing target: the CoM at ``touchdown_height`` above the touchdown point along the slope
 normal n, velocity ``-approach_speed * n`` (into the slope), and an acceleration
@@ -57,7 +65,7 @@ from landair_control import flatness
 from landair_control.segments import JerkSegments
 
 _MERGE_TOL = 1e-9  # s, breakpoints closer than this are the same instant
-_NOT_CHECKED = 'not checked: a cheaper candidate is feasible'
+_NOT_CHECKED = 'not checked: the winner was found without it'
 
 
 class PlannerConfigError(ValueError):
@@ -102,13 +110,17 @@ class PlannerConfig:
     acceleration, 'glide': zero normal acceleration; see flatness.touchdown_acceleration);
     velocity_scales / jerk_scales: candidate scalings of the velocity and jerk limits;
     duration_scales: candidate stretches of the time-optimal duration (>= 1);
+    duration_window: 1, the selection window: the shortest feasible duration T_min is the
+    preferred duration, and the jerk cost ranks the feasible candidates no longer than
+    T_min (1 + duration_window) (0 = time-optimal only; a large value = the cheapest feasible
+    candidate overall, the jerk cost alone);
     max_duration: s; clearance_tolerance: m, allowed dip below ride height before touchdown;
     contact_points: (K, 3) m, lowest points of the robot in flight (wheel bottoms with the struts
     extended) relative to the CoM, body axes; wheel_clearance: m, the least distance they must
     keep from the terrain planes until the settle segment; clearance_step: s, sampling step of
     that check;
-    check_all_candidates: run the checks on every candidate, not only up to the cheapest
-    feasible one (same winner; more complete reports; slower).
+    check_all_candidates: run the checks on every candidate, not only up to the winner (same
+    winner; more complete reports; slower).
     """
 
     mass: float = 20.62
@@ -128,6 +140,7 @@ class PlannerConfig:
     velocity_scales: tuple = (1.0, 0.6)
     jerk_scales: tuple = (1.0, 0.5, 0.25)
     duration_scales: tuple = (1.0, 1.5)
+    duration_window: float = 0.15
     max_duration: float = 30.0
     clearance_tolerance: float = 0.02
     contact_points: tuple = ((0.271, 0.2, -0.337), (0.271, -0.2, -0.337),
@@ -158,6 +171,10 @@ class PlannerConfig:
         if not (math.isfinite(self.clearance_step) and 0.0 < self.clearance_step <= 1.0):
             raise PlannerConfigError(f'clearance_step must be in (0, 1] s, got '
                                      f'{self.clearance_step!r}')
+        if not (isinstance(self.duration_window, (int, float)) and math.isfinite(
+                self.duration_window) and 0.0 <= self.duration_window <= 10.0):
+            raise PlannerConfigError(f'duration_window must be in [0, 10], got '
+                                     f'{self.duration_window!r}')
         if not (math.isfinite(self.clearance_tolerance) and self.clearance_tolerance >= 0.0):
             raise PlannerConfigError('clearance_tolerance must be finite and >= 0, got '
                                      f'{self.clearance_tolerance!r}')
@@ -509,7 +526,8 @@ def wheel_clearance(segments, planes, points, gravity, yaw, t_end, step):
 
 
 class JltPlanner:
-    """Plans jerk-limited trajectories with ruckig and picks the cheapest feasible candidate."""
+    """Plans jerk-limited trajectories with ruckig; the cheapest feasible candidate within the
+    duration window of the shortest feasible one wins (module docstring)."""
 
     def __init__(self, config):
         if not isinstance(config, PlannerConfig):
@@ -733,24 +751,46 @@ class JltPlanner:
         cfg = self.config
         self._yaw_now = yaw
         generated = self._generate(start, candidates)
-        # Check in order of increasing cost: the first feasible one is the cheapest feasible.
-        keys = [(g[2] is None, g[5] if g[2] is not None else 0.0) for g in generated]
-        order = sorted(range(len(generated)), key=keys.__getitem__)
         reports = [None] * len(generated)
+        checked = {}
+
+        def check(i):
+            """The exact checks of candidate i, run once (report, segments)."""
+            if i not in checked:
+                label, _, phases, duration, tail, cost, _ = generated[i]
+                checked[i] = self._check(start, label, phases, duration, tail, cost, planes)
+                reports[i] = checked[i][0]
+            return checked[i]
+
+        valid = [i for i, g in enumerate(generated) if g[2] is not None]
+        for i, g in enumerate(generated):
+            if g[2] is None:
+                reports[i] = CandidateReport._quick(g[0], False, g[1], checked=True)
+        # 1. The preferred duration: the shortest feasible one (candidates in order of duration).
+        t_min = None
+        for i in sorted(valid, key=lambda i: (generated[i][3] + generated[i][4], i)):
+            if check(i)[0].feasible:
+                t_min = generated[i][3] + generated[i][4]
+                break
+        # 2. The jerk cost ranks the candidates of comparable duration: the cheapest feasible
+        # one no longer than t_min (1 + duration_window) wins.
         best = None
-        for i in order:
-            label, why, phases, duration, tail, cost, target = generated[i]
-            if phases is None:
-                reports[i] = CandidateReport._quick(label, False, why, checked=True)
-                continue
-            if best is not None and not cfg.check_all_candidates:
+        if t_min is not None:
+            limit = t_min * (1.0 + cfg.duration_window) + _MERGE_TOL
+            window = [i for i in valid if generated[i][3] + generated[i][4] <= limit]
+            for i in sorted(window, key=lambda i: (generated[i][5], i)):
+                report, segments = check(i)
+                if report.feasible:
+                    best = (report, segments, generated[i][6])
+                    break
+        if cfg.check_all_candidates:
+            for i in valid:
+                check(i)
+        for i in valid:
+            if reports[i] is None:
+                label, _, _, duration, tail, cost, _ = generated[i]
                 reports[i] = CandidateReport._quick(label, False, _NOT_CHECKED, duration + tail,
                                                     cost, checked=False)
-                continue
-            report, segments = self._check(start, label, phases, duration, tail, cost, planes)
-            reports[i] = report
-            if report.feasible and best is None:
-                best = (report, segments, target)
         reports = tuple(reports)
         if best is None:
             # Name the candidate that came closest (fewest failed checks, then cheapest).
@@ -767,7 +807,8 @@ class JltPlanner:
         z_end = flatness.thrust_vector(a, cfg.gravity)
         _, pitch = flatness.roll_pitch_from_z(z_end / np.linalg.norm(z_end), yaw)
         return Plan(True, f'won {report.label} of {len(reports)} candidates '
-                    f'(J={report.jerk_cost:.3g} m^2/s^6, T={report.duration:.2f} s)',
+                    f'(J={report.jerk_cost:.3g} m^2/s^6, T={report.duration:.2f} s, '
+                    f'shortest feasible T={t_min:.2f} s)',
                     segments, report.duration, report.jerk_cost, True, True,
                     report.min_thrust, report.max_thrust, report.max_body_rate,
                     p.copy(), v.copy(), a.copy(), touchdown, pitch, yaw, len(reports), reports)

@@ -54,6 +54,8 @@ PARAMS = (
     Param('wheel_clearance', 0.03, 'least wheel clearance before the settle segment, m', 0.0,
           1.0),
     Param('check_all_candidates', False, 'check every candidate, not only up to the winner'),
+    Param('duration_window', 0.15, 'jerk cost ranks feasible candidates within this fraction of '
+          'the shortest feasible duration', 0.0, 10.0),
 )
 LIST_PARAMS = (
     ('approach_speeds', [0.2, 0.3], 'candidate touchdown speeds along the normal, m/s'),
@@ -95,6 +97,7 @@ def planner_config_from(values, lists, params):
         max_duration=values['max_duration'],
         clearance_tolerance=values['clearance_tolerance'],
         wheel_clearance=values['wheel_clearance'],
+        duration_window=values['duration_window'],
         check_all_candidates=values['check_all_candidates'], **lists)
 
 
