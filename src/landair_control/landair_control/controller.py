@@ -161,8 +161,13 @@ class ControllerConfig:
     hover collective the pid keeps while wheels are still in the air); pid_lowering_rate rad/s
     (rate at which it lowers them); pid_touchdown_rate rad/s (pid: all four wheels in contact
     count as touchdown only once the roll/pitch rate is below it, like PX4's land detector with
-    its LNDMC_ROT_MAX of 20 deg/s; fusion, whose plan puts the wheels down aligned, touches
-    down at the first four-wheel contact); overrun_time s and
+    its LNDMC_ROT_MAX of 20 deg/s); fusion_contact_collective (fraction of the hover weight
+    m g the fusion collective ramps down to in fusion_contact_ramp_time after the first
+    contact and keeps, with the LQR's attitude authority, until the robot has settled);
+    fusion_touchdown_rate rad/s and fusion_settle_time s (fusion has settled once all four
+    wheels touch and the roll/pitch rate stays below the rate for the settle time: PX4's land
+    detector rule); fusion_release_time s (then the collective ramps from the contact level
+    to zero, the LQR still on, before rotors idle); overrun_time s and
     overrun_fade s (behaviour past the trajectory's end); feedforward_lead s (the acceleration
     and jerk feedforward are taken this far ahead on the trajectory, for the motor and attitude
     lag)."""
@@ -181,6 +186,10 @@ class ControllerConfig:
     landing_slow_height: float = 1.0
     landing_align_radius: float = 1.0
     fusion_contact_ramp_time: float = 0.05
+    fusion_contact_collective: float = 0.2
+    fusion_touchdown_rate: float = 0.35
+    fusion_settle_time: float = 0.1
+    fusion_release_time: float = 0.3
     pid_contact_ramp_time: float = 0.5
     pid_contact_collective: float = 0.4
     pid_lowering_rate: float = 0.3
@@ -195,13 +204,14 @@ class ControllerConfig:
         _positive_fields(self, ('arm_tolerance', 'pin_engaged_min', 'lqr_height',
                                 'landing_speed', 'landing_final_speed', 'landing_slow_height',
                                 'landing_align_radius', 'fusion_contact_ramp_time',
-                                'pid_contact_ramp_time', 'pid_lowering_rate',
+                                'fusion_touchdown_rate', 'fusion_settle_time',
+                                'fusion_release_time', 'pid_contact_ramp_time', 'pid_lowering_rate',
                                 'pid_touchdown_rate', 'overrun_time',
                                 'overrun_fade'))
-        if not (math.isfinite(self.pid_contact_collective)
-                and 0.0 <= self.pid_contact_collective <= 1.0):
-            raise ControllerConfigError(f'pid_contact_collective must be in [0, 1], got '
-                                        f'{self.pid_contact_collective!r}')
+        for name in ('pid_contact_collective', 'fusion_contact_collective'):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and 0.0 <= v <= 1.0):
+                raise ControllerConfigError(f'{name} must be in [0, 1], got {v!r}')
         if not (math.isfinite(self.feedforward_lead) and 0.0 <= self.feedforward_lead <= 0.5):
             raise ControllerConfigError(f'feedforward_lead must be in [0, 0.5] s, got '
                                         f'{self.feedforward_lead!r}')
@@ -286,6 +296,8 @@ class Controller:
         self._contact_time = 0.0
         self._lqr_active = False
         self._ramp_start = None
+        self._settled_for = 0.0
+        self._release_for = None
 
     def safe_command(self):
         """The safe command: rotors idle, wheels stopped, full brake."""
@@ -476,11 +488,11 @@ class Controller:
             self._first_contact = now
         use_traj = (self._fusion and trajectory is not None
                     and (setpoint.goal_id == 0 or trajectory.goal_id in (0, setpoint.goal_id)))
-        if False not in contact and (use_traj
-                                     or math.hypot(wl[0], wl[1]) < cfg.pid_touchdown_rate):
+        rate = math.hypot(wl[0], wl[1])
+        if not use_traj and False not in contact and rate < cfg.pid_touchdown_rate:
             self._touchdown = now
-            self._set_status('touchdown', 'touchdown (all four wheels' + (
-                '' if use_traj else ', body rate settled') + '): rotors idle, brake on')
+            self._set_status('touchdown', 'touchdown (all four wheels, body rate settled): '
+                             'rotors idle, brake on')
             return self._idle()
         ramp = 1.0
         if in_contact:
@@ -490,6 +502,22 @@ class Controller:
             # with the time spent in contact (a bounce does not advance it).
             duration = cfg.fusion_contact_ramp_time if use_traj else cfg.pid_contact_ramp_time
             ramp = max(0.0, 1.0 - self._contact_time / duration)
+            if use_traj:
+                # fusion keeps the LQR's authority at a reduced collective until all four
+                # wheels are down and the body rate has stayed small, then releases the
+                # collective to zero (the LQR still on) before the rotors idle.
+                if self._release_for is None:
+                    settled = False not in contact and rate < cfg.fusion_touchdown_rate
+                    self._settled_for = self._settled_for + dt if settled else 0.0
+                    if self._settled_for >= cfg.fusion_settle_time - 1e-9:
+                        self._release_for = 0.0
+                else:
+                    self._release_for += dt
+                    if self._release_for >= cfg.fusion_release_time - 1e-9:
+                        self._touchdown = now
+                        self._set_status('touchdown', 'touchdown (all four wheels, body rate '
+                                         'settled, collective released): rotors idle, brake on')
+                        return self._idle()
         # pid keeps its body-rate integrators: it lowers the wheels still in the air against the
         # gravity moment about the wheels on the ground.
         self.cascade.hold_integrators(math.isfinite(self._first_contact), rates=use_traj)
@@ -511,10 +539,21 @@ class Controller:
             self._set_status('track', lambda: f'{mode.name}: tracking the JLT trajectory')
             return self._rotors_from_wrench(collective, torque, rotor_h, v, ramp)
         return self._lqr_step(dt, p, rot, v, wl, rotor, rotor_h, h, p_ref, v_ref, a_ref, j_ref,
-                              a_cmd, yaw, ramp, in_contact, contact)
+                              a_cmd, yaw, ramp, in_contact, contact, trajectory)
+
+    def _contact_collective(self, planned, ramp):
+        """N, fusion's collective after the first contact: from the planned one (``planned``,
+        N) to fusion_contact_collective m g as ``ramp`` goes 1 -> 0, times the release
+        fraction once the robot has settled."""
+        cfg = self.config
+        level = cfg.fusion_contact_collective * self._mass * self._g
+        collective = planned * ramp + level * (1.0 - ramp)
+        if self._release_for is not None:
+            collective *= max(0.0, 1.0 - self._release_for / cfg.fusion_release_time)
+        return collective
 
     def _lqr_step(self, dt, p, rot, v, w, rotor, rotor_h, h, p_ref, v_ref, a_ref, j_ref,
-                  a_cmd, yaw, ramp, in_contact, contact):
+                  a_cmd, yaw, ramp, in_contact, contact, trajectory=None):
         c_t = self._c_t
         thrust_state = [c_t * r * r for r in rotor]
         if not self._lqr_active:
@@ -527,7 +566,11 @@ class Controller:
         # missed, nose into the slope, resting on one axle with the rotors running.
         g = self._g
         if in_contact:
-            cx, cy, cz = a_ref[0], a_ref[1], a_ref[2] + g
+            # The plan's final acceleration, not faded past the end of the plan: its thrust
+            # direction is the slope normal at the touchdown point (a faded one would turn the
+            # attitude reference level while the wheels stand on the slope).
+            a_end = end_floats(trajectory.segments)[1][2] if trajectory is not None else a_ref
+            cx, cy, cz = a_end[0], a_end[1], a_end[2] + g
         else:
             cx, cy, cz = a_cmd[0], a_cmd[1], a_ref[2] + g
         c = np.array((cx, cy, cz))
@@ -540,9 +583,15 @@ class Controller:
         w_ref = (r_ref.T @ np.array(flatness.body_rate_floats(a_ref, j_ref, g))).tolist()
         error = [p[2] - p_ref[2], v[2] - v_ref[2], e_r[0], e_r[1], e_r[2],
                  w[0] - w_ref[0], w[1] - w_ref[1], w[2] - w_ref[2]]
+        if in_contact:
+            # The ground, not the rotors, sets the height now: the contact LQR holds the
+            # attitude of the slope at the collective of _contact_collective.
+            error[0] = error[1] = 0.0
         kappa = self._ground_effect(rotor_h, v)
         # Planned collective (along the present body z), allocated, per-rotor ground effect out.
-        collective = self._mass * float(c @ rot[:, 2]) * ramp
+        collective = self._mass * float(c @ rot[:, 2])
+        collective = (self._contact_collective(collective, ramp)
+                      if math.isfinite(self._first_contact) else collective * ramp)
         thrust_ff = [t / k for t, k in zip(self.mixer.allocate_floats(collective, _ZERO3),
                                            kappa)]
         out = self.lqr.step_floats(dt, h, error, thrust_state, thrust_ff, float(v_ref[2]),
