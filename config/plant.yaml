@@ -62,11 +62,29 @@ plant:
       low_speed_damping_x: 200.0     # estimate: damps the standstill tire spring (N s/m per wheel)
       low_speed_damping_y: 300.0     # estimate: damps the standstill tire spring (N s/m per wheel)
       low_speed: 1.0                 # estimate: speed below which the low-speed damping fades in
-      vertical_stiffness: 15000.0    # estimate: ~3.5 mm tire deflection under 55 N
+      # Kept after the re-derivation (issue 18): 200 mm RC tires with foam inserts deflect ~3 %
+      # of their radius under the 43 + 7 N corner load (3.4 mm at 15 kN/m); the wheel-hop mode
+      # sqrt((k_tire + k_susp) / m_u) / 2 pi = 25 Hz stays 5x above the sprung one, so the
+      # quarter-car modes stay separate.
+      vertical_stiffness: 15000.0    # estimate: ~3.4 mm tire deflection under 50 N
+      # zeta_tire = 50 / (2 sqrt(15000 x 0.75)) = 0.24: rubber with foam damps more than a
+      # pneumatic car tire (0.05-0.1); the strut damper does the work.
       vertical_damping: 50.0         # estimate: light tire damping
     suspension:
-      stiffness: 1500.0              # estimate: 43 N sprung load per corner -> 29 mm static stroke, ~2.8 Hz sprung mode
-      damping: 60.0                  # estimate: ~0.35 of critical for the sprung corner mass
+      # Re-derived (issue 18) for a landing strut, not a road car's ride spring. Sprung mass per
+      # corner m_c = (20.62 - 4 x 0.75) / 4 = 4.4 kg, 43.2 N static on the flat. A strut hangs at
+      # full extension in flight and a touchdown only compresses it, so little droop travel is
+      # needed: static sag ~1/8 of the 80 mm travel (10 mm) leaves ~70 mm for the touchdown.
+      # k = 43.2 N / 0.010 m ~ 4300 N/m: sprung frequency sqrt(k / m_c) / 2 pi = 5.0 Hz. Checks:
+      # a 1 m/s sink stops within sag + v sqrt(m_c / k) = 10 + 32 mm < 80 mm even undamped; on
+      # 30 deg the load transfer (2 m g sin(30) h / L = 100 N between the axles, CoM h = 0.276 m,
+      # wheelbase L = 0.56 m) tilts the body atan(50 N / (k_series L)) ~ 1.5 deg past the slope
+      # (3.7 deg with the former 1500 N/m). Nothing here was fitted to a landing metric.
+      stiffness: 4300.0              # estimate: 10 mm static sag per corner, 5.0 Hz sprung mode
+      # c = 2 zeta sqrt(k m_c) with zeta = 0.65 (a well-damped strut settles in about one period
+      # without overshooting twice; landing gear and performance dampers sit at 0.5-0.7):
+      # 2 x 0.65 x sqrt(4300 x 4.4) = 179 N s/m.
+      damping: 180.0                 # estimate: 0.65 of critical for the sprung corner mass
       stroke_max: 0.08               # estimate: MacPherson strut travel of a large RC chassis
       strut_length: 0.20             # estimate: attachment point to wheel centre at full extension
       unsprung_mass: 0.75            # estimate: wheel + tire + upright per corner

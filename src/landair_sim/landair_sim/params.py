@@ -215,8 +215,10 @@ class TireParams:
 @dataclasses.dataclass(frozen=True)
 class SuspensionParams:
     """Quarter car per corner: strut along body z from the attachment point to the wheel centre."""
-    stiffness: float = _p(1500.0, 10.0, 1e7, 'N/m')
-    damping: float = _p(60.0, 0.0, 1e6, 'N s/m')
+    # A landing strut (config/plant.yaml has the derivation): 10 mm static sag per corner of the
+    # 4.4 kg sprung corner mass, 5.0 Hz sprung mode, 0.65 of critical damping.
+    stiffness: float = _p(4300.0, 10.0, 1e7, 'N/m')
+    damping: float = _p(180.0, 0.0, 1e6, 'N s/m')
     stroke_max: float = _p(0.08, 0.005, 1.0, 'm')
     strut_length: float = _p(0.20, 0.01, 2.0, 'm')
     unsprung_mass: float = _p(0.75, 0.01, 50.0, 'kg')
