@@ -31,10 +31,12 @@ fsm:
     # ==== land detector and takeoff threshold
     # height above ground (centre of mass) above which TAKEOFF counts as done, m [0.05, 10]
     takeoff_height: 0.5
-    # suspension compression on every wheel that shows weight on the wheels, m [0, 0.5]
+    # mean suspension compression of the four wheels that shows weight on the wheels, m [0, 0.5]
     land_min_stroke: 0.002
     # vertical speed below which touchdown settled, m/s [0.001, 5]
     land_max_vertical_speed: 0.15
+    # roll/pitch rate below which touchdown settled (PX4 LNDMC_ROT_MAX 20 deg/s), rad/s [0.001, 20]
+    land_max_rotation_rate: 0.35
     # dwell of any wheel contact before ground contact, s [0, 10]
     land_contact_time: 0.05
     # dwell of all-wheels contact, compression and low speed before maybe-landed, s [0, 10]

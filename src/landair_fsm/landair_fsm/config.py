@@ -64,9 +64,13 @@ LAND_SPECS = (
     Spec('takeoff_height', 0.5,
          'height above ground (centre of mass) above which TAKEOFF counts as done, m', 0.05, 10.0),
     Spec('land_min_stroke', 0.002,
-         'suspension compression on every wheel that shows weight on the wheels, m', 0.0, 0.5),
+         'mean suspension compression of the four wheels that shows weight on the wheels, m',
+         0.0, 0.5),
     Spec('land_max_vertical_speed', 0.15, 'vertical speed below which touchdown settled, m/s',
          1e-3, 5.0),
+    Spec('land_max_rotation_rate', 0.35,
+         'roll/pitch rate below which touchdown settled (PX4 LNDMC_ROT_MAX 20 deg/s), rad/s',
+         1e-3, 20.0),
     Spec('land_contact_time', 0.05, 'dwell of any wheel contact before ground contact, s', 0.0,
          10.0),
     Spec('land_maybe_time', 0.1,
@@ -205,6 +209,7 @@ class LandDetectorConfig(_Validated):
     takeoff_height: float
     land_min_stroke: float
     land_max_vertical_speed: float
+    land_max_rotation_rate: float
     land_contact_time: float
     land_maybe_time: float
     land_confirm_time: float

@@ -37,11 +37,13 @@ def sample_from_feedback(msg):
 
 def tick_input(msg, sample):
     p, v, q = msg.pose.position, msg.velocity_world, msg.pose.orientation
+    w = msg.twist.angular
     return TickInput(position=(p.x, p.y, p.z), velocity=(v.x, v.y, v.z),
                      orientation=(q.x, q.y, q.z, q.w),
                      height_above_ground=msg.height_above_ground,
                      terrain_height=msg.terrain_height, wheel_contact=list(msg.wheel_contact),
-                     suspension_stroke=msg.suspension_stroke, servo=sample)
+                     suspension_stroke=msg.suspension_stroke, servo=sample,
+                     body_rate=(w.x, w.y, w.z))
 
 
 def goal_from_request(req):

@@ -6,9 +6,13 @@ Stages, from the air down:
 
 - AIRBORNE: no wheel has been in contact for ``land_release_time``.
 - GROUND_CONTACT: some wheel touched for ``land_contact_time``.
-- MAYBE_LANDED: every wheel in contact, every suspension compressed by at least
-  ``land_min_stroke`` (weight on the wheels, not a grazing touch) and |vertical speed| at most
-  ``land_max_vertical_speed``, all for ``land_maybe_time``.
+- MAYBE_LANDED: every wheel in contact, the four suspensions compressed by at least
+  ``land_min_stroke`` on average (weight on the wheels, not a grazing touch; on a slope the load
+  transfer may top out an uphill strut while its tire still carries load, so the rule is on the
+  mean, not on every corner), |vertical speed| at most
+  ``land_max_vertical_speed`` and (when the body rate is given) the roll/pitch rate
+  sqrt(p^2 + q^2) at most ``land_max_rotation_rate`` (PX4's LNDMC_ROT_MAX: a robot still
+  rotating onto its last axle, or over it, has not landed), all for ``land_maybe_time``.
 - LANDED: MAYBE_LANDED held for ``land_confirm_time``.
 
 Thrust is deliberately not an input: a thrust heuristic confuses a hover in ground effect with a
@@ -105,11 +109,14 @@ class LandDetector:
         self._maybe = None
         self._landed = None
 
-    def update(self, now, wheel_contact, suspension_stroke, vertical_speed, height_above_ground):
+    def update(self, now, wheel_contact, suspension_stroke, vertical_speed, height_above_ground,
+               body_rate=None):
         """One sample at simulation time ``now`` (s).
 
         wheel_contact (4,) bool FL, FR, RL, RR; suspension_stroke (4,) m, + = compressed;
-        vertical_speed m/s (odom z); height_above_ground m (centre of mass). Returns LandReport.
+        vertical_speed m/s (odom z); height_above_ground m (centre of mass); body_rate (3,)
+        rad/s body p, q, r or None (then the rotation-rate condition is not applied). Returns
+        LandReport.
         """
         cfg = self.config
         now = _scalar('now', now)
@@ -122,10 +129,14 @@ class LandDetector:
         stroke = _vector('suspension_stroke', suspension_stroke, 4).tolist()
         vz = _scalar('vertical_speed', vertical_speed)
         height = _scalar('height_above_ground', height_above_ground)
+        rate_ok = True
+        if body_rate is not None:
+            p, q, _ = _vector('body_rate', body_rate, 3).tolist()
+            rate_ok = math.sqrt(p * p + q * q) <= cfg.land_max_rotation_rate
 
         any_contact = any(contact)
-        settled = (all(contact) and all(s >= cfg.land_min_stroke for s in stroke)
-                   and abs(vz) <= cfg.land_max_vertical_speed)
+        settled = (all(contact) and sum(stroke) >= 4.0 * cfg.land_min_stroke
+                   and abs(vz) <= cfg.land_max_vertical_speed and rate_ok)
         if self._last_now is None:
             self._contact = Hysteresis(any_contact, cfg.land_contact_time, cfg.land_release_time)
             self._maybe = Hysteresis(settled, cfg.land_maybe_time, cfg.land_release_time)

@@ -118,7 +118,8 @@ class TickInput:
     position (3,) m; velocity (3,) m/s in odom; orientation (4,) unit quaternion [x, y, z, w];
     height_above_ground m (centre of mass); terrain_height m (odom z under the centre of mass);
     wheel_contact (4,) bool and suspension_stroke (4,) m, FL, FR, RL, RR; servo: ServoSample or
-    None (then the arms count as UNKNOWN).
+    None (then the arms count as UNKNOWN); body_rate (3,) rad/s body p, q, r or None (the land
+    detector's rotation-rate condition is then not applied).
     """
     position: np.ndarray
     velocity: np.ndarray
@@ -128,6 +129,7 @@ class TickInput:
     wheel_contact: np.ndarray
     suspension_stroke: np.ndarray
     servo: ServoSample = None
+    body_rate: tuple = None
 
     def __post_init__(self):
         for name, n, dtype in (('position', 3, float), ('velocity', 3, float),
@@ -343,7 +345,8 @@ class ModeMachine:
                              'targets')
         # Run the land detector before touching any state, so a bad input changes nothing.
         land = self.land_detector.update(now, inputs.wheel_contact, inputs.suspension_stroke,
-                                         inputs.velocity[2], inputs.height_above_ground)
+                                         inputs.velocity[2], inputs.height_above_ground,
+                                         inputs.body_rate)
         self._now, self._inp, self._land = now, inputs, land
         self._events, self._transitions, self._moved = [], [], False
         seq = self.config.sequencer

@@ -77,7 +77,7 @@ def ref_all_locked(self):
 
 
 def ref_land_update(self, now, wheel_contact, suspension_stroke, vertical_speed,
-                    height_above_ground):
+                    height_above_ground, body_rate=None):
     cfg = self.config
     now = land_mod._scalar('now', now)
     contact = np.asarray(wheel_contact, dtype=bool)
@@ -85,8 +85,10 @@ def ref_land_update(self, now, wheel_contact, suspension_stroke, vertical_speed,
     vz = land_mod._scalar('vertical_speed', vertical_speed)
     height = land_mod._scalar('height_above_ground', height_above_ground)
     any_contact = bool(np.any(contact))
-    settled = (bool(np.all(contact)) and bool(np.all(stroke >= cfg.land_min_stroke))
-               and abs(vz) <= cfg.land_max_vertical_speed)
+    rate_ok = body_rate is None or bool(
+        np.linalg.norm(np.asarray(body_rate, dtype=float)[:2]) <= cfg.land_max_rotation_rate)
+    settled = (bool(np.all(contact)) and bool(np.sum(stroke) >= 4.0 * cfg.land_min_stroke)
+               and abs(vz) <= cfg.land_max_vertical_speed and rate_ok)
     if self._last_now is None:
         self._contact = Hysteresis(any_contact, cfg.land_contact_time, cfg.land_release_time)
         self._maybe = Hysteresis(settled, cfg.land_maybe_time, cfg.land_release_time)
@@ -180,7 +182,9 @@ def test_land_detector_matches_the_numpy_version():
         vz = float(rng.choice([0.0, land.land_max_vertical_speed, -land.land_max_vertical_speed,
                                1.0]))
         height = float(rng.choice([0.1, land.takeoff_height, 2.0]))
-        args = (k * 0.004, list(contact), stroke, vz, height)
+        rate = land.land_max_rotation_rate * float(rng.choice([0.0, 0.5, 1.5]))
+        body_rate = None if k % 3 == 0 else (rate * 0.6, -rate * 0.8, 1.0)
+        args = (k * 0.004, list(contact), stroke, vz, height, body_rate)
         assert fast.update(*args) == ref_land_update(ref, *args)
 
 

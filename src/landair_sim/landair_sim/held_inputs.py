@@ -8,7 +8,9 @@
 - ``HeldInputs.scenario_force(t)``: the scenario disturbance (world frame, N) in force at
   simulated time t: one random-direction force of the configured magnitude drawn from the run's
   seed (landair_sim.plant.random_disturbance), acting in [start, start + duration) (duration 0 =
-  until the end).
+  until the end); with ``until_touchdown`` it also ends at the first step at or after the start
+  whose state has all four wheels in contact (the touchdown, whenever the controller gets there:
+  every controller is disturbed over the same phase of its landing).
 """
 import math
 
@@ -33,11 +35,12 @@ class HeldInputs:
 
     params: PlantParams; fold_angles (4,) rad: the arms' angles at start (the servo command in
     force until the first one arrives holds them, pins engaged); seed: the run's seed;
-    disturbance_force N (0 = none), disturbance_start s, disturbance_duration s (0 = no end).
+    disturbance_force N (0 = none), disturbance_start s, disturbance_duration s (0 = no end);
+    until_touchdown: the force also ends at the touchdown (module docstring).
     """
 
     def __init__(self, params, fold_angles, seed=0, disturbance_force=0.0,
-                 disturbance_start=0.0, disturbance_duration=0.0):
+                 disturbance_start=0.0, disturbance_duration=0.0, until_touchdown=False):
         self.limits = plant_limits(params)
         rng = np.random.default_rng(seed)
         self._force = (random_disturbance(rng, disturbance_force) if disturbance_force > 0.0
@@ -45,6 +48,7 @@ class HeldInputs:
         self.disturbance_start = float(disturbance_start)
         self.disturbance_end = (self.disturbance_start + disturbance_duration
                                 if disturbance_duration else math.inf)
+        self.until_touchdown = bool(until_touchdown)
         self.actuator = ActuatorInput.idle()
         self.servo = ServoInput(fold_target=np.array(fold_angles, dtype=float),
                                 lock_engage=np.ones(4, dtype=bool))
@@ -66,8 +70,13 @@ class HeldInputs:
                                 lock_engage=np.array(locks, dtype=bool))
         return self.servo
 
-    def scenario_force(self, t):
-        """(3,) N, the scenario force in force at simulated time t (s)."""
+    def scenario_force(self, t, wheel_contact=None):
+        """(3,) N, the scenario force in force at simulated time t (s); wheel_contact (4,)
+        bool of the state at t (used with until_touchdown: all four in contact at or after the
+        start ends the force from t on)."""
+        if (self.until_touchdown and wheel_contact is not None and self.disturbance_start <= t
+                < self.disturbance_end and all(wheel_contact)):
+            self.disturbance_end = t
         if self.disturbance_start <= t < self.disturbance_end:
             return self._force.copy()
         return np.zeros(3)

@@ -75,6 +75,8 @@ PARAMS = (
     Param('disturbance_start', 0.0, 'simulated time the scenario disturbance starts, s', 0.0,
           1e6),
     Param('disturbance_duration', 0.0, 'its duration, s (0 = until the end)', 0.0, 1e6),
+    Param('disturbance_until_touchdown', False,
+          'the scenario disturbance also ends at the first step with all four wheels in contact'),
     Param('max_disturbance_force', 500.0, 'largest accepted /landair/disturbance force, N', 0.0,
           1e4),
     Param('max_disturbance_torque', 200.0, 'largest accepted disturbance torque, N m', 0.0, 1e4),
@@ -108,6 +110,7 @@ class PlantNodeConfig:
     disturbance_force: float
     disturbance_start: float
     disturbance_duration: float
+    disturbance_until_touchdown: bool
     max_disturbance_force: float
     max_disturbance_torque: float
 
@@ -149,7 +152,8 @@ class PlantNode(StackNode):
             raise ConfigError(str(exc)) from exc
         out = self.plant.output()
         self.inputs = HeldInputs(self.params, out.arm_fold_angle, cfg.seed, cfg.disturbance_force,
-                                 cfg.disturbance_start, cfg.disturbance_duration)
+                                 cfg.disturbance_start, cfg.disturbance_duration,
+                                 cfg.disturbance_until_touchdown)
         self.last_valid_actuator = 0.0
         self.last_valid_servo = 0.0
         self.topic_force = np.zeros(3)
@@ -260,7 +264,8 @@ class PlantNode(StackNode):
         actuator = self.inputs.actuator
         if timeout > 0.0 and t - self.last_valid_actuator > timeout:
             actuator = ActuatorInput.idle()
-        force = self.topic_force + self.inputs.scenario_force(t)
+        force = self.topic_force + self.inputs.scenario_force(
+            t, self.plant.output().wheel_contact)
         return actuator, self.inputs.servo, Disturbance(force=force,
                                                         torque=self.topic_torque.copy())
 
