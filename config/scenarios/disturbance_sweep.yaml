@@ -1,9 +1,12 @@
 # SPEC 5.2: undisturbed, and random-direction forces at the CoM of 40 / 60 / 80 N, 10 seeds per
-# controller, slope and level. The force (direction drawn from the plant's seeded generator) acts
-# for the first 5 s of the landing, the airborne approach (touchdown comes 6-8 s after the LAND
-# goal starts), so it perturbs the landing itself, not the robot standing on the slope
-# afterwards. The LAND goal has an absolute start time (at_s), so the onset is a fixed
-# simulation time known before the run starts.
+# controller, slope and level. The force (direction drawn from the plant's seeded generator)
+# acts from the start of the LAND goal until the touchdown (the first step with all four wheels
+# in contact), whenever each controller gets there: both are disturbed over the same phase of
+# their landing, the whole approach, and never while standing on the slope afterwards. (Until
+# issue 18 it acted for the first 5 s after LAND: the PID's whole approach, but only the first
+# 5 of fusion's then 8 s.) The LAND goal has an absolute start time (at_s), so the onset is a
+# fixed simulation time known before the run starts. summary.json records per run the onset,
+# end, magnitude and direction read back from the plant states.
 name: disturbance_sweep
 description: Slope landing under random CoM forces of 40, 60 and 80 N on 10 and 30 deg slopes.
 kind: landing
@@ -17,7 +20,7 @@ initial:
 disturbance:
   force_n: 40.0
   start_at: land
-  duration_s: 5.0
+  until_touchdown: true
 mission:                         # the geometry of slope_landing_10 / _30
   - goal: TAKEOFF
     altitude: 3.0

@@ -11,6 +11,7 @@ Backends:
 (report.summary_row), the BagData read back from the bag (None without one) and the backend's
 result object (mission.RunResult or pure_loop.PureResult).
 """
+import math
 import os
 
 from landair_orchestra import metrics as bagmetrics
@@ -19,10 +20,41 @@ from landair_orchestra.report import summary_row
 BACKENDS = ('processes', 'compose', 'pure')
 
 
+def undisturbed_touchdown_time(run, say=print):
+    """s, simulation time of the first state with all four wheels in contact in
+    TRAJECTORY_PLANNING or LANDING of ``run`` without its disturbance (pure loop, which a
+    lockstep ROS run reproduces bit for bit); None without a touchdown."""
+    from landair_orchestra.pure_loop import run_pure
+    twin = run.with_node_params('plant', disturbance_force=0.0)
+    result = run_pure(twin, say=lambda _text: None)
+    for rec in result.records:
+        if rec.mode.mode in (6, 7) and all(rec.output.wheel_contact):
+            return float(rec.output.t)
+    say('undisturbed twin: no touchdown')
+    return None
+
+
+def resolve_disturbance(run, say=print):
+    """The run with its plant disturbance_start resolved: for disturbance_lead_s > 0, the first
+    control period starting at or after (undisturbed touchdown - lead), mid-period like a goal's
+    start (scenario docstring). Other runs are returned as they are."""
+    if run.disturbance_lead_s <= 0.0 or run.disturbance_n <= 0.0:
+        return run
+    t_td = undisturbed_touchdown_time(run, say)
+    if t_td is None:
+        return run
+    dt = 1.0 / run.node_params('plant').get('control_rate_hz', 250.0)
+    start = (math.ceil((t_td - run.disturbance_lead_s) / dt - 1e-6) - 0.5) * dt
+    say(f'disturbance onset {start:.3f} s: {run.disturbance_lead_s:g} s before the undisturbed '
+        f'touchdown at {t_td:.3f} s')
+    return run.with_node_params('plant', disturbance_start=max(0.0, start))
+
+
 def execute_run(run, out_dir, backend='processes', say=print, with_viz=True, kill=None):
     if backend not in BACKENDS:
         raise ValueError(f'backend {backend!r} is not one of {", ".join(BACKENDS)}')
     os.makedirs(out_dir, exist_ok=True)
+    run = resolve_disturbance(run, say)
     if backend == 'processes':
         from landair_orchestra.mission import run_stack
         result = run_stack(run, out_dir, say=say, with_viz=with_viz, kill=kill)

@@ -36,6 +36,20 @@ Definitions (times are simulation seconds from the message stamps; "state" = one
   stroke_band_m.
 - final_pitch_deg = pitch_final in degrees; final_tilt_deg: angle between the body z axis and
   world z, mean over the same final interval.
+- Static settling apart from oscillation (issue 18): rest_tilt_from_normal_deg: angle between
+  the body z axis and the terrain normal, mean over the final interval (the static load-transfer
+  sag past the slope). pitch_reach_s: time from t_td to the first state in W at which pitch
+  reaches pitch_final (pitch - pitch_final changes sign or is zero; NaN when it never does: a
+  monotonic approach). pitch_overshoot_deg: max over [t_reach, t_end] of |pitch - pitch_final|
+  (0 without t_reach): the oscillation about the final resting attitude, without the approach
+  to it. pitch_p2p_deg: max - min of pitch over [t_reach, t_end] (0 without t_reach).
+  rest_stroke_m: the largest final stroke of the four corners (the static sag). For each corner
+  the same reach instant of its own final stroke; stroke_overshoot_m: the largest |stroke -
+  final| of any corner after its reach instant (0 for a corner that never reaches it).
+- Disturbance (from the plant states' disturbance_force): disturbance_onset_s: the first state
+  with a non-zero force, disturbance_end_s: the first state after it with none again (NaN while
+  it lasts to the end); disturbance_magnitude_n and disturbance_direction (unit vector, world)
+  at the onset; disturbance_lead_s = t_td - onset (how long before the touchdown it started).
 - motor_vertical_disp_mm (driving runs): over the DRIVE interval (the longest run of
   consecutive DRIVE-mode states, its first drive_skip_s seconds skipped), for each of the four
   rotor hubs the mean absolute deviation of its world height from its own least-squares straight
@@ -390,6 +404,42 @@ def _settle(t, dev, band, t0):
     return float(t[out[-1]] - t0) if len(out) else 0.0
 
 
+def _reach_index(dev):
+    """Index of the first sample at which dev (deviation from a final value) is zero or has
+    changed sign from dev[0]; None when it never does."""
+    if not len(dev):
+        return None
+    if dev[0] == 0.0:
+        return 0
+    crossed = np.nonzero(np.sign(dev) != np.sign(dev[0]))[0]
+    return int(crossed[0]) if len(crossed) else None
+
+
+def _body_z(q):
+    """(N, 3) body z axes in the world of (N, 4) quaternions x y z w."""
+    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    return np.stack([2.0 * (x * z + w * y), 2.0 * (y * z - w * x),
+                     1.0 - 2.0 * (x * x + y * y)], axis=1)
+
+
+def _disturbance(data, out):
+    """Onset, end, magnitude and direction of the scenario force (module docstring)."""
+    f = data.disturbance_force
+    if f is None or not len(f):
+        return
+    mag = np.linalg.norm(f, axis=1)
+    on = np.nonzero(mag > 0.0)[0]
+    if not len(on):
+        return
+    k = int(on[0])
+    out['disturbance_onset_s'] = float(data.t[k])
+    out['disturbance_magnitude_n'] = float(mag[k])
+    out['disturbance_direction'] = [float(c) for c in f[k] / mag[k]]
+    off = np.nonzero(mag[k:] == 0.0)[0]
+    if len(off):
+        out['disturbance_end_s'] = float(data.t[k + int(off[0])])
+
+
 def landing_metrics(data, cfg=None):
     """Landing metrics of the last landing in the bag (module docstring). Returns a dict; the
     values are NaN when the event they need is missing (and success is False)."""
@@ -399,7 +449,11 @@ def landing_metrics(data, cfg=None):
         'landing_time_s', 'landing_offset_m', 'landing_offset_horizontal_m', 'touchdown_vz_mps',
         'touchdown_vn_mps', 'max_pitch_osc_deg', 'pitch_settle_s', 'max_suspension_stroke_m',
         'suspension_settle_s', 'final_pitch_deg', 'final_tilt_deg', 't_plan_s',
-        't_touchdown_s')}
+        't_touchdown_s', 'rest_tilt_from_normal_deg', 'pitch_reach_s', 'pitch_overshoot_deg',
+        'pitch_p2p_deg', 'rest_stroke_m', 'stroke_overshoot_m', 'disturbance_onset_s',
+        'disturbance_end_s', 'disturbance_magnitude_n', 'disturbance_lead_s')}
+    out['disturbance_direction'] = None
+    _disturbance(data, out)
     out['landing_found'] = False
     entries = _mode_entries(data, MODE_NAMES.index('TRAJECTORY_PLANNING'))
     problems = []
@@ -418,6 +472,8 @@ def landing_metrics(data, cfg=None):
     t_td = float(t[k])
     out['t_touchdown_s'] = t_td
     out['landing_time_s'] = t_td - t_plan
+    if math.isfinite(out['disturbance_onset_s']):
+        out['disturbance_lead_s'] = t_td - out['disturbance_onset_s']
     p = data.position[k]
     v = data.velocity_world[k]
     n = data.terrain_normal[k] / np.linalg.norm(data.terrain_normal[k])
@@ -449,9 +505,30 @@ def landing_metrics(data, cfg=None):
         out['pitch_settle_s'] = _settle(tw, dev, cfg.pitch_band_deg, t_td)
         out['final_pitch_deg'] = math.degrees(pitch_final)
         out['final_tilt_deg'] = float(np.degrees(np.mean(data.tilt[win][fin])))
+        reach = _reach_index(dev)
+        if reach is None:
+            out['pitch_overshoot_deg'] = out['pitch_p2p_deg'] = 0.0
+        else:
+            out['pitch_reach_s'] = float(tw[reach] - t_td)
+            out['pitch_overshoot_deg'] = float(np.max(np.abs(dev[reach:])))
+            out['pitch_p2p_deg'] = float(np.ptp(dev[reach:]))
+        q = data.quaternion[win][fin]
+        z_body = _body_z(q)
+        normal = data.terrain_normal[win][fin]
+        normal = normal / np.linalg.norm(normal, axis=1)[:, None]
+        cosang = np.clip(np.sum(z_body * normal, axis=1), -1.0, 1.0)
+        out['rest_tilt_from_normal_deg'] = float(np.degrees(np.mean(np.arccos(cosang))))
         stroke = data.suspension_stroke[win]
         final_stroke = stroke[fin].mean(axis=0)
         worst = np.max(np.abs(stroke - final_stroke), axis=1)
+        out['rest_stroke_m'] = float(np.max(final_stroke))
+        over = 0.0
+        for c in range(stroke.shape[1]):
+            dev_c = stroke[:, c] - final_stroke[c]
+            r = _reach_index(dev_c)
+            if r is not None:
+                over = max(over, float(np.max(np.abs(dev_c[r:]))))
+        out['stroke_overshoot_m'] = over
         out['suspension_settle_s'] = _settle(tw, worst, cfg.stroke_band_m, t_td)
         span = (t >= t_plan) & (t <= t_end)
         out['max_suspension_stroke_m'] = float(np.max(data.suspension_stroke[span]))

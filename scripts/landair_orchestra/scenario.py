@@ -20,7 +20,8 @@ Schema (units in the key names; defaults in ``SCHEMA``):
     terrain: {slope_deg, slope_heading_deg, slope_start_m, roughness_class, friction_flat,
               friction_slope}
     initial: {x_m, y_m, yaw_deg, arms: folded | unfolded}
-    disturbance: {force_n, start_s | start_at: <goal label>, duration_s}
+    disturbance: {force_n, start_s | start_at: <goal label>, duration_s, until_touchdown,
+                  before_touchdown_s}
     mission: [goal, ...]           # see GOAL_SCHEMA
     sweep:   {slope_deg: [..], disturbance_n: [..], seeds: N | [..], arms: [..]}
     limits:  {max_sim_time_s, wall_timeout_s, ready_timeout_s, stall_timeout_s, tail_s}
@@ -33,7 +34,11 @@ Goal timing: each goal starts ``after_s`` simulated seconds after the previous g
 (default 0.5 s; the client sends it with ``start_time`` = end + after_s, so acceptance latency
 cannot change a lockstep run), or at the absolute simulation time ``at_s``. A disturbance can start
 with a labelled goal (``start_at: <label>``) whose start is absolute (``at_s``), so its onset is a
-fixed simulation time known before the run starts.
+fixed simulation time known before the run starts. ``until_touchdown: true`` ends it at the first
+step with all four wheels in contact (each controller is disturbed over the same phase, from the
+onset to its own touchdown); ``before_touchdown_s: L`` moves the onset to L seconds before the
+touchdown of the same run undisturbed (same controller, slope and seed; found by running that
+twin in the pure loop first, see execute.resolve_disturbance).
 
 Sweeps: every listed axis replaces the base value; the runs are the product of the axes and the
 controllers. Seeds only change a run when something random is in it (a disturbance or road
@@ -107,6 +112,8 @@ SECTIONS = {
         'start_s': F('float', 0.0, 0.0, 1e6, unit='s'),
         'start_at': F('str', ''),
         'duration_s': F('float', 0.0, 0.0, 1e6, unit='s (0 = until the end)'),
+        'until_touchdown': F('bool', False),
+        'before_touchdown_s': F('float', 0.0, 0.0, 60.0, unit='s (0 = off)'),
     },
     'sweep': {
         'slope_deg': F('floats', None, 0.0, 35.0, unit='deg'),
@@ -276,6 +283,8 @@ class RunSpec:
     """One run: a scenario with one controller, seed and sweep point, every value resolved.
 
     params: tuple of (node, ((name, value), ...)) ROS parameters per node (see node_params()).
+    disturbance_lead_s: s, > 0: the disturbance starts this long before the touchdown of the
+    same run undisturbed (execute.resolve_disturbance sets the plant's disturbance_start).
     """
     scenario: str
     kind: str
@@ -291,6 +300,7 @@ class RunSpec:
     metrics: dict
     record: dict
     source: str = ''
+    disturbance_lead_s: float = 0.0
 
     @property
     def run_id(self):
@@ -306,6 +316,12 @@ class RunSpec:
     def node_params(self, node):
         """{name: value} ROS parameters of one node for this run."""
         return dict(dict(self.params).get(node, ()))
+
+    def with_node_params(self, node, **values):
+        """The same run with these ROS parameters of ``node`` replaced or added."""
+        params = dict(self.params)
+        params[node] = tuple(sorted(dict(params.get(node, ()), **values).items()))
+        return dataclasses.replace(self, params=tuple(params.items()))
 
     def __hash__(self):
         return hash(self.run_id)
@@ -383,6 +399,7 @@ class Scenario:
             'disturbance_force': float(force),
             'disturbance_start': float(start),
             'disturbance_duration': dist['duration_s'],
+            'disturbance_until_touchdown': dist['until_touchdown'],
         }
         fsm = {}
         if self.kind == 'driving':
@@ -397,7 +414,8 @@ class Scenario:
                        slope_deg=float(slope_deg), disturbance_n=float(force), arms=arms,
                        roughness_class=terrain['roughness_class'], goals=tuple(goals),
                        params=frozen, limits=dict(self.limits), metrics=dict(self.metrics),
-                       record=dict(self.record), source=self.source)
+                       record=dict(self.record), source=self.source,
+                       disturbance_lead_s=float(dist['before_touchdown_s']))
 
 
 def terrain_of(terrain, seed):
