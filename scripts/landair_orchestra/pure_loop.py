@@ -6,8 +6,9 @@ Per control step k, exactly what the nodes do with the messages of step k:
 1. plant: state k (landair_sim.conversions.plant_state_msg of the Plant's output);
 2. fsm: ``ModeMachine.tick(t_k, TickInput)`` with the servo sample read from the state (the fsm
    node's default ``servo_feedback_source: plant_state``), Mode k and ServoCommand k;
-3. planner: on TRAJECTORY_PLANNING with a goal id not planned yet, ``plan_landing`` from the
-   state (landair_control.conversions) to the Mode's target, a Trajectory with the next revision;
+3. planner: ``LandingReplanner.step`` (landair_control.replan, the node's own decision: the
+   first plan of a goal and the receding-horizon replans) on the state
+   (landair_control.conversions), a Trajectory with the next revision when it plans;
    PlannerStatus k names the revision in force;
 4. controller: ``Controller.step(t_k, dt, state, mode, setpoint, trajectory)`` -> ActuatorCommand;
 5. plant: the commands pass the plant node's checks (landair_sim.held_inputs.HeldInputs, as in
@@ -35,7 +36,8 @@ import numpy as np
 from landair_control import conversions as cconv
 from landair_control.closed_loop import planner_config_for
 from landair_control.controller import Controller, ControllerConfig
-from landair_control.planner import JltPlanner, KinematicState, PlanningInputError
+from landair_control.planner import JltPlanner
+from landair_control.replan import LandingReplanner, ReplanConfig
 from landair_fsm import config as fsm_config
 from landair_fsm import conversions as fsm_conv
 from landair_fsm.errors import GoalRefused
@@ -54,7 +56,8 @@ GOAL_TYPES = {'DRIVE_TO': 0, 'TAKEOFF': 1, 'FLY_TO': 2, 'HOVER': 3, 'LAND': 4}
 PLANT_KEYS = {'physics_rate_hz', 'control_rate_hz', 'seed', 'slope_deg', 'slope_heading',
               'slope_start', 'roughness_class', 'friction_flat', 'friction_slope', 'initial_x',
               'initial_y', 'initial_yaw', 'initial_arms', 'disturbance_force',
-              'disturbance_start', 'disturbance_duration', 'stepping', 'plant_config'}
+              'disturbance_start', 'disturbance_duration', 'disturbance_until_touchdown',
+              'stepping', 'plant_config'}
 # The fsm node's own parameters the loop needs (mirror of landair_fsm.fsm_node.NODE_PARAMS,
 # used only when that module cannot be imported; fsm_node_defaults() prefers the node's table,
 # and tests/test_pure_loop.py checks the two agree).
@@ -163,7 +166,8 @@ class PureStack:
         self.inputs = HeldInputs(self.params, out.arm_fold_angle, plant_p.get('seed', 0),
                                  plant_p.get('disturbance_force', 0.0),
                                  plant_p.get('disturbance_start', 0.0),
-                                 plant_p.get('disturbance_duration', 0.0))
+                                 plant_p.get('disturbance_duration', 0.0),
+                                 plant_p.get('disturbance_until_touchdown', False))
         fsm_p = run.node_params('fsm')
         core = {k: v for k, v in fsm_p.items() if k in fsm_config.SPECS}
         self.fsm_node = dict(fsm_node_defaults(), **{k: v for k, v in fsm_p.items()
@@ -174,13 +178,11 @@ class PureStack:
                                 'pure loop')
         self.machine = ModeMachine(fsm_config.FsmConfig.make(**core))
         self.planner = JltPlanner(planner_config_for(self.params))
+        self.replanner = LandingReplanner(self.planner, ReplanConfig())
         kind = run.node_params('controller').get('mode', run.controller)
         self.controller = Controller(ControllerConfig(kind=kind), self.params)
         self.dt = 1.0 / plant_p.get('control_rate_hz', 250.0)
-        # Planner node state.
-        self.revision = 0
-        self.planned_goal = None
-        self.in_force = 0
+        # Planner node state (the rest lives in the replanner).
         self.trajectories = {}
         self.trajectory_refs = cconv.TrajectoryRefCache()
         self.rejected = 0
@@ -202,29 +204,18 @@ class PureStack:
         mode = Mode(mode_msg.mode)
         traj = None
         if mode not in PLANNING_MODES:
-            self.in_force, self.planned_goal = 0, None
-            return cconv.planner_status_msg(k, stamp, 0, False, f'not planning in {mode.name}'), \
-                None
+            decision = self.replanner.step(k, mode, None, None)  # reads neither outside them
+            return cconv.planner_status_msg(k, stamp, 0, False, decision.reason), None
         setpoint = cconv.setpoint_from_mode(mode_msg)
-        if mode == Mode.TRAJECTORY_PLANNING and setpoint.goal_id != self.planned_goal:
-            state = cconv.state_from_msg(state_msg)
-            start = KinematicState(state.position, state.velocity_world)
-            try:
-                plan = self.planner.plan_landing(
-                    start, setpoint.position, setpoint.slope_angle, setpoint.slope_heading,
-                    setpoint.yaw, floor_height=min(state.terrain_height, setpoint.position[2]))
-            except PlanningInputError:
-                self.planned_goal, self.in_force = setpoint.goal_id, 0
-            else:
-                self.revision += 1
-                self.planned_goal = setpoint.goal_id
-                self.in_force = self.revision if plan.feasible else 0
-                traj = cconv.trajectory_msg(plan, self.revision, setpoint.goal_id, k, stamp,
-                                            state.t)
-                self.trajectories[self.revision] = traj
+        state = cconv.state_from_msg(state_msg)
+        decision = self.replanner.step(k, mode, setpoint, state)
+        if decision.plan is not None:
+            traj = cconv.trajectory_msg(decision.plan, decision.revision, setpoint.goal_id, k,
+                                        stamp, state.t)
+            self.trajectories[decision.revision] = traj
         status = cconv.planner_status_msg(
-            k, stamp, self.in_force, self.in_force > 0,
-            'trajectory in force' if self.in_force else 'no feasible trajectory')
+            k, stamp, decision.in_force, decision.in_force > 0,
+            'trajectory in force' if decision.in_force else 'no feasible trajectory')
         return status, traj
 
     def controller_step(self, state_msg, mode_msg, status):
@@ -246,7 +237,7 @@ class PureStack:
                 accept(msg)
             except CommandRejected:
                 self.rejected += 1
-        force = self.inputs.scenario_force(self.plant.time)
+        force = self.inputs.scenario_force(self.plant.time, self.plant.output().wheel_contact)
         return self.plant.step(self.inputs.actuator, self.inputs.servo,
                                Disturbance(force=force, torque=np.zeros(3)))
 

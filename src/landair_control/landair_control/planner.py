@@ -260,7 +260,7 @@ class Plan:
     target_position / target_velocity / target_acceleration: (3,) the target state.
     touchdown_point: (3,) terrain point of a landing (NaN otherwise); touchdown_pitch rad, body
     pitch implied at the end for the goal yaw; candidates: how many were evaluated;
-    reports: one CandidateReport each.
+    reports: one CandidateReport each; label: the winner's candidate label ('' if none).
     """
 
     feasible: bool
@@ -281,6 +281,13 @@ class Plan:
     yaw: float
     candidates: int
     reports: tuple
+    label: str = ''
+
+    @property
+    def family(self):
+        """The winner's label without its duration variant ('/T...'): touchdown mode,
+        approach speed, settle time, velocity and jerk scalings ('' when infeasible)."""
+        return self.label.rsplit('/T', 1)[0] if self.label else ''
 
 
 def ruckig_phases(trajectory):
@@ -561,12 +568,18 @@ class JltPlanner:
         return self._choose(start, candidates, np.full(3, math.nan), (), self._yaw(yaw))
 
     def plan_landing(self, start, touchdown_point, slope_angle=0.0, slope_heading=0.0,
-                     yaw=0.0, floor_height=None):
+                     yaw=0.0, floor_height=None, preferred_duration=None, family=None):
         """Landing trajectory to the touchdown point (3,) on a slope (angle, heading in rad).
 
         The terrain is taken as SPEC section 2 describes it, a flat area and a slope: the CoM
         must stay ``touchdown_height`` above the landing plane and, if floor_height (m) is
         given, above the horizontal ground at that height (the flat area the slope rises from).
+        preferred_duration (s, a replan: the time left of the plan in force): every candidate
+        family also gets a variant stretched to that total duration, and the selection window
+        starts at max(shortest feasible duration, preferred_duration) instead of the shortest
+        feasible one, so a replan keeps the touchdown time of the plan it replaces when it can.
+        family (a Plan.family): only that candidate family's duration variants are considered
+        (a replan keeps the terminal state and the limits of the plan it replaces).
         """
         point = self._target_vec(touchdown_point, 'touchdown_point')
         if not (math.isfinite(slope_angle) and 0.0 <= slope_angle <= math.radians(45.0)):
@@ -599,10 +612,20 @@ class JltPlanner:
                                     target_a, tau, (target_p, v_t, target_a)))
         # Grouped by limit scalings: ruckig's limits are set once per group.
         suffix = self._suffixes
+        pref = self._preferred(preferred_duration)
         candidates = [(label + suffix[(vs, js, ds)], p_pre, v_pre, a_t, vs, js, ds, tau, final)
                       for vs in cfg.velocity_scales for js in cfg.jerk_scales
                       for label, p_pre, v_pre, a_t, tau, final in targets
                       for ds in cfg.duration_scales]
+        if pref is not None:  # ds < 0: stretched to the total duration -ds (see _generate)
+            candidates += [(label + f'/v{vs:g}/j{js:g}/Tpref', p_pre, v_pre, a_t, vs, js, -pref,
+                            tau, final)
+                           for vs in cfg.velocity_scales for js in cfg.jerk_scales
+                           for label, p_pre, v_pre, a_t, tau, final in targets]
+        if family:
+            candidates = [c for c in candidates if c[0].rsplit('/T', 1)[0] == family]
+            if not candidates:
+                raise PlanningInputError(f'family {family!r} is not a candidate family')
         planes = [(point, n)]
         if floor_height is not None:
             if not math.isfinite(floor_height) or floor_height > point[2] + 1e-9:
@@ -610,9 +633,18 @@ class JltPlanner:
                                          f'touchdown point ({point[2]:.3f} m), got '
                                          f'{floor_height!r}')
             planes.append((np.array([0.0, 0.0, floor_height]), flatness.E_Z))
-        return self._choose(start, candidates, point, planes, self._yaw(yaw))
+        return self._choose(start, candidates, point, planes, self._yaw(yaw), pref)
 
     # -- internals --------------------------------------------------------------------------
+    @staticmethod
+    def _preferred(value):
+        if value is None:
+            return None
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
+            raise PlanningInputError(f'preferred_duration must be finite and > 0 s, got '
+                                     f'{value!r}')
+        return float(value)
+
     @staticmethod
     def _target_vec(value, name):
         arr = np.array(value, dtype=float).reshape(-1)
@@ -701,7 +733,17 @@ class JltPlanner:
                 known = base[key] = (why, None, None) if traj is None else (
                     why, traj.duration, ruckig_raw(traj))
             why, t_opt, raw = known
-            if raw is not None and ds > 1.0:
+            if raw is not None and ds < 0.0:  # stretched to a total duration of -ds s
+                if -ds - tail > t_opt + _MERGE_TOL:
+                    traj, why = calculate(p, v, a, vs, js, -ds - tail)
+                    if traj is None:
+                        raw = t_opt = None
+                    else:
+                        raw, t_opt = ruckig_raw(traj), traj.duration
+                else:
+                    raw = None
+                    why = 'the time-optimal duration is already longer than the preferred one'
+            elif raw is not None and ds > 1.0:
                 traj, why = calculate(p, v, a, vs, js, ds * t_opt)
                 if traj is None:
                     raw = t_opt = None
@@ -745,7 +787,7 @@ class JltPlanner:
                                  duration, cost, f_lo, f_hi, rate, clearance, True)
         return report, segments
 
-    def _choose(self, start, candidates, touchdown, planes, yaw):
+    def _choose(self, start, candidates, touchdown, planes, yaw, preferred=None):
         if not isinstance(start, KinematicState):
             raise PlanningInputError(f'start must be a KinematicState, got {type(start)!r}')
         cfg = self.config
@@ -773,15 +815,21 @@ class JltPlanner:
                 t_min = generated[i][3] + generated[i][4]
                 break
         # 2. The jerk cost ranks the candidates of comparable duration: the cheapest feasible
-        # one no longer than t_min (1 + duration_window) wins.
+        # one no longer than t_ref (1 + duration_window) wins, t_ref the shortest feasible
+        # duration or, for a replan, the preferred one if that is longer.
         best = None
         if t_min is not None:
-            limit = t_min * (1.0 + cfg.duration_window) + _MERGE_TOL
-            window = [i for i in valid if generated[i][3] + generated[i][4] <= limit]
-            for i in sorted(window, key=lambda i: (generated[i][5], i)):
-                report, segments = check(i)
-                if report.feasible:
-                    best = (report, segments, generated[i][6])
+            t_ref = t_min if preferred is None else max(t_min, preferred)
+            lower = t_ref - _MERGE_TOL if preferred is not None else 0.0
+            limit = t_ref * (1.0 + cfg.duration_window) + _MERGE_TOL
+            for low in ((lower, 0.0) if lower > 0.0 else (0.0,)):
+                window = [i for i in valid if low <= generated[i][3] + generated[i][4] <= limit]
+                for i in sorted(window, key=lambda i: (generated[i][5], i)):
+                    report, segments = check(i)
+                    if report.feasible:
+                        best = (report, segments, generated[i][6])
+                        break
+                if best is not None:
                     break
         if cfg.check_all_candidates:
             for i in valid:
@@ -811,4 +859,5 @@ class JltPlanner:
                     f'shortest feasible T={t_min:.2f} s)',
                     segments, report.duration, report.jerk_cost, True, True,
                     report.min_thrust, report.max_thrust, report.max_body_rate,
-                    p.copy(), v.copy(), a.copy(), touchdown, pitch, yaw, len(reports), reports)
+                    p.copy(), v.copy(), a.copy(), touchdown, pitch, yaw, len(reports), reports,
+                    report.label)

@@ -4,10 +4,13 @@ Wiring only: parameters -> one frozen PlannerConfig -> the core JltPlanner -> pu
 subscriptions. Planning, checks and costs live in landair_control.planner.
 
 Lockstep part: once it holds PlantState k and Mode k (same step), the node
-- replans when the mode is TRAJECTORY_PLANNING with a goal id it has not planned for yet: a
-  landing from the measured position and velocity to the Mode's target (the touchdown point on
-  the terrain) on the Mode's slope, the flat ground under the robot as the floor; it publishes the
-  new landair_msgs/Trajectory (latched, revision + 1, feasible or not, with the reason) first,
+- asks landair_control.replan.LandingReplanner (the decision the pure loop shares) whether to
+  plan: on TRAJECTORY_PLANNING with a goal id it has not planned for yet, and every
+  ``replan_period_steps`` steps of TRAJECTORY_PLANNING / LANDING after that (receding horizon,
+  from the measured state); a landing from the measured position and velocity to the Mode's
+  target (the touchdown point on the terrain) on the Mode's slope, the flat ground under the
+  robot as the floor; it publishes the new landair_msgs/Trajectory (latched, revision + 1, a
+  first plan feasible or not, with the reason; an infeasible replan is dropped) first,
 - then answers landair_msgs/PlannerStatus step k naming the revision in force (0 outside
   TRAJECTORY_PLANNING / LANDING or when the plan is infeasible).
 A PlantState k seen again (the plant re-sends while it waits) gets the cached status again.
@@ -25,8 +28,9 @@ from rclpy.parameter import Parameter
 
 from landair_control import conversions
 from landair_control.controller import contact_height, contact_points
-from landair_control.planner import (JltPlanner, KinematicState, PlannerConfig,
-                                     PlannerConfigError, PlanningInputError)
+from landair_control.planner import (JltPlanner, PlannerConfig, PlannerConfigError,
+                                     PlanningInputError)
+from landair_control.replan import LandingReplanner, ReplanConfig, ReplanConfigError
 from landair_fsm.modes import Mode
 from landair_sim.node_main import run_node
 from landair_sim import qos, topics
@@ -54,6 +58,10 @@ PARAMS = (
     Param('wheel_clearance', 0.03, 'least wheel clearance before the settle segment, m', 0.0,
           1.0),
     Param('check_all_candidates', False, 'check every candidate, not only up to the winner'),
+    Param('replan_period_steps', 0, 'control steps between receding-horizon replans (0 = plan '
+          'once per goal)', 0, 100000),
+    Param('replan_min_remaining', 0.8, 'no replan once less than this is left of the plan, s',
+          0.0, 60.0),
     Param('duration_window', 0.15, 'jerk cost ranks feasible candidates within this fraction of '
           'the shortest feasible duration', 0.0, 10.0),
 )
@@ -74,6 +82,7 @@ PLANNING_MODES = (Mode.TRAJECTORY_PLANNING, Mode.LANDING)
 class PlannerNodeConfig:
     plant_config: str
     planner: PlannerConfig
+    replan: ReplanConfig = ReplanConfig()
 
 
 def planner_config_from(values, lists, params):
@@ -127,14 +136,14 @@ class PlannerNode(StackNode):
             raise ConfigError(f"plant_config '{values['plant_config']}': {exc}") from exc
         try:
             planner_cfg = planner_config_from(values, lists, params)
-        except PlannerConfigError as exc:
+            replan_cfg = ReplanConfig(values['replan_period_steps'],
+                                      values['replan_min_remaining'])
+        except (PlannerConfigError, ReplanConfigError) as exc:
             raise ConfigError(str(exc)) from exc
-        self.cfg = PlannerNodeConfig(values['plant_config'], planner_cfg)
+        self.cfg = PlannerNodeConfig(values['plant_config'], planner_cfg, replan_cfg)
         self.planner = JltPlanner(self.cfg.planner)
+        self.replanner = LandingReplanner(self.planner, self.cfg.replan)
         self.join = StepJoin(('state', 'mode'))
-        self.revision = 0
-        self.planned_goal = None     # goal id of the trajectory in force
-        self.in_force = 0            # revision in force (0 = none)
         self.last_step = -1
         self.cache = None            # PlannerStatus of the last answered step
         self.pub_traj = self.create_publisher(Trajectory, topics.TRAJECTORY, qos.LATCHED)
@@ -184,44 +193,34 @@ class PlannerNode(StackNode):
         except (ValueError, PlanningInputError) as exc:
             self.get_logger().error(f'step {step}: refused input ({exc}); no trajectory in '
                                     'force', throttle_duration_sec=1.0)
-            self.in_force = 0
+            self.replanner.drop()
             self.answer(step, stamp, False, f'refused input: {exc}')
             return
+        decision = self.replanner.step(step, mode, setpoint, state)
         if mode not in PLANNING_MODES:
-            self.in_force = 0
-            self.planned_goal = None
-            self.answer(step, stamp, False, f'not planning in {mode.name}')
+            self.answer(step, stamp, False, decision.reason)
             return
-        if mode == Mode.TRAJECTORY_PLANNING and setpoint.goal_id != self.planned_goal:
-            self.replan(step, stamp, state, setpoint)
-        self.answer(step, stamp, self.in_force > 0,
-                    'trajectory in force' if self.in_force else 'no feasible trajectory')
-
-    def replan(self, step, stamp, state, setpoint):
-        start = KinematicState(state.position, state.velocity_world)
-        try:
-            plan = self.planner.plan_landing(
-                start, setpoint.position, setpoint.slope_angle, setpoint.slope_heading,
-                setpoint.yaw, floor_height=min(state.terrain_height, setpoint.position[2]))
-        except PlanningInputError as exc:
-            self.get_logger().error(f'goal {setpoint.goal_id}: cannot plan: {exc}')
-            self.planned_goal = setpoint.goal_id
-            self.in_force = 0
-            return
-        self.revision += 1
-        self.planned_goal = setpoint.goal_id
-        self.in_force = self.revision if plan.feasible else 0
-        self.pub_traj.publish(conversions.trajectory_msg(
-            plan, self.revision, setpoint.goal_id, step, stamp, state.t))
-        text = f'goal {setpoint.goal_id}: revision {self.revision}: {plan.reason}'
+        if decision.plan is not None:
+            self.pub_traj.publish(conversions.trajectory_msg(
+                decision.plan, decision.revision, setpoint.goal_id, step, stamp, state.t))
         # rclpy fixes the severity of a call site at its first call: one site per severity.
-        if plan.feasible:
-            self.get_logger().info(text)
-        else:
-            self.get_logger().error(text)
+        # A feasible replan (10 per second) or a dropped one is not logged.
+        if decision.plan is not None and decision.plan.feasible:
+            if not decision.replan:
+                self.get_logger().info(decision.reason)
+        elif decision.plan is not None or 'cannot plan' in decision.reason:
+            self.get_logger().error(decision.reason)
+        self.answer(step, stamp, decision.in_force > 0,
+                    'trajectory in force' if decision.in_force else 'no feasible trajectory')
+
+    @property
+    def in_force(self):
+        """Revision in force (0 = none)."""
+        return self.replanner.in_force
 
     def answer(self, step, stamp, planning, reason):
-        msg = conversions.planner_status_msg(step, stamp, self.in_force, planning, reason)
+        msg = conversions.planner_status_msg(step, stamp, self.replanner.in_force, planning,
+                                             reason)
         self.pub_status.publish(msg)
         self.cache = msg
         self.last_step = step

@@ -200,11 +200,17 @@ def test_landing_target_touches_down_on_slope_with_matching_attitude(slope_deg, 
     # Every reported figure respects the configured bounds.
     assert cfg.min_thrust <= plan.min_thrust <= plan.max_thrust <= cfg.max_thrust
     assert plan.max_body_rate <= cfg.max_body_rate
-    # The winner is the cheapest of the feasible candidates that were checked.
+    # Selection: the shortest feasible duration T_min is the preferred one; the winner is the
+    # cheapest feasible candidate no longer than T_min (1 + duration_window).
     checked = [r for r in plan.reports if r.checked and r.feasible]
-    assert plan.jerk_cost == pytest.approx(min(r.jerk_cost for r in checked))
+    t_min = min(r.duration for r in checked)
+    limit = t_min * (1.0 + cfg.duration_window) + 1e-6
+    assert t_min <= plan.duration <= limit
+    assert plan.jerk_cost == pytest.approx(min(r.jerk_cost for r in checked
+                                               if r.duration <= limit))
     unchecked = [r for r in plan.reports if not r.checked]
-    assert all(r.jerk_cost >= plan.jerk_cost for r in unchecked)
+    assert all(r.duration >= t_min - 1e-6 for r in unchecked)
+    assert all(r.jerk_cost >= plan.jerk_cost for r in unchecked if r.duration <= limit)
     assert plan.candidates == len(plan.reports)
 
 
@@ -217,8 +223,41 @@ def test_check_all_candidates_gives_the_same_winner():
     assert a.feasible and b.feasible
     assert a.jerk_cost == b.jerk_cost and a.reason == b.reason
     assert all(r.checked for r in b.reports)
-    feasible = [r.jerk_cost for r in b.reports if r.feasible]
-    assert b.jerk_cost == min(feasible)
+    feasible = [r for r in b.reports if r.feasible]
+    t_min = min(r.duration for r in feasible)
+    window = [r.jerk_cost for r in feasible
+              if r.duration <= t_min * (1.0 + b_cfg_window()) + 1e-6]
+    assert b.jerk_cost == min(window)
+
+
+def b_cfg_window():
+    return PlannerConfig().duration_window
+
+
+def test_jerk_cost_alone_picks_the_slowest_candidate_the_window_a_fast_one():
+    # J = (1/T) integral |j|^2 falls steeply with the duration (jerk-limited durations scale as
+    # j_max^(-1/3), J as j_max^2: J ~ T^-6), so ranking by J alone (an unbounded window) picks
+    # the slowest feasible candidate; window 0 picks the shortest feasible one, the default
+    # window one within 15 % of it. The 30 deg case of SPEC 5.1 (hover 3 m short of the point).
+    from landair_control.closed_loop import planner_config_for
+    from landair_sim.params import load_plant_params
+    params = load_plant_params()
+    angle = math.radians(30.0)
+    start = KinematicState((2.0, 0.0, 3.0))
+    point = (5.0, 0.0, 2.0 * math.tan(angle))
+    plans = {}
+    for window in (0.0, 0.15, 10.0):
+        cfg = planner_config_for(params, duration_window=window, check_all_candidates=True)
+        plans[window] = JltPlanner(cfg).plan_landing(start, point, angle, 0.0, 0.0,
+                                                     floor_height=0.0)
+        assert plans[window].feasible, plans[window].reason
+    feasible = [r for r in plans[10.0].reports if r.feasible]
+    durations = [r.duration for r in feasible]
+    assert plans[0.0].duration == pytest.approx(min(durations))
+    assert plans[10.0].jerk_cost == pytest.approx(min(r.jerk_cost for r in feasible))
+    assert plans[10.0].duration > 2.0 * plans[0.0].duration   # J alone: the slow one
+    assert plans[0.15].duration <= 1.15 * plans[0.0].duration + 1e-6
+    assert plans[0.15].jerk_cost <= plans[0.0].jerk_cost
 
 
 def test_plan_to_point_rests_at_target():
