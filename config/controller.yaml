@@ -15,6 +15,15 @@ controller:
     landing_slow_height: 1.0
     landing_align_radius: 1.0
     fusion_contact_ramp_time: 0.05
+    # Contact collective, fraction of m g: with thrust along the slope normal the tires must
+    # hold m g sin(a) by friction, so T <= m g (cos(a) - sin(a) / mu) = 0.31 m g on 30 deg
+    # (mu 0.9); 0.2 leaves room for the LQR's differential thrust.
+    fusion_contact_collective: 0.2
+    # PX4's land-detector rule for the handover: all four wheels down, roll/pitch rate below
+    # LNDMC_ROT_MAX (20 deg/s) for the settle time, then the collective ramps to zero.
+    fusion_touchdown_rate: 0.35
+    fusion_settle_time: 0.1
+    fusion_release_time: 0.3
     pid_contact_ramp_time: 0.5
     pid_contact_collective: 0.4
     pid_lowering_rate: 0.3

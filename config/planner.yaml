@@ -26,6 +26,13 @@ planner:
     # window below that keeps the winner within the fastest jerk family while the approach
     # speed, touchdown mode and velocity-scale variants (3-15 % apart) are ranked by J.
     duration_window: 0.15  # fraction of the shortest feasible duration, [0, 10]
+    # Receding-horizon replanning (landair_control.replan): every replan_period_steps control
+    # steps, if the measured state is off the reference, a new plan of the same candidate
+    # family with the time left as the preferred duration. 0 = plan once per goal (default):
+    # on 30 deg every replan from a disturbed state needs a new run-up for the level touchdown
+    # and the approach never converged (seeds 100-102, src/landair_control/README.md).
+    replan_period_steps: 0  # control steps between replan checks, [0, 100000]
+    replan_min_remaining: 0.8  # no replan once less than this is left of the plan, s
     approach_speeds: [0.2, 0.3]  # candidate touchdown speeds along the normal, m/s
     settle_times: [0.4]  # candidate durations of the final zero-jerk segment, s
     velocity_scales: [1.0, 0.6]  # candidate scalings of the velocity limits

@@ -52,8 +52,9 @@ the touchdown state,
     p_pre = p_T - v_T tau + a_f tau^2 / 2,   v_pre = v_T - a_f tau,   a_pre = a_f,
 
 and the segment p(t) = p_pre + v_pre t + a_f t^2 / 2 follows, analytic and exact. On it the jerk
-and the body rate are zero and the attitude matches the slope; since a_f . n = 0 the approach
-along the normal runs at exactly the touchdown speed.
+and the body rate are zero and the attitude matches the slope; for 'glide' (a_f . n = 0) the
+approach along the normal runs at exactly the touchdown speed, for 'level' (a_f . e_z = 0) the
+descent rate is constant while the normal speed grows to the touchdown speed.
 """
 from dataclasses import dataclass, field
 import math

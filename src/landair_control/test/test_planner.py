@@ -188,13 +188,20 @@ def test_landing_target_touches_down_on_slope_with_matching_attitude(slope_deg, 
     c = flatness.thrust_vector(a, G)
     assert np.linalg.norm(np.cross(c / np.linalg.norm(c), n)) < 1e-6
     # It is settled before touchdown: the last segment (>= settle time) has zero jerk, so the
-    # body rate is zero there, and the normal approach speed is constant on it.
+    # body rate is zero there and the velocity runs along the constant-acceleration arc into
+    # the touchdown state, v(t) = v_T - a_f (T - t): for 'glide' (a_f . n = 0) the normal
+    # approach speed is constant on it, for 'level' (a_f . e_z = 0) the vertical speed.
     assert np.all(plan.segments.jerk[-1] == 0.0)
     assert plan.segments.duration[-1] >= min(cfg.settle_times) - 1e-9
     t_settle = plan.segments.t_start[-1]
     _, v_s, a_s, j_s = sample(plan.segments, t_settle + 1e-3)
     assert flatness.body_rate_norm(a_s, j_s, G) == 0.0
-    assert -float(v_s @ n) == pytest.approx(speed, abs=1e-9)
+    np.testing.assert_allclose(v_s, v - a * (plan.segments.end_time - t_settle - 1e-3),
+                               atol=1e-9)
+    if plan.label.startswith('glide'):
+        assert -float(v_s @ n) == pytest.approx(speed, abs=1e-9)
+    else:
+        assert float(v_s[2]) == pytest.approx(float(v[2]), abs=1e-9)
     # Facing up the slope, the body pitch is minus the slope angle (nose up).
     assert plan.touchdown_pitch == pytest.approx(-angle, abs=1e-6)
     # Every reported figure respects the configured bounds.

@@ -104,6 +104,27 @@ def test_grazing_contact_or_fast_descent_is_not_landed():
                for _, r in one_wheel[1:])
 
 
+def test_rotating_body_is_not_landed_and_the_stroke_rule_is_on_the_mean():
+    # PX4's LNDMC_ROT_MAX rule: four wheels down, weight on them, no vertical speed, but the
+    # body still rotating (onto or over its downhill axle) is not landed.
+    limit = CFG.land_max_rotation_rate
+    spinning = LandDetector(CFG)
+    for k in range(2000):
+        rate = (0.0, 1.2 * limit, 0.0) if k < 1000 else (0.6 * limit, 0.6 * limit, 3.0)
+        report = spinning.update(k * DT, [True] * 4, [0.01] * 4, 0.0, 0.35, rate)
+        if k == 999:
+            assert report.stage == LandStage.GROUND_CONTACT
+    # hypot(0.6, 0.6) limit = 0.85 limit, yaw rate ignored: landed one maybe + confirm later.
+    assert report.stage == LandStage.LANDED
+    # On a slope the load transfer tops out an uphill strut while its tire carries load: the
+    # weight-on-wheels rule is on the mean stroke.
+    s = CFG.land_min_stroke
+    slope = run(lambda t: ([True] * 4, [0.0, 0.0, 2.0 * s, 2.0 * s], 0.0, 0.35), 2.0)
+    assert slope[-1][1].landed
+    light = run(lambda t: ([True] * 4, [0.0, 0.0, 1.9 * s, 2.0 * s], 0.0, 0.35), 2.0)
+    assert not light[-1][1].landed
+
+
 def test_first_sample_initialises_without_dwell():
     parked = LandDetector(CFG).update(0.0, [True] * 4, [0.01] * 4, 0.0, 0.35)
     assert parked.stage == LandStage.LANDED

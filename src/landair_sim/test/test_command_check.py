@@ -105,3 +105,27 @@ def test_held_inputs_scenario_force_acts_in_its_window_with_the_seeded_direction
     forever = HeldInputs(params, np.zeros(4), seed=7, disturbance_force=60.0)
     assert np.array_equal(forever.scenario_force(1e6), expected)
     assert not HeldInputs(params, np.zeros(4), seed=7).scenario_force(3.0).any()
+
+
+def test_disturbance_until_touchdown_ends_at_the_first_four_wheel_contact_after_the_start():
+    import numpy as np
+
+    from landair_sim.held_inputs import HeldInputs
+    from landair_sim.params import PlantParams
+    from landair_sim.plant import random_disturbance
+    params = PlantParams()
+    held = HeldInputs(params, np.zeros(4), seed=3, disturbance_force=80.0,
+                      disturbance_start=2.0, until_touchdown=True)
+    expected = random_disturbance(np.random.default_rng(3), 80.0)
+    down, up, one = [True] * 4, [False] * 4, [True, False, True, False]
+    # Parked before the onset (all four down): nothing, and the window is not closed by it.
+    assert not held.scenario_force(1.0, down).any()
+    for t, contact, on in ((2.0, up, True), (3.0, one, True), (3.5, down, False),
+                           (3.6, up, False), (9.0, up, False)):
+        assert np.array_equal(held.scenario_force(t, contact),
+                              expected if on else np.zeros(3)), t
+    assert held.disturbance_end == 3.5
+    # Without until_touchdown the contact is ignored.
+    plain = HeldInputs(params, np.zeros(4), seed=3, disturbance_force=80.0,
+                       disturbance_start=2.0)
+    assert np.array_equal(plain.scenario_force(3.5, down), expected)
