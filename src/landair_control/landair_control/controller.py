@@ -205,8 +205,8 @@ class ControllerConfig:
                                 'landing_speed', 'landing_final_speed', 'landing_slow_height',
                                 'landing_align_radius', 'fusion_contact_ramp_time',
                                 'fusion_touchdown_rate', 'fusion_settle_time',
-                                'fusion_release_time', 'pid_contact_ramp_time', 'pid_lowering_rate',
-                                'pid_touchdown_rate', 'overrun_time',
+                                'fusion_release_time', 'pid_contact_ramp_time',
+                                'pid_lowering_rate', 'pid_touchdown_rate', 'overrun_time',
                                 'overrun_fade'))
         for name in ('pid_contact_collective', 'fusion_contact_collective'):
             v = getattr(self, name)

@@ -9,19 +9,25 @@ per lockstep step k, with Mode k and PlantState k:
 - TRAJECTORY_PLANNING with a goal id not planned for yet: a landing plan from the measured
   position and velocity (start acceleration zero: the robot hovers) to the Mode's touchdown point
   on the Mode's slope, the flat ground under the robot as the floor;
-- receding horizon (``period_steps`` > 0): in TRAJECTORY_PLANNING or LANDING, every
-  ``period_steps`` control steps after the last plan, while more than ``min_remaining`` s of the
-  plan in force are left, a new plan from the measured position and velocity and the *planned*
-  acceleration at that instant (the attitude reference stays continuous; a measured acceleration
-  is not part of the state), with the time left of the plan in force as the preferred duration
-  (JltPlanner.plan_landing) and only the first plan's candidate family (touchdown mode, approach
-  speed, settle time, limit scalings): the terminal state and the touchdown time stay where the
-  first plan put them unless the robot fell too far behind. (Replanning with the time-optimal rule alone made every replan a
-  new, shorter manoeuvre with its own back-off: the robot never converged.) A disturbance or a tracking lag then shifts the start of the next
-  plan instead of leaving the robot to chase the old reference, so the touchdown state (point,
-  normal speed, slope attitude) is planned from where the robot is. The last ``min_remaining``
-  s (the settle segment and the LQR handover) are flown as planned. The replan instants are step
-  counts, never wall time: deterministic in lockstep.
+- receding horizon (``period_steps`` > 0, off by default): in TRAJECTORY_PLANNING or LANDING,
+  a check every ``period_steps`` control steps while more than ``min_remaining`` s of the plan
+  in force are left; when the measured state is farther than ``position_error`` /
+  ``velocity_error`` from the plan's reference, a new plan from the measured position and
+  velocity and the *planned* acceleration at that instant (the attitude reference stays
+  continuous; a measured acceleration is not part of the state), with the time left of the
+  plan in force as the preferred duration (JltPlanner.plan_landing) and only the first plan's
+  candidate family (touchdown mode, approach speed, settle time, limit scalings), so the
+  terminal state and the touchdown time stay where the first plan put them. The last
+  ``min_remaining`` s (the settle segment and the LQR handover) are flown as planned. The
+  replan instants are step counts, never wall time: deterministic in lockstep.
+
+  Measured (issue 18, seeds 100-102, 40-80 N): replanning every 0.1 s from the measured state
+  with the time-optimal rule made every replan a new, shorter manoeuvre with its own back-off
+  and zeroed the tracking feedback (the error starts at zero on each new plan); with the
+  family, the preferred duration and the error bound it still lost the 30 deg approach (a level
+  touchdown on 30 deg needs a ~2.4 m/s run-up, and a robot pushed off near the slope gets a new
+  back-off from every replan): 3 of 9 disturbed 30 deg runs landed, 7 of 9 on 10 deg (without
+  replanning 15 of 15 on 10 deg, seeds 100-104). Hence the default of 0.
 
 A first plan is in force when feasible (revision + 1, published even when infeasible, with its
 reason). A replan replaces the plan in force only when it is feasible; an infeasible replan is
