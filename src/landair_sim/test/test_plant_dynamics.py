@@ -133,7 +133,11 @@ def test_reset_on_ground_starts_at_static_equilibrium():
 
 def energy_plant(rate):
     over = dict(NO_AERO)
-    over.update({'suspension': {'damping': 0.0, 'stop_damping': 0.0},
+    # The integrator's energy bounds below were measured with a 1500 N/m strut; the re-derived
+    # 4300 N/m one (issue 18) raises the undamped O((omega dt)^2) error ~2.9x at 1 kHz, so these
+    # integrator tests keep the spring rate they were measured at (stiffness is not what they
+    # test; the 4 kHz comparisons check the order).
+    over.update({'suspension': {'damping': 0.0, 'stop_damping': 0.0, 'stiffness': 1500.0},
                  'tires': {'vertical_damping': 0.0, 'low_speed_damping_x': 0.0,
                            'low_speed_damping_y': 0.0},
                  'chassis': {'rolling_resistance': 0.0}})

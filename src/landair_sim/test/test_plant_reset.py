@@ -103,13 +103,18 @@ def test_reset_where_friction_cannot_hold_starts_sliding():
 
 def test_reset_with_the_com_far_off_centre_pitches_to_its_equilibrium():
     # axles at +0.22 / -0.34 m: the front springs carry more and compress more, the body rests
-    # ~1.5 deg nose down; reset finds that rest (the level placement would leave the front
-    # wheels in the air)
+    # nose down; reset finds that rest (the level placement would leave the front wheels in the
+    # air). Lever rule: per corner the sprung load differs by m_s g (0.34 - 0.22) / 0.56 / 2
+    # between the axles, deflecting strut and tire in series: pitch ~ dN (1/k_s + 1/k_t) / L.
     params = load_plant_params(overrides={'chassis.wheel_x_front': 0.22,
                                           'chassis.wheel_x_rear': -0.34})
     plant = Plant(params, Terrain())
     first = plant.reset()
-    assert first.wheel_contact.all() and 0.02 < first.pitch < 0.035
+    sprung = (params.mass - 4.0 * params.suspension.unsprung_mass) * params.gravity
+    d_n = sprung * (0.34 - 0.22) / 0.56 / 2.0
+    compliance = 1.0 / params.suspension.stiffness + 1.0 / params.tires.vertical_stiffness
+    expect = d_n * compliance / 0.56
+    assert first.wheel_contact.all() and first.pitch == pytest.approx(expect, rel=0.15)
     outs = [plant.step(ActuatorInput.idle(), ServoInput.hold([0.0] * 4), Disturbance.none())
             for _ in range(250)]
     assert np.abs(outs[-1].position - first.position).max() < 1e-9
