@@ -55,7 +55,8 @@ GOAL_TYPES = {'DRIVE_TO': 0, 'TAKEOFF': 1, 'FLY_TO': 2, 'HOVER': 3, 'LAND': 4}
 PLANT_KEYS = {'physics_rate_hz', 'control_rate_hz', 'seed', 'slope_deg', 'slope_heading',
               'slope_start', 'roughness_class', 'friction_flat', 'friction_slope', 'initial_x',
               'initial_y', 'initial_yaw', 'initial_arms', 'disturbance_force',
-              'disturbance_start', 'disturbance_duration', 'stepping', 'plant_config'}
+              'disturbance_start', 'disturbance_duration', 'disturbance_until_touchdown',
+              'stepping', 'plant_config'}
 # The fsm node's own parameters the loop needs (mirror of landair_fsm.fsm_node.NODE_PARAMS,
 # used only when that module cannot be imported; fsm_node_defaults() prefers the node's table,
 # and tests/test_pure_loop.py checks the two agree).
@@ -144,11 +145,12 @@ class PureStack:
         self.plant.reset(position=(plant_p.get('initial_x', 0.0), plant_p.get('initial_y', 0.0),
                                    None), yaw=plant_p.get('initial_yaw', 0.0),
                          arms=plant_p.get('initial_arms', 'folded'), on_ground=True)
-        out = self.plant.output()
+        out = self.output = self.plant.output()   # the plant's state now (PlantOutput)
         self.inputs = HeldInputs(self.params, out.arm_fold_angle, plant_p.get('seed', 0),
                                  plant_p.get('disturbance_force', 0.0),
                                  plant_p.get('disturbance_start', 0.0),
-                                 plant_p.get('disturbance_duration', 0.0))
+                                 plant_p.get('disturbance_duration', 0.0),
+                                 plant_p.get('disturbance_until_touchdown', False))
         fsm_p = run.node_params('fsm')
         core = {k: v for k, v in fsm_p.items() if k in fsm_config.SPECS}
         self.fsm_node = dict(fsm_node_defaults(), **{k: v for k, v in fsm_p.items()
@@ -163,7 +165,7 @@ class PureStack:
         ctrl_p.setdefault('mode', run.controller)
         ctrl_p.setdefault('control_rate_hz', plant_p.get('control_rate_hz', 250.0))
         try:
-            self.planner = PlannerStep(planner_config_of(planner_p, self.params))
+            self.planner = PlannerStep(*planner_config_of(planner_p, self.params))
             controller, dt = controller_of(ctrl_p, self.params)
         except ConfigError as exc:
             raise PureLoopError(str(exc)) from None
@@ -204,9 +206,10 @@ class PureStack:
                 accept(msg)
             except CommandRejected:
                 self.rejected += 1
-        force = self.inputs.scenario_force(self.plant.time)
-        return self.plant.step(self.inputs.actuator, self.inputs.servo,
-                               Disturbance(force=force, torque=np.zeros(3)))
+        force = self.inputs.scenario_force(self.plant.time, self.output.wheel_contact)
+        self.output = self.plant.step(self.inputs.actuator, self.inputs.servo,
+                                      Disturbance(force=force, torque=np.zeros(3)))
+        return self.output
 
 
 def run_pure(run, say=print, keep_records=True):

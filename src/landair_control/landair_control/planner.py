@@ -22,8 +22,16 @@ limit scalings, duration stretches); each one is checked along its whole length 
 - duration <= max_duration.
 - jerk cost J = (1/T) sum_i d_i |j_i|^2, exact for piecewise-constant jerk.
 
-The cheapest feasible candidate wins. An infeasible goal gives a Plan with feasible=False and a
-reason naming the failed checks; bad *arguments* (non-finite state, bad config) raise.
+Selection (time first, smoothness among comparable durations, as the paper frames it: T is the
+preferred duration, J ranks trajectories of comparable duration): the shortest feasible
+duration T_min is found by checking the candidates in order of duration; then the feasible
+candidate with the smallest J among those no longer than T_min (1 + duration_window) wins.
+J alone is no selection rule: for one manoeuvre it falls roughly as T^-6 (jerk-limited
+durations scale as j_max^(-1/3), J as j_max^2), so it always prefers the slowest candidate
+(on 30 deg a 7.9 s plan with a 6 m back-off over a feasible 3.0 s one). Every check stays
+exact; only the order in which candidates are checked and the rule that picks the winner
+changed. An infeasible goal gives a Plan with feasible=False and a reason naming the failed
+checks; bad *arguments* (non-finite state, bad config) raise.
 
 Slope landing target: the CoM at ``touchdown_height`` above the touchdown point along the slope
 normal n, velocity ``-approach_speed * n`` (into the slope), and an acceleration
@@ -44,8 +52,9 @@ the touchdown state,
     p_pre = p_T - v_T tau + a_f tau^2 / 2,   v_pre = v_T - a_f tau,   a_pre = a_f,
 
 and the segment p(t) = p_pre + v_pre t + a_f t^2 / 2 follows, analytic and exact. On it the jerk
-and the body rate are zero and the attitude matches the slope; since a_f . n = 0 the approach
-along the normal runs at exactly the touchdown speed.
+and the body rate are zero and the attitude matches the slope; for 'glide' (a_f . n = 0) the
+approach along the normal runs at exactly the touchdown speed, for 'level' (a_f . e_z = 0) the
+descent rate is constant while the normal speed grows to the touchdown speed.
 """
 from dataclasses import dataclass, field
 import math
@@ -58,7 +67,7 @@ from landair_control.segments import JerkSegments
 from landair_model import geometry
 
 _MERGE_TOL = 1e-9  # s, breakpoints closer than this are the same instant
-_NOT_CHECKED = 'not checked: a cheaper candidate is feasible'
+_NOT_CHECKED = 'not checked: the winner was found without it'
 
 
 class PlannerConfigError(ValueError):
@@ -103,13 +112,17 @@ class PlannerConfig:
     acceleration, 'glide': zero normal acceleration; see flatness.touchdown_acceleration);
     velocity_scales / jerk_scales: candidate scalings of the velocity and jerk limits;
     duration_scales: candidate stretches of the time-optimal duration (>= 1);
+    duration_window: 1, the selection window: the shortest feasible duration T_min is the
+    preferred duration, and the jerk cost ranks the feasible candidates no longer than
+    T_min (1 + duration_window) (0 = time-optimal only; a large value = the cheapest feasible
+    candidate overall, the jerk cost alone);
     max_duration: s; clearance_tolerance: m, allowed dip below ride height before touchdown;
     contact_points: (K, 3) m, lowest points of the robot in flight (wheel bottoms with the struts
     extended) relative to the CoM, body axes; wheel_clearance: m, the least distance they must
     keep from the terrain planes until the settle segment; clearance_step: s, sampling step of
     that check;
-    check_all_candidates: run the checks on every candidate, not only up to the cheapest
-    feasible one (same winner; more complete reports; slower).
+    check_all_candidates: run the checks on every candidate, not only up to the winner (same
+    winner; more complete reports; slower).
     """
 
     mass: float = 20.62
@@ -129,6 +142,7 @@ class PlannerConfig:
     velocity_scales: tuple = (1.0, 0.6)
     jerk_scales: tuple = (1.0, 0.5, 0.25)
     duration_scales: tuple = (1.0, 1.5)
+    duration_window: float = 0.15
     max_duration: float = 30.0
     clearance_tolerance: float = 0.02
     contact_points: tuple = ((0.271, 0.2, -0.337), (0.271, -0.2, -0.337),
@@ -159,6 +173,10 @@ class PlannerConfig:
         if not (math.isfinite(self.clearance_step) and 0.0 < self.clearance_step <= 1.0):
             raise PlannerConfigError(f'clearance_step must be in (0, 1] s, got '
                                      f'{self.clearance_step!r}')
+        if not (isinstance(self.duration_window, (int, float)) and math.isfinite(
+                self.duration_window) and 0.0 <= self.duration_window <= 10.0):
+            raise PlannerConfigError(f'duration_window must be in [0, 10], got '
+                                     f'{self.duration_window!r}')
         if not (math.isfinite(self.clearance_tolerance) and self.clearance_tolerance >= 0.0):
             raise PlannerConfigError('clearance_tolerance must be finite and >= 0, got '
                                      f'{self.clearance_tolerance!r}')
@@ -244,7 +262,7 @@ class Plan:
     target_position / target_velocity / target_acceleration: (3,) the target state.
     touchdown_point: (3,) terrain point of a landing (NaN otherwise); touchdown_pitch rad, body
     pitch implied at the end for the goal yaw; candidates: how many were evaluated;
-    reports: one CandidateReport each.
+    reports: one CandidateReport each; label: the winner's candidate label ('' if none).
     """
 
     feasible: bool
@@ -265,6 +283,13 @@ class Plan:
     yaw: float
     candidates: int
     reports: tuple
+    label: str = ''
+
+    @property
+    def family(self):
+        """The winner's label without its duration variant ('/T...'): touchdown mode,
+        approach speed, settle time, velocity and jerk scalings ('' when infeasible)."""
+        return self.label.rsplit('/T', 1)[0] if self.label else ''
 
 
 def ruckig_phases(trajectory):
@@ -510,7 +535,8 @@ def wheel_clearance(segments, planes, points, gravity, yaw, t_end, step):
 
 
 class JltPlanner:
-    """Plans jerk-limited trajectories with ruckig and picks the cheapest feasible candidate."""
+    """Plans jerk-limited trajectories with ruckig; the cheapest feasible candidate within the
+    duration window of the shortest feasible one wins (module docstring)."""
 
     def __init__(self, config):
         if not isinstance(config, PlannerConfig):
@@ -544,12 +570,18 @@ class JltPlanner:
         return self._choose(start, candidates, np.full(3, math.nan), (), self._yaw(yaw))
 
     def plan_landing(self, start, touchdown_point, slope_angle=0.0, slope_heading=0.0,
-                     yaw=0.0, floor_height=None):
+                     yaw=0.0, floor_height=None, preferred_duration=None, family=None):
         """Landing trajectory to the touchdown point (3,) on a slope (angle, heading in rad).
 
         The terrain is taken as SPEC section 2 describes it, a flat area and a slope: the CoM
         must stay ``touchdown_height`` above the landing plane and, if floor_height (m) is
         given, above the horizontal ground at that height (the flat area the slope rises from).
+        preferred_duration (s, a replan: the time left of the plan in force): every candidate
+        family also gets a variant stretched to that total duration, and the selection window
+        starts at max(shortest feasible duration, preferred_duration) instead of the shortest
+        feasible one, so a replan keeps the touchdown time of the plan it replaces when it can.
+        family (a Plan.family): only that candidate family's duration variants are considered
+        (a replan keeps the terminal state and the limits of the plan it replaces).
         """
         point = self._target_vec(touchdown_point, 'touchdown_point')
         if not (math.isfinite(slope_angle) and 0.0 <= slope_angle <= math.radians(45.0)):
@@ -582,10 +614,20 @@ class JltPlanner:
                                     target_a, tau, (target_p, v_t, target_a)))
         # Grouped by limit scalings: ruckig's limits are set once per group.
         suffix = self._suffixes
+        pref = self._preferred(preferred_duration)
         candidates = [(label + suffix[(vs, js, ds)], p_pre, v_pre, a_t, vs, js, ds, tau, final)
                       for vs in cfg.velocity_scales for js in cfg.jerk_scales
                       for label, p_pre, v_pre, a_t, tau, final in targets
                       for ds in cfg.duration_scales]
+        if pref is not None:  # ds < 0: stretched to the total duration -ds (see _generate)
+            candidates += [(label + f'/v{vs:g}/j{js:g}/Tpref', p_pre, v_pre, a_t, vs, js, -pref,
+                            tau, final)
+                           for vs in cfg.velocity_scales for js in cfg.jerk_scales
+                           for label, p_pre, v_pre, a_t, tau, final in targets]
+        if family:
+            candidates = [c for c in candidates if c[0].rsplit('/T', 1)[0] == family]
+            if not candidates:
+                raise PlanningInputError(f'family {family!r} is not a candidate family')
         planes = [(point, n)]
         if floor_height is not None:
             if not math.isfinite(floor_height) or floor_height > point[2] + 1e-9:
@@ -593,9 +635,18 @@ class JltPlanner:
                                          f'touchdown point ({point[2]:.3f} m), got '
                                          f'{floor_height!r}')
             planes.append((np.array([0.0, 0.0, floor_height]), flatness.E_Z))
-        return self._choose(start, candidates, point, planes, self._yaw(yaw))
+        return self._choose(start, candidates, point, planes, self._yaw(yaw), pref)
 
     # -- internals --------------------------------------------------------------------------
+    @staticmethod
+    def _preferred(value):
+        if value is None:
+            return None
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
+            raise PlanningInputError(f'preferred_duration must be finite and > 0 s, got '
+                                     f'{value!r}')
+        return float(value)
+
     @staticmethod
     def _target_vec(value, name):
         arr = np.array(value, dtype=float).reshape(-1)
@@ -684,7 +735,17 @@ class JltPlanner:
                 known = base[key] = (why, None, None) if traj is None else (
                     why, traj.duration, ruckig_raw(traj))
             why, t_opt, raw = known
-            if raw is not None and ds > 1.0:
+            if raw is not None and ds < 0.0:  # stretched to a total duration of -ds s
+                if -ds - tail > t_opt + _MERGE_TOL:
+                    traj, why = calculate(p, v, a, vs, js, -ds - tail)
+                    if traj is None:
+                        raw = t_opt = None
+                    else:
+                        raw, t_opt = ruckig_raw(traj), traj.duration
+                else:
+                    raw = None
+                    why = 'the time-optimal duration is already longer than the preferred one'
+            elif raw is not None and ds > 1.0:
                 traj, why = calculate(p, v, a, vs, js, ds * t_opt)
                 if traj is None:
                     raw = t_opt = None
@@ -728,30 +789,58 @@ class JltPlanner:
                                  duration, cost, f_lo, f_hi, rate, clearance, True)
         return report, segments
 
-    def _choose(self, start, candidates, touchdown, planes, yaw):
+    def _choose(self, start, candidates, touchdown, planes, yaw, preferred=None):
         if not isinstance(start, KinematicState):
             raise PlanningInputError(f'start must be a KinematicState, got {type(start)!r}')
         cfg = self.config
         self._yaw_now = yaw
         generated = self._generate(start, candidates)
-        # Check in order of increasing cost: the first feasible one is the cheapest feasible.
-        keys = [(g[2] is None, g[5] if g[2] is not None else 0.0) for g in generated]
-        order = sorted(range(len(generated)), key=keys.__getitem__)
         reports = [None] * len(generated)
+        checked = {}
+
+        def check(i):
+            """The exact checks of candidate i, run once (report, segments)."""
+            if i not in checked:
+                label, _, phases, duration, tail, cost, _ = generated[i]
+                checked[i] = self._check(start, label, phases, duration, tail, cost, planes)
+                reports[i] = checked[i][0]
+            return checked[i]
+
+        valid = [i for i, g in enumerate(generated) if g[2] is not None]
+        for i, g in enumerate(generated):
+            if g[2] is None:
+                reports[i] = CandidateReport._quick(g[0], False, g[1], checked=True)
+        # 1. The preferred duration: the shortest feasible one (candidates in order of duration).
+        t_min = None
+        for i in sorted(valid, key=lambda i: (generated[i][3] + generated[i][4], i)):
+            if check(i)[0].feasible:
+                t_min = generated[i][3] + generated[i][4]
+                break
+        # 2. The jerk cost ranks the candidates of comparable duration: the cheapest feasible
+        # one no longer than t_ref (1 + duration_window) wins, t_ref the shortest feasible
+        # duration or, for a replan, the preferred one if that is longer.
         best = None
-        for i in order:
-            label, why, phases, duration, tail, cost, target = generated[i]
-            if phases is None:
-                reports[i] = CandidateReport._quick(label, False, why, checked=True)
-                continue
-            if best is not None and not cfg.check_all_candidates:
+        if t_min is not None:
+            t_ref = t_min if preferred is None else max(t_min, preferred)
+            lower = t_ref - _MERGE_TOL if preferred is not None else 0.0
+            limit = t_ref * (1.0 + cfg.duration_window) + _MERGE_TOL
+            for low in ((lower, 0.0) if lower > 0.0 else (0.0,)):
+                window = [i for i in valid if low <= generated[i][3] + generated[i][4] <= limit]
+                for i in sorted(window, key=lambda i: (generated[i][5], i)):
+                    report, segments = check(i)
+                    if report.feasible:
+                        best = (report, segments, generated[i][6])
+                        break
+                if best is not None:
+                    break
+        if cfg.check_all_candidates:
+            for i in valid:
+                check(i)
+        for i in valid:
+            if reports[i] is None:
+                label, _, _, duration, tail, cost, _ = generated[i]
                 reports[i] = CandidateReport._quick(label, False, _NOT_CHECKED, duration + tail,
                                                     cost, checked=False)
-                continue
-            report, segments = self._check(start, label, phases, duration, tail, cost, planes)
-            reports[i] = report
-            if report.feasible and best is None:
-                best = (report, segments, target)
         reports = tuple(reports)
         if best is None:
             # Name the candidate that came closest (fewest failed checks, then cheapest).
@@ -768,10 +857,12 @@ class JltPlanner:
         z_end = flatness.thrust_vector(a, cfg.gravity)
         _, pitch = flatness.roll_pitch_from_z(z_end / np.linalg.norm(z_end), yaw)
         return Plan(True, f'won {report.label} of {len(reports)} candidates '
-                    f'(J={report.jerk_cost:.3g} m^2/s^6, T={report.duration:.2f} s)',
+                    f'(J={report.jerk_cost:.3g} m^2/s^6, T={report.duration:.2f} s, '
+                    f'shortest feasible T={t_min:.2f} s)',
                     segments, report.duration, report.jerk_cost, True, True,
                     report.min_thrust, report.max_thrust, report.max_body_rate,
-                    p.copy(), v.copy(), a.copy(), touchdown, pitch, yaw, len(reports), reports)
+                    p.copy(), v.copy(), a.copy(), touchdown, pitch, yaw, len(reports), reports,
+                    report.label)
 
 
 def planner_config_for(params, **overrides):

@@ -24,6 +24,7 @@ from landair_common.node_main import run_node
 from landair_common.params_ros import ConfigError, declare
 from landair_common.stack_node import StackNode
 from landair_control.planner import PlannerConfig
+from landair_control.replan import ReplanConfig
 from landair_control.planner_step import (LIST_NAMES, LIST_PARAMS, MODE_PARAMS, PARAMS,
                                           PlannerStep, list_values, planner_config_of)
 from landair_model.params import ParameterError, load_plant_params
@@ -37,6 +38,7 @@ __all__ = ('PARAMS', 'LIST_PARAMS', 'MODE_PARAMS', 'PlannerNode', 'main')
 class PlannerNodeConfig:
     plant_config: str
     planner: PlannerConfig
+    replan: ReplanConfig
 
 
 class PlannerNode(StackNode):
@@ -52,9 +54,9 @@ class PlannerNode(StackNode):
             params = load_plant_params(values['plant_config'] or None)
         except (ParameterError, OSError) as exc:
             raise ConfigError(f"plant_config '{values['plant_config']}': {exc}") from exc
-        config = planner_config_of(dict(values, **lists), params)
-        self.cfg = PlannerNodeConfig(values['plant_config'], config)
-        self.core = PlannerStep(config)
+        config, replan = planner_config_of(dict(values, **lists), params)
+        self.cfg = PlannerNodeConfig(values['plant_config'], config, replan)
+        self.core = PlannerStep(config, replan)
         self.join = StepJoin(('state', 'mode'))
         self.start_answering()
         self.pub_traj = self.create_publisher(Trajectory, topics.TRAJECTORY, qos.LATCHED)

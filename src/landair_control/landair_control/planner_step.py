@@ -3,21 +3,23 @@ from it, and ``PlannerStep``, which the planner node, the in-process composition
 loop all call, so a planning change is made once. No rclpy (it builds message objects through
 landair_control.conversions, never touches a middleware).
 
-Per control step k, from PlantState k and Mode k (``PlannerStep.step``):
-- in TRAJECTORY_PLANNING with a goal id not planned yet: a landing from the measured position
-  and velocity to the Mode's target (the touchdown point on the terrain) on the Mode's slope, the
-  flat ground under the robot as the floor; a new landair_msgs/Trajectory (revision + 1,
-  feasible or not, with the reason);
-- then the landair_msgs/PlannerStatus of step k naming the revision in force (0 outside
-  TRAJECTORY_PLANNING / LANDING, when the plan is infeasible or the input was refused).
+Per control step k, from PlantState k and Mode k (``PlannerStep.step``): the plan/replan
+decision of landair_control.replan.LandingReplanner (the first plan of a goal in
+TRAJECTORY_PLANNING, and, with ``replan_period_steps`` > 0, receding-horizon replans), a new
+landair_msgs/Trajectory when it plans (revision + 1; a first plan feasible or not, with the
+reason; an infeasible replan is dropped), then the landair_msgs/PlannerStatus of step k naming
+the revision in force (0 outside TRAJECTORY_PLANNING / LANDING, when the plan is infeasible or
+the input was refused).
 """
 import dataclasses
 import math
 
 from landair_common.params_ros import ConfigError, Param, check_overrides
 from landair_control import conversions
-from landair_control.planner import (JltPlanner, KinematicState, PlannerConfig,
-                                     PlannerConfigError, PlanningInputError)
+from landair_control.planner import (JltPlanner, PlannerConfig, PlannerConfigError,
+                                     PlanningInputError)
+from landair_control.replan import (PLANNING_MODES, LandingReplanner, ReplanConfig,
+                                    ReplanConfigError)
 from landair_model import geometry
 from landair_model.modes import Mode
 
@@ -40,6 +42,12 @@ PARAMS = (
     Param('wheel_clearance', 0.03, 'least wheel clearance before the settle segment, m', 0.0,
           1.0),
     Param('check_all_candidates', False, 'check every candidate, not only up to the winner'),
+    Param('replan_period_steps', 0, 'control steps between receding-horizon replans (0 = plan '
+          'once per goal)', 0, 100000),
+    Param('replan_min_remaining', 0.8, 'no replan once less than this is left of the plan, s',
+          0.0, 60.0),
+    Param('duration_window', 0.15, 'jerk cost ranks feasible candidates within this fraction of '
+          'the shortest feasible duration', 0.0, 10.0),
 )
 LIST_PARAMS = (
     ('approach_speeds', [0.2, 0.3], 'candidate touchdown speeds along the normal, m/s'),
@@ -52,7 +60,6 @@ MODE_PARAMS = (
     ('touchdown_modes', ['level', 'glide'], 'candidate terminal accelerations (level, glide)'),
 )
 LIST_NAMES = tuple(name for name, _, _ in LIST_PARAMS + MODE_PARAMS)
-PLANNING_MODES = (Mode.TRAJECTORY_PLANNING, Mode.LANDING)
 
 
 def list_values(given):
@@ -92,18 +99,21 @@ def planner_config_from(values, lists, params):
         max_duration=values['max_duration'],
         clearance_tolerance=values['clearance_tolerance'],
         wheel_clearance=values['wheel_clearance'],
+        duration_window=values['duration_window'],
         check_all_candidates=values['check_all_candidates'], **lists)
 
 
 def planner_config_of(given, params):
-    """The planner node's PlannerConfig for parameter values ``given`` ({name: value}, every
-    name optional, defaults from the tables), without ROS: what the pure loop and tests use to
-    configure a planner exactly as the node would. ConfigError names an unknown or bad one."""
+    """The planner node's (PlannerConfig, ReplanConfig) for parameter values ``given`` ({name:
+    value}, every name optional, defaults from the tables), without ROS: what the node, the
+    pure loop and tests use to configure a planner alike. ConfigError names an unknown or bad
+    one."""
     scalars = {k: v for k, v in given.items() if k not in LIST_NAMES}
     values = check_overrides(PARAMS, scalars, 'planner')
     try:
-        return planner_config_from(values, list_values(given), params)
-    except PlannerConfigError as exc:
+        return (planner_config_from(values, list_values(given), params),
+                ReplanConfig(values['replan_period_steps'], values['replan_min_remaining']))
+    except (PlannerConfigError, ReplanConfigError) as exc:
         raise ConfigError(str(exc)) from exc
 
 
@@ -118,14 +128,19 @@ class PlannerAnswer:
 
 
 class PlannerStep:
-    """The planner's lockstep state (which goal was planned, the revision in force) and its
-    step. ``step(state_msg, mode_msg)`` -> PlannerAnswer for the step of state_msg."""
+    """The planner's lockstep state (the LandingReplanner: which goal was planned, the revision
+    in force, the plan in force) and its step. ``PlannerStep(config, replan)`` with a
+    PlannerConfig and a ReplanConfig; ``step(state_msg, mode_msg)`` -> PlannerAnswer for the step
+    of state_msg."""
 
-    def __init__(self, config):
+    def __init__(self, config, replan=None):
         self.planner = JltPlanner(config)
-        self.revision = 0
-        self.planned_goal = None     # goal id of the trajectory in force
-        self.in_force = 0            # revision in force (0 = none)
+        self.replanner = LandingReplanner(self.planner, replan)
+
+    @property
+    def in_force(self):
+        """Revision in force (0 = none)."""
+        return self.replanner.in_force
 
     def step(self, state_msg, mode_msg):
         step, stamp = int(state_msg.step), state_msg.header.stamp
@@ -138,39 +153,29 @@ class PlannerStep:
                 raise PlanningInputError('plant state position/velocity/terrain_height not '
                                          'finite')
         except (ValueError, PlanningInputError) as exc:
-            self.in_force = 0
-            return PlannerAnswer(self._status(step, stamp, f'refused input: {exc}'), None,
+            self.replanner.drop()
+            return PlannerAnswer(self._status(step, stamp, False, f'refused input: {exc}'), None,
                                  ('error', f'step {step}: refused input ({exc}); no trajectory '
                                   'in force'))
         if mode not in PLANNING_MODES:
-            self.in_force = 0
-            self.planned_goal = None
-            return PlannerAnswer(self._status(step, stamp, f'not planning in {mode.name}'))
+            decision = self.replanner.step(step, mode, None, None)   # reads neither there
+            return PlannerAnswer(self._status(step, stamp, False, decision.reason))
+        state = conversions.state_from_msg(state_msg)
+        decision = self.replanner.step(step, mode, setpoint, state)
         trajectory = log = None
-        if mode == Mode.TRAJECTORY_PLANNING and setpoint.goal_id != self.planned_goal:
-            trajectory, log = self._replan(step, stamp, conversions.state_from_msg(state_msg),
-                                           setpoint)
-        reason = 'trajectory in force' if self.in_force else 'no feasible trajectory'
-        return PlannerAnswer(self._status(step, stamp, reason), trajectory, log)
+        if decision.plan is not None:
+            trajectory = conversions.trajectory_msg(decision.plan, decision.revision,
+                                                    setpoint.goal_id, step, stamp, state.t)
+            if not decision.plan.feasible:
+                log = ('error', decision.reason)
+            elif not decision.replan:      # a feasible replan (up to 10 per second) is not logged
+                log = ('info', decision.reason)
+        elif 'cannot plan' in decision.reason:
+            log = ('error', decision.reason)
+        in_force = self.replanner.in_force
+        reason = 'trajectory in force' if in_force else 'no feasible trajectory'
+        return PlannerAnswer(self._status(step, stamp, in_force > 0, reason), trajectory, log)
 
-    def _replan(self, step, stamp, state, setpoint):
-        start = KinematicState(state.position, state.velocity_world)
-        try:
-            plan = self.planner.plan_landing(
-                start, setpoint.position, setpoint.slope_angle, setpoint.slope_heading,
-                setpoint.yaw, floor_height=min(state.terrain_height, setpoint.position[2]))
-        except PlanningInputError as exc:
-            self.planned_goal = setpoint.goal_id
-            self.in_force = 0
-            return None, ('error', f'goal {setpoint.goal_id}: cannot plan: {exc}')
-        self.revision += 1
-        self.planned_goal = setpoint.goal_id
-        self.in_force = self.revision if plan.feasible else 0
-        msg = conversions.trajectory_msg(plan, self.revision, setpoint.goal_id, step, stamp,
-                                         state.t)
-        text = f'goal {setpoint.goal_id}: revision {self.revision}: {plan.reason}'
-        return msg, ('info' if plan.feasible else 'error', text)
-
-    def _status(self, step, stamp, reason):
-        return conversions.planner_status_msg(step, stamp, self.in_force, self.in_force > 0,
+    def _status(self, step, stamp, planning, reason):
+        return conversions.planner_status_msg(step, stamp, self.replanner.in_force, planning,
                                               reason)

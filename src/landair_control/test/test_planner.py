@@ -188,23 +188,36 @@ def test_landing_target_touches_down_on_slope_with_matching_attitude(slope_deg, 
     c = flatness.thrust_vector(a, G)
     assert np.linalg.norm(np.cross(c / np.linalg.norm(c), n)) < 1e-6
     # It is settled before touchdown: the last segment (>= settle time) has zero jerk, so the
-    # body rate is zero there, and the normal approach speed is constant on it.
+    # body rate is zero there and the velocity runs along the constant-acceleration arc into
+    # the touchdown state, v(t) = v_T - a_f (T - t): for 'glide' (a_f . n = 0) the normal
+    # approach speed is constant on it, for 'level' (a_f . e_z = 0) the vertical speed.
     assert np.all(plan.segments.jerk[-1] == 0.0)
     assert plan.segments.duration[-1] >= min(cfg.settle_times) - 1e-9
     t_settle = plan.segments.t_start[-1]
     _, v_s, a_s, j_s = sample(plan.segments, t_settle + 1e-3)
     assert flatness.body_rate_norm(a_s, j_s, G) == 0.0
-    assert -float(v_s @ n) == pytest.approx(speed, abs=1e-9)
+    np.testing.assert_allclose(v_s, v - a * (plan.segments.end_time - t_settle - 1e-3),
+                               atol=1e-9)
+    if plan.label.startswith('glide'):
+        assert -float(v_s @ n) == pytest.approx(speed, abs=1e-9)
+    else:
+        assert float(v_s[2]) == pytest.approx(float(v[2]), abs=1e-9)
     # Facing up the slope, the body pitch is minus the slope angle (nose up).
     assert plan.touchdown_pitch == pytest.approx(-angle, abs=1e-6)
     # Every reported figure respects the configured bounds.
     assert cfg.min_thrust <= plan.min_thrust <= plan.max_thrust <= cfg.max_thrust
     assert plan.max_body_rate <= cfg.max_body_rate
-    # The winner is the cheapest of the feasible candidates that were checked.
+    # Selection: the shortest feasible duration T_min is the preferred one; the winner is the
+    # cheapest feasible candidate no longer than T_min (1 + duration_window).
     checked = [r for r in plan.reports if r.checked and r.feasible]
-    assert plan.jerk_cost == pytest.approx(min(r.jerk_cost for r in checked))
+    t_min = min(r.duration for r in checked)
+    limit = t_min * (1.0 + cfg.duration_window) + 1e-6
+    assert t_min <= plan.duration <= limit
+    assert plan.jerk_cost == pytest.approx(min(r.jerk_cost for r in checked
+                                               if r.duration <= limit))
     unchecked = [r for r in plan.reports if not r.checked]
-    assert all(r.jerk_cost >= plan.jerk_cost for r in unchecked)
+    assert all(r.duration >= t_min - 1e-6 for r in unchecked)
+    assert all(r.jerk_cost >= plan.jerk_cost for r in unchecked if r.duration <= limit)
     assert plan.candidates == len(plan.reports)
 
 
@@ -217,8 +230,41 @@ def test_check_all_candidates_gives_the_same_winner():
     assert a.feasible and b.feasible
     assert a.jerk_cost == b.jerk_cost and a.reason == b.reason
     assert all(r.checked for r in b.reports)
-    feasible = [r.jerk_cost for r in b.reports if r.feasible]
-    assert b.jerk_cost == min(feasible)
+    feasible = [r for r in b.reports if r.feasible]
+    t_min = min(r.duration for r in feasible)
+    window = [r.jerk_cost for r in feasible
+              if r.duration <= t_min * (1.0 + b_cfg_window()) + 1e-6]
+    assert b.jerk_cost == min(window)
+
+
+def b_cfg_window():
+    return PlannerConfig().duration_window
+
+
+def test_jerk_cost_alone_picks_the_slowest_candidate_the_window_a_fast_one():
+    # J = (1/T) integral |j|^2 falls steeply with the duration (jerk-limited durations scale as
+    # j_max^(-1/3), J as j_max^2: J ~ T^-6), so ranking by J alone (an unbounded window) picks
+    # the slowest feasible candidate; window 0 picks the shortest feasible one, the default
+    # window one within 15 % of it. The 30 deg case of SPEC 5.1 (hover 3 m short of the point).
+    from landair_control.planner import planner_config_for
+    from landair_model.params import load_plant_params
+    params = load_plant_params()
+    angle = math.radians(30.0)
+    start = KinematicState((2.0, 0.0, 3.0))
+    point = (5.0, 0.0, 2.0 * math.tan(angle))
+    plans = {}
+    for window in (0.0, 0.15, 10.0):
+        cfg = planner_config_for(params, duration_window=window, check_all_candidates=True)
+        plans[window] = JltPlanner(cfg).plan_landing(start, point, angle, 0.0, 0.0,
+                                                     floor_height=0.0)
+        assert plans[window].feasible, plans[window].reason
+    feasible = [r for r in plans[10.0].reports if r.feasible]
+    durations = [r.duration for r in feasible]
+    assert plans[0.0].duration == pytest.approx(min(durations))
+    assert plans[10.0].jerk_cost == pytest.approx(min(r.jerk_cost for r in feasible))
+    assert plans[10.0].duration > 2.0 * plans[0.0].duration   # J alone: the slow one
+    assert plans[0.15].duration <= 1.15 * plans[0.0].duration + 1e-6
+    assert plans[0.15].jerk_cost <= plans[0.0].jerk_cost
 
 
 def test_plan_to_point_rests_at_target():
