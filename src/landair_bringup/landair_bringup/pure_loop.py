@@ -7,7 +7,8 @@ Per control step k, exactly what the nodes do with the messages of step k:
 2. fsm: ``ModeMachine.tick(t_k, TickInput)`` with the servo sample read from the state (the fsm
    node's default ``servo_feedback_source: plant_state``), Mode k and ServoCommand k;
 3. planner: ``landair_control.planner_step.PlannerStep.step`` (the planner node's own step
-   core): on TRAJECTORY_PLANNING with a goal id not planned yet a Trajectory with the next
+   core, with its LandingReplanner): the first plan of a goal in TRAJECTORY_PLANNING and, with
+   ``replan_period_steps`` > 0, receding-horizon replans, each a Trajectory with the next
    revision; PlannerStatus k names the revision in force;
 4. controller: ``landair_control.controller_step.ControllerStep.step`` (the controller node's
    own step core) -> ActuatorCommand;
