@@ -31,6 +31,19 @@ controller:
     overrun_time: 1.0
     overrun_fade: 0.3
     feedforward_lead: 0.08
+    # Disturbance observer (issue 18): the accelerometer's force minus the thrust of the
+    # measured rotor speeds, low-passed with this time constant, taken out of fusion's commanded
+    # acceleration; 0 = off.
+    fusion_observer_time: 0.1
+    # Brake when the wheels are not driven (flight, touchdown, parked), fraction of
+    # brake_torque_max: the most the loaded downhill wheel on 30 deg takes without locking
+    # (a locked tire slides at ~0.65 of its peak friction, barely the pull of a 30 deg slope).
+    hold_brake: 0.75
+    # Over the plan's last 2 x 0.3 s fusion's horizontal feedback fades out (none in the last
+    # 0.3 s), so the attitude reaches the slope's at touchdown, on slopes up to 0.28 rad (16
+    # deg), where locked tires stop a touchdown slide faster than the slope pulls in the air.
+    fusion_attitude_blend: 0.3
+    fusion_blend_max_slope: 0.28
     cascade.pos_xy.kp: 2.0  # cascade.pos_xy PID kp
     cascade.pos_xy.ki: 0.0  # cascade.pos_xy PID ki
     cascade.pos_xy.kd: 0.0  # cascade.pos_xy PID kd

@@ -33,6 +33,8 @@ fsm:
     takeoff_height: 0.5
     # mean suspension compression of the four wheels that shows weight on the wheels, m [0, 0.5]
     land_min_stroke: 0.002
+    # wheels in contact that a touchdown needs (3: a robot that turned on a steep slope may rest with its uphill wheel unloaded at full strut extension) [3, 4]
+    land_min_wheels: 3
     # vertical speed below which touchdown settled, m/s [0.001, 5]
     land_max_vertical_speed: 0.15
     # roll/pitch rate below which touchdown settled (PX4 LNDMC_ROT_MAX 20 deg/s), rad/s [0.001, 20]

@@ -49,6 +49,21 @@ def test_landing_metrics_match_the_closed_form(landing):
     assert m['suspension_settle_s'] == pytest.approx(TRUTH.stroke_settle, abs=DT)
 
 
+def test_a_landing_holds_unless_it_slides_or_lands_far_from_the_plan(landing, tmp_path):
+    m = landing_metrics(landing)
+    assert m['slide_m'] == pytest.approx(0.0, abs=1e-12) and m['held']
+    slid = read_bag(landing_bag(tmp_path / 's.mcap', LandingTruth(slide=0.8)))
+    m = landing_metrics(slid)
+    # 0.8 m straight down the slope, all of it in the landing plane.
+    assert m['slide_m'] == pytest.approx(0.8, rel=1e-9)
+    assert not m['held'] and any('did not hold' in p for p in m['problems'])
+    assert not run_metrics(slid, 'landing')['bag_success']
+    short = read_bag(landing_bag(tmp_path / 'h.mcap', LandingTruth(slide=0.3)))
+    assert landing_metrics(short)['held']
+    # The touchdown 0.13 m from the planned point: held with the default 1 m, not with 0.1 m.
+    assert not landing_metrics(landing, MetricsConfig(max_offset_m=0.1))['held']
+
+
 def test_the_settling_window_ends_when_the_robot_moves_on(tmp_path):
     # A bag that leaves STATIC (TRANSFORM) 0.3 s after touchdown: the final values come from
     # the shortened window, so the pitch has not settled yet and max osc is still the peak.

@@ -66,7 +66,8 @@ class LandingTruth:
 
     Slope rising along +x from x = 0 (h = tan(s) x); touchdown point P on the slope; the CoM
     descends on a straight line to P + d + ride n (d an in-plane offset) with constant velocity
-    v_td; then pitch = -s + A exp(-tau / T) and every stroke = s0 + B exp(-tau / Ts).
+    v_td; then pitch = -s + A exp(-tau / T) and every stroke = s0 + B exp(-tau / Ts), while the
+    CoM slides ``slide`` m straight down the slope over the first second (0: it stays).
     """
     slope_deg: float = 10.0
     t_plan: float = 1.0
@@ -85,6 +86,7 @@ class LandingTruth:
     settle_window: float = 5.0
     pitch_band_deg: float = 0.5
     stroke_band: float = 0.002
+    slide: float = 0.0
 
     @property
     def s(self):
@@ -187,8 +189,9 @@ def landing_bag(path, truth=LandingTruth(), drop_steps=(), fault_at=None, pin_di
             mode = 6 if t < truth.t_touch - 0.5 else 7
         else:
             tau = t - truth.t_touch
-            pos, vel = truth.com_touch, (np.array(truth.v_td) if k == round(
-                truth.t_touch / DT) else np.zeros(3))
+            uphill = np.array([math.cos(truth.s), 0.0, math.sin(truth.s)])
+            pos = truth.com_touch - truth.slide * min(1.0, tau) * uphill
+            vel = (np.array(truth.v_td) if k == round(truth.t_touch / DT) else np.zeros(3))
             theta = -truth.s + math.radians(truth.pitch_amp_deg) * math.exp(-tau / truth.pitch_tau)
             mode = 7 if tau < 1.0 else 0
         if k == round(truth.t_touch / DT):

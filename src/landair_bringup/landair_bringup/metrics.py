@@ -46,6 +46,10 @@ Definitions (times are simulation seconds from the message stamps; "state" = one
   rest_stroke_m: the largest final stroke of the four corners (the static sag). For each corner
   the same reach instant of its own final stroke; stroke_overshoot_m: the largest |stroke -
   final| of any corner after its reach instant (0 for a corner that never reaches it).
+- slide_m: distance, in the landing plane, between the CoM at t_td and its mean over the final
+  interval of W (how far the robot moved after all four wheels were down: a slide down the
+  slope or a tip-over). held: slide_m <= max_slide_m and landing_offset_m <= max_offset_m (the
+  robot stayed where it touched down, and that was near the planned point).
 - Disturbance (from the plant states' disturbance_force): disturbance_onset_s: the first state
   with a non-zero force, disturbance_end_s: the first state after it with none again (NaN while
   it lasts to the end); disturbance_magnitude_n and disturbance_direction (unit vector, world)
@@ -55,9 +59,10 @@ Definitions (times are simulation seconds from the message stamps; "state" = one
   rotor hubs the mean absolute deviation of its world height from its own least-squares straight
   line in time (removes a constant slope climb), averaged over the four hubs, in mm. Also
   per-motor values, and centre pitch/roll standard deviations (deg) over the same interval.
-- success (bag side): for landing runs, a touchdown exists, a planned touchdown point exists and
-  no /landair/mode message carries a fault; for driving runs, a DRIVE interval exists and no
-  fault. The run's success also needs every mission goal to have succeeded (orchestra side).
+- success (bag side): for landing runs, a touchdown exists, a planned touchdown point exists,
+  the landing held (above) and no /landair/mode message carries a fault; for driving runs, a
+  DRIVE interval exists and no fault. The run's success also needs every mission goal to
+  have succeeded (orchestra side).
 """
 import dataclasses
 import json
@@ -340,18 +345,24 @@ def _mcap_file(path):
 class MetricsConfig:
     """Windows and bands of the metric definitions (module docstring).
 
-    settle_window_s s; pitch_band_deg deg; stroke_band_m m; drive_skip_s s; final_interval_s s.
+    settle_window_s s; pitch_band_deg deg; stroke_band_m m; drive_skip_s s; final_interval_s s;
+    max_slide_m m (a robot that moves more than this after its four wheels are down slid or
+    tipped: 0.5 m, a little less than its 0.56 m wheelbase); max_offset_m m (touchdown within
+    this of the planned point, about the 1.25 m span of the robot).
     """
     settle_window_s: float = 5.0
     pitch_band_deg: float = 0.5
     stroke_band_m: float = 0.002
     drive_skip_s: float = 2.0
     final_interval_s: float = 0.5
+    max_slide_m: float = 0.5
+    max_offset_m: float = 1.0
 
     def __post_init__(self):
         for name, lo, hi in (('settle_window_s', 0.5, 600.0), ('pitch_band_deg', 0.01, 10.0),
                              ('stroke_band_m', 1e-5, 0.1), ('drive_skip_s', 0.0, 600.0),
-                             ('final_interval_s', 0.01, 60.0)):
+                             ('final_interval_s', 0.01, 60.0), ('max_slide_m', 0.0, 100.0),
+                             ('max_offset_m', 0.0, 100.0)):
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or not math.isfinite(v) or not lo <= v <= hi:
                 raise MetricsError(f'metrics parameter {name} = {v!r} must be in [{lo}, {hi}]')
@@ -451,7 +462,8 @@ def landing_metrics(data, cfg=None):
         'suspension_settle_s', 'final_pitch_deg', 'final_tilt_deg', 't_plan_s',
         't_touchdown_s', 'rest_tilt_from_normal_deg', 'pitch_reach_s', 'pitch_overshoot_deg',
         'pitch_p2p_deg', 'rest_stroke_m', 'stroke_overshoot_m', 'disturbance_onset_s',
-        'disturbance_end_s', 'disturbance_magnitude_n', 'disturbance_lead_s')}
+        'disturbance_end_s', 'disturbance_magnitude_n', 'disturbance_lead_s', 'slide_m')}
+    out['held'] = False
     out['disturbance_direction'] = None
     _disturbance(data, out)
     out['landing_found'] = False
@@ -532,6 +544,15 @@ def landing_metrics(data, cfg=None):
         out['suspension_settle_s'] = _settle(tw, worst, cfg.stroke_band_m, t_td)
         span = (t >= t_plan) & (t <= t_end)
         out['max_suspension_stroke_m'] = float(np.max(data.suspension_stroke[span]))
+        moved = data.position[win][fin].mean(axis=0) - p
+        out['slide_m'] = float(np.linalg.norm(moved - (moved @ n) * n))
+        out['held'] = bool(out['slide_m'] <= cfg.max_slide_m
+                           and out['landing_offset_m'] <= cfg.max_offset_m)
+        if not out['held']:
+            problems.append(f'the landing did not hold: slide {out["slide_m"]:.2f} m after '
+                            f'touchdown (limit {cfg.max_slide_m:g}), touchdown '
+                            f'{out["landing_offset_m"]:.2f} m from the planned point (limit '
+                            f'{cfg.max_offset_m:g})')
         out['landing_found'] = bool(plans)
     else:
         problems.append('fewer than two states after touchdown')
@@ -740,6 +761,6 @@ def run_metrics(data, kind, cfg=None):
     out['dropped'] = {'missing_steps': {k: len(v) for k, v in drops['missing'].items()},
                       'recorder': drops['recorder'], 'ok': drops['ok']}
     found = out.get('landing_found', True) and out.get('drive_found', True)
-    out['bag_success'] = bool(found and not fault_list)
+    out['bag_success'] = bool(found and out.get('held', True) and not fault_list)
     out['problems'] = problems
     return out

@@ -104,7 +104,8 @@ class StateView:
     step, position (3,) m, quaternion (4,) xyzw, velocity_world (3,) m/s,
     angular_velocity_body (3,) rad/s, arm_fold_angle (4,) rad, lock_pin (4,), rotor_speed (4,)
     rad/s, rotor_height (4,) m, wheel_contact (4,) bool, height_above_ground m, terrain_height m,
-    terrain_normal (3,)."""
+    terrain_normal (3,); specific_force (3,) m/s^2 body (the accelerometer: every force but
+    gravity, over the mass; None = not measured: fusion's disturbance observer then rests)."""
 
     t: float
     step: int
@@ -120,6 +121,7 @@ class StateView:
     height_above_ground: float
     terrain_height: float
     terrain_normal: np.ndarray
+    specific_force: np.ndarray = None
 
 
 @dataclass(frozen=True)
@@ -170,7 +172,28 @@ class ControllerConfig:
     to zero, the LQR still on, before rotors idle); overrun_time s and
     overrun_fade s (behaviour past the trajectory's end); feedforward_lead s (the acceleration
     and jerk feedforward are taken this far ahead on the trajectory, for the motor and attitude
-    lag)."""
+    lag); fusion_observer_time s (time constant of fusion's disturbance-force observer, see
+    ``Controller.external_force``; 0 = off); hold_brake (brake command, fraction of the
+    plant's brake_torque_max, whenever the wheels are not driven: in flight, at touchdown and
+    parked; the safe command keeps the full brake). A locked tire slides at ~0.65 of its peak
+    friction (the magic formula at slip -1), which on 30 deg barely exceeds the slope's pull
+    (0.59 m g cos(30) vs 0.5 m g): a robot that touches down moving and locks its wheels
+    slides on to the foot of the slope. 0.75 x 8 N m = 6 N m is what the most loaded
+    (downhill) wheel on 30 deg takes at its peak friction without locking (0.9 x 69 N x 0.1
+    m); four wheels at it still hold the robot on 35 deg (11.6 N m needed);
+    fusion_attitude_blend s (from 2 x this before the plan's end fusion's horizontal feedback
+    fades out linearly, and over the last this long of the plan and past its end there is
+    none, so the thrust direction, and the attitude, lag and all, reach the plan's touchdown
+    attitude, the slope's, at the touchdown instant: a velocity error of 0.1 m/s alone tilts
+    the body 2-3 deg off the slope through the velocity loop. 0.3 s: the plans end in a 0.4 s
+    zero-jerk settle segment at the touchdown attitude, and the LQR's attitude lags its
+    reference by 0.1-0.15 s. 0 = never; the disturbance observer's compensation stays);
+    fusion_blend_max_slope rad (the fade only on slopes up to this: in the air, thrust along
+    the slope normal accelerates the robot down the slope at g sin(angle), so without feedback
+    a touchdown 0.1 s late arrives sliding at 0.1 g sin(angle); locked tires stop a slide at
+    g (0.59 cos(angle) - sin(angle)) (the magic formula at slip -1, mu 0.9), at least the
+    slope's own pull g sin(angle) up to tan(angle) = 0.295, 16 deg: 0.28 rad. On steeper slopes
+    the horizontal loops keep the tangential velocity in check until contact)."""
 
     kind: str = 'fusion'
     cascade: CascadeConfig = field(default_factory=CascadeConfig)
@@ -197,10 +220,19 @@ class ControllerConfig:
     overrun_time: float = 1.0
     overrun_fade: float = 0.3
     feedforward_lead: float = 0.08
+    fusion_observer_time: float = 0.1
+    hold_brake: float = 0.75
+    fusion_attitude_blend: float = 0.3
+    fusion_blend_max_slope: float = 0.28
 
     def __post_init__(self):
         if self.kind not in KINDS:
             raise ControllerConfigError(f"kind must be one of {KINDS}, got {self.kind!r}")
+        for name, hi, unit in (('fusion_attitude_blend', 10.0, 's'),
+                               ('fusion_blend_max_slope', math.pi / 2, 'rad')):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and 0.0 <= v <= hi):
+                raise ControllerConfigError(f'{name} must be in [0, {hi:g}] {unit}, got {v!r}')
         _positive_fields(self, ('arm_tolerance', 'pin_engaged_min', 'lqr_height',
                                 'landing_speed', 'landing_final_speed', 'landing_slow_height',
                                 'landing_align_radius', 'fusion_contact_ramp_time',
@@ -208,13 +240,17 @@ class ControllerConfig:
                                 'fusion_release_time', 'pid_contact_ramp_time',
                                 'pid_lowering_rate', 'pid_touchdown_rate', 'overrun_time',
                                 'overrun_fade'))
-        for name in ('pid_contact_collective', 'fusion_contact_collective'):
+        for name in ('pid_contact_collective', 'fusion_contact_collective', 'hold_brake'):
             v = getattr(self, name)
             if not (math.isfinite(v) and 0.0 <= v <= 1.0):
                 raise ControllerConfigError(f'{name} must be in [0, 1], got {v!r}')
         if not (math.isfinite(self.feedforward_lead) and 0.0 <= self.feedforward_lead <= 0.5):
             raise ControllerConfigError(f'feedforward_lead must be in [0, 0.5] s, got '
                                         f'{self.feedforward_lead!r}')
+        if not (math.isfinite(self.fusion_observer_time)
+                and 0.0 <= self.fusion_observer_time <= 10.0):
+            raise ControllerConfigError(f'fusion_observer_time must be in [0, 10] s, got '
+                                        f'{self.fusion_observer_time!r}')
         if not (math.isfinite(self.idle_rotor_speed) and self.idle_rotor_speed >= 0.0):
             raise ControllerConfigError(f'idle_rotor_speed must be finite and >= 0, got '
                                         f'{self.idle_rotor_speed!r}')
@@ -253,6 +289,14 @@ def contact_points(params):
     return geometry.wheel_contact_points(params)
 
 
+def _slope_normal(setpoint):
+    """Unit (3,) normal of the landing slope of a setpoint (slope_angle rad, uphill heading
+    slope_heading rad): the slope rises along the heading, so its normal leans against it."""
+    a, psi = setpoint.slope_angle, setpoint.slope_heading
+    s = math.sin(a)
+    return (-s * math.cos(psi), -s * math.sin(psi), math.cos(a))
+
+
 class Controller:
     """Flight, landing and drive control in one object (see the module docstring)."""
 
@@ -284,6 +328,7 @@ class Controller:
         self._g = params.gravity
         self._c_t = params.c_T
         self._law, self._reason = 'idle', 'not started'
+        self._f_ext = _ZERO3
         self._reset_episode()
         self._last_mode = None
         self._last_goal = None
@@ -298,13 +343,17 @@ class Controller:
         self._ramp_start = None
         self._settled_for = 0.0
         self._release_for = None
+        self._all_down = False
 
     def safe_command(self):
         """The safe command: rotors idle, wheels stopped, full brake."""
-        return self._idle()
+        return self._idle(brake=1.0)
 
-    def _idle(self, brake=1.0):
+    def _idle(self, brake=None):
+        """Rotors idle, wheels stopped, ``brake`` (None = hold_brake)."""
         w = self.config.idle_rotor_speed
+        if brake is None:
+            brake = self.config.hold_brake
         return ActuatorInput(rotor_speed=(w, w, w, w), drive_mode=DRIVE_WHEEL_SPEED,
                              wheel_speed=0.0, steering_angle=0.0, brake=brake)
 
@@ -410,12 +459,16 @@ class Controller:
         arms_ok = (max(abs(a) for a in arms) <= cfg.arm_tolerance
                    and min(pins) >= cfg.pin_engaged_min)
         if mode not in AIRBORNE_MODES:
+            self._f_ext = _ZERO3
             self._set_status('idle', f'{mode.name}: rotors idle, brake on')
             return self._idle()
         if not arms_ok:
+            self._f_ext = _ZERO3
             self._set_status('idle', f'{mode.name}: arms not unfolded and locked: rotors idle')
             return self._idle()
         rot = flatness.quat_to_matrix(ql)
+        if self._fusion and cfg.fusion_observer_time > 0.0 and True not in contact:
+            self._observe(dt, state, rot, rotor, rotor_h, vl)
         if mode == Mode.TRAJECTORY_PLANNING or mode == Mode.LANDING:
             return self._landing_step(now, dt, pl, rot, vl, w, wl, rotor, rotor_h, contact, h,
                                       mode, setpoint, trajectory)
@@ -427,6 +480,33 @@ class Controller:
         return self._rotors_from_wrench(collective, torque, rotor_h, vl)
 
     # ------------------------------------------------------------------ helpers
+    @property
+    def external_force(self):
+        """(3,) N, world: fusion's estimate of the external force on the robot besides gravity
+        and rotor thrust (a disturbance, drag), the accelerometer's force minus the thrust the
+        measured rotor speeds give (c_T Omega^2 times each rotor's ground-effect ratio, along
+        body z), low-pass filtered with fusion_observer_time. Updated on every airborne step
+        without wheel contact (held from the first contact on: the ground's forces are not a
+        disturbance to compensate); zero on the ground. The landing laws subtract it / m from
+        the acceleration they command (a disturbance observer)."""
+        return self._f_ext
+
+    def _observe(self, dt, state, rot, rotor, rotor_h, v):
+        f_sp = state.specific_force
+        if f_sp is None:
+            return
+        fx, fy, fz = (float(a) for a in f_sp)
+        if not (math.isfinite(fx) and math.isfinite(fy) and math.isfinite(fz)):
+            raise ControllerInputError(f'state.specific_force must be 3 finite numbers, got '
+                                       f'{[fx, fy, fz]}')
+        c_t, m = self._c_t, self._mass
+        thrust = sum(c_t * w * w * k for w, k in zip(rotor, self._ground_effect(rotor_h, v)))
+        bx, by, bz = m * fx, m * fy, m * fz - thrust
+        r = rot.tolist()
+        alpha = min(1.0, dt / self.config.fusion_observer_time)
+        self._f_ext = tuple(e + alpha * (row[0] * bx + row[1] * by + row[2] * bz - e)
+                            for e, row in zip(self._f_ext, r))
+
     def _ground_effect(self, rotor_h, v):
         """Ground-effect ratio of each rotor, list of 4 floats (rotor_h: hub heights)."""
         speed = math.hypot(v[0], v[1])
@@ -439,7 +519,7 @@ class Controller:
         speeds = tuple(min(math.sqrt(t / c_t), w_max) if t > 0.0 else 0.0
                        for t in thrust_oge)
         return ActuatorInput(rotor_speed=speeds, drive_mode=DRIVE_WHEEL_SPEED, wheel_speed=0.0,
-                             steering_angle=0.0, brake=1.0)
+                             steering_angle=0.0, brake=self.config.hold_brake)
 
     def _rotors_from_wrench(self, collective, torque, rotor_h, v, scale=1.0):
         thrust = self.mixer.allocate_floats(collective * scale, torque)
@@ -507,7 +587,13 @@ class Controller:
                 # wheels are down and the body rate has stayed small, then releases the
                 # collective to zero (the LQR still on) before the rotors idle.
                 if self._release_for is None:
-                    settled = False not in contact and rate < cfg.fusion_touchdown_rate
+                    # Settled: all four wheels have been down together, at least three are
+                    # down now (the uphill wheels of a robot on 30 deg carry ~20 N each and
+                    # flicker off the ground while the rotors still lift), and the roll/pitch
+                    # rate is small, for the settle time.
+                    self._all_down = self._all_down or False not in contact
+                    settled = (self._all_down and contact.count(True) >= 3
+                               and rate < cfg.fusion_touchdown_rate)
                     self._settled_for = self._settled_for + dt if settled else 0.0
                     if self._settled_for >= cfg.fusion_settle_time - 1e-9:
                         self._release_for = 0.0
@@ -531,7 +617,18 @@ class Controller:
         yaw = trajectory.yaw
         cascade = self.cascade
         v_cmd = cascade.velocity_floats(dt, p, p_ref, v_ref)
-        a_cmd = cascade.acceleration_floats(dt, v, v_cmd, a_ref)
+        # The disturbance observer's force, taken out of the acceleration commanded.
+        fe, m = self._f_ext, self._mass
+        a_ff = (a_ref[0] - fe[0] / m, a_ref[1] - fe[1] / m, a_ref[2] - fe[2] / m)
+        a_cmd = cascade.acceleration_floats(dt, v, v_cmd, a_ff)
+        blend = cfg.fusion_attitude_blend
+        if blend > 0.0 and abs(setpoint.slope_angle) <= cfg.fusion_blend_max_slope:
+            to_go = trajectory.start_time + end_floats(trajectory.segments)[0] - now
+            if to_go < 2.0 * blend:
+                # The touchdown attitude first: the horizontal feedback fades out.
+                fade = max(0.0, to_go / blend - 1.0)
+                a_cmd = (a_ff[0] + fade * (a_cmd[0] - a_ff[0]),
+                         a_ff[1] + fade * (a_cmd[1] - a_ff[1]), a_cmd[2])
         if not (mode == Mode.LANDING and h < cfg.lqr_height):
             self._lqr_active = False
             w_ff = (rot.T @ np.array(flatness.body_rate_floats(a_ref, j_ref, self._g))).tolist()
@@ -539,7 +636,7 @@ class Controller:
             self._set_status('track', lambda: f'{mode.name}: tracking the JLT trajectory')
             return self._rotors_from_wrench(collective, torque, rotor_h, v, ramp)
         return self._lqr_step(dt, p, rot, v, wl, rotor, rotor_h, h, p_ref, v_ref, a_ref, j_ref,
-                              a_cmd, yaw, ramp, in_contact, contact, trajectory)
+                              a_cmd, yaw, ramp, in_contact, contact, trajectory, setpoint)
 
     def _contact_collective(self, planned, ramp):
         """N, fusion's collective after the first contact: from the planned one (``planned``,
@@ -553,7 +650,7 @@ class Controller:
         return collective
 
     def _lqr_step(self, dt, p, rot, v, w, rotor, rotor_h, h, p_ref, v_ref, a_ref, j_ref,
-                  a_cmd, yaw, ramp, in_contact, contact, trajectory=None):
+                  a_cmd, yaw, ramp, in_contact, contact, trajectory=None, setpoint=None):
         c_t = self._c_t
         thrust_state = [c_t * r * r for r in rotor]
         if not self._lqr_active:
@@ -572,21 +669,35 @@ class Controller:
             a_end = end_floats(trajectory.segments)[1][2] if trajectory is not None else a_ref
             cx, cy, cz = a_end[0], a_end[1], a_end[2] + g
         else:
-            cx, cy, cz = a_cmd[0], a_cmd[1], a_ref[2] + g
+            cx, cy, cz = a_cmd[0], a_cmd[1], a_ref[2] - self._f_ext[2] / self._mass + g
         c = np.array((cx, cy, cz))
         c_norm = math.sqrt(float(c.dot(c)))  # np.linalg.norm, without its overhead
-        r_ref = flatness.rotation_from_thrust((cx / c_norm, cy / c_norm, cz / c_norm), yaw)
+        if in_contact and setpoint is not None:
+            # On the ground the attitude to hold is the slope's under the heading the robot
+            # has now (the tires, not the rotors, hold the heading): the plan's attitude at
+            # its own heading would, once the body has turned a little on its wheels, ask
+            # for a roll that lifts a wheel off the slope.
+            r_ref = flatness.rotation_from_thrust(_slope_normal(setpoint),
+                                                  math.atan2(rot[1, 0], rot[0, 0]))
+        else:
+            r_ref = flatness.rotation_from_thrust((cx / c_norm, cy / c_norm, cz / c_norm), yaw)
         e1 = (r_ref.T @ rot).tolist()
         e2 = (rot.T @ r_ref).tolist()
         e_r = (0.5 * (e1[2][1] - e2[2][1]), 0.5 * (e1[0][2] - e2[0][2]),
                0.5 * (e1[1][0] - e2[1][0]))
-        w_ref = (r_ref.T @ np.array(flatness.body_rate_floats(a_ref, j_ref, g))).tolist()
+        w_ref = (_ZERO3 if in_contact else
+                 (r_ref.T @ np.array(flatness.body_rate_floats(a_ref, j_ref, g))).tolist())
         error = [p[2] - p_ref[2], v[2] - v_ref[2], e_r[0], e_r[1], e_r[2],
                  w[0] - w_ref[0], w[1] - w_ref[1], w[2] - w_ref[2]]
         if in_contact:
             # The ground, not the rotors, sets the height now: the contact LQR holds the
             # attitude of the slope at the collective of _contact_collective.
             error[0] = error[1] = 0.0
+            # The tires hold the heading now; a yaw error (the body turned while a wheel
+            # slid) asks for the diagonal rotor pairs' drag torque, a large thrust asymmetry
+            # that cannot turn a body standing on its tires and takes the roll/pitch
+            # authority away (two rotors at zero thrust for the whole contact phase).
+            error[4] = error[7] = 0.0
         kappa = self._ground_effect(rotor_h, v)
         # Planned collective (along the present body z), allocated, per-rotor ground effect out.
         collective = self._mass * float(c @ rot[:, 2])

@@ -42,7 +42,8 @@ def state_from_msg(msg):
         wheel_contact=np.array([bool(c) for c in msg.wheel_contact]),
         height_above_ground=float(msg.height_above_ground),
         terrain_height=float(msg.terrain_height),
-        terrain_normal=_xyz(msg.terrain_normal))
+        terrain_normal=_xyz(msg.terrain_normal),
+        specific_force=_xyz(msg.specific_force))
 
 
 def setpoint_from_mode(msg):

@@ -66,6 +66,9 @@ LAND_SPECS = (
     Spec('land_min_stroke', 0.002,
          'mean suspension compression of the four wheels that shows weight on the wheels, m',
          0.0, 0.5),
+    Spec('land_min_wheels', 3,
+         'wheels in contact that a touchdown needs (3: a robot that turned on a steep slope '
+         'may rest with its uphill wheel unloaded at full strut extension)', choices=(3, 4)),
     Spec('land_max_vertical_speed', 0.15, 'vertical speed below which touchdown settled, m/s',
          1e-3, 5.0),
     Spec('land_max_rotation_rate', 0.35,
@@ -208,6 +211,7 @@ class LandDetectorConfig(_Validated):
     """Staged land detector thresholds (m, m/s) and dwell times (s)."""
     takeoff_height: float
     land_min_stroke: float
+    land_min_wheels: int
     land_max_vertical_speed: float
     land_max_rotation_rate: float
     land_contact_time: float

@@ -6,10 +6,12 @@ Stages, from the air down:
 
 - AIRBORNE: no wheel has been in contact for ``land_release_time``.
 - GROUND_CONTACT: some wheel touched for ``land_contact_time``.
-- MAYBE_LANDED: every wheel in contact, the four suspensions compressed by at least
-  ``land_min_stroke`` on average (weight on the wheels, not a grazing touch; on a slope the load
-  transfer may top out an uphill strut while its tire still carries load, so the rule is on the
-  mean, not on every corner), |vertical speed| at most
+- MAYBE_LANDED: at least ``land_min_wheels`` wheels in contact (3 by default: on 30 deg a
+  robot that turned during its touchdown may rest with its uphill wheel unloaded, the strut
+  at full extension; the rate and speed rules below still exclude one that tips), the four
+  suspensions compressed by at least ``land_min_stroke`` on average (weight on the wheels, not
+  a grazing touch; on a slope the load transfer may top out an uphill strut while its tire
+  still carries load, so the rule is on the mean, not on every corner), |vertical speed| at most
   ``land_max_vertical_speed`` and (when the body rate is given) the roll/pitch rate
   sqrt(p^2 + q^2) at most ``land_max_rotation_rate`` (PX4's LNDMC_ROT_MAX: a robot still
   rotating onto its last axle, or over it, has not landed), all for ``land_maybe_time``.
@@ -135,7 +137,8 @@ class LandDetector:
             rate_ok = math.sqrt(p * p + q * q) <= cfg.land_max_rotation_rate
 
         any_contact = any(contact)
-        settled = (all(contact) and sum(stroke) >= 4.0 * cfg.land_min_stroke
+        settled = (sum(contact) >= cfg.land_min_wheels
+                   and sum(stroke) >= 4.0 * cfg.land_min_stroke
                    and abs(vz) <= cfg.land_max_vertical_speed and rate_ok)
         if self._last_now is None:
             self._contact = Hysteresis(any_contact, cfg.land_contact_time, cfg.land_release_time)

@@ -157,3 +157,18 @@ def test_bad_inputs_raise_typed_errors():
         det.update(2.0, [True] * 3, [0.01] * 4, 0.0, 0.35)
     with pytest.raises(InputError, match='vertical_speed must be finite'):
         det.update(2.0, [True] * 4, [0.01] * 4, np.inf, 0.35)
+
+
+def test_three_wheels_are_enough_by_default_two_are_not_and_four_can_be_required():
+    """On 30 deg a robot that turned during its touchdown may rest with its uphill wheel
+    unloaded (strut at full extension): land_min_wheels 3 counts that stance; two wheels (an
+    axle, a robot on its side) never do; land_min_wheels 4 is the strict rule."""
+    s = CFG.land_min_stroke
+    tripod = lambda t: ([True, False, True, True], [0.02, 0.0, 0.03, 0.02], 0.0, 0.35)  # noqa
+    assert run(tripod, 2.0)[-1][1].landed
+    axle = lambda t: ([False, False, True, True], [0.0, 0.0, 4 * s, 4 * s], 0.0, 0.35)  # noqa
+    assert not any(r.landed for _, r in run(axle, 2.0)[1:])
+    strict = LandDetectorConfig(**dict(vars(CFG), land_min_wheels=4))
+    assert not any(r.landed for _, r in run(tripod, 2.0, strict)[1:])
+    with pytest.raises(Exception, match='land_min_wheels'):
+        LandDetectorConfig(**dict(vars(CFG), land_min_wheels=2))

@@ -1,0 +1,130 @@
+"""Fusion's landing additions of issue 18, checked against their definitions without a plant:
+the disturbance observer (a first-order filter of accelerometer force minus rotor thrust), the
+slope normal of a setpoint, the attitude it holds on the ground, the hold brake and the config
+checks. (The closed-loop effects are measured in landair_bringup's tests and the sweeps.)"""
+import math
+
+import numpy as np
+import pytest
+
+from landair_control import flatness
+from landair_control.controller import (Controller, ControllerConfig, ControllerConfigError,
+                                        ControllerInputError, Setpoint, StateView,
+                                        _slope_normal)
+from landair_model import aero
+from landair_model.modes import Mode
+from landair_model.params import load_plant_params
+
+P = load_plant_params(None)
+DT = 0.004
+
+
+def _view(params, rotor=314.16, specific_force=None, quaternion=(0.0, 0.0, 0.0, 1.0),
+          contact=(False,) * 4, height=3.0):
+    return StateView(
+        t=0.0, step=0, position=np.array([0.0, 0.0, height]),
+        quaternion=np.array(quaternion, dtype=float), velocity_world=np.zeros(3),
+        angular_velocity_body=np.zeros(3), arm_fold_angle=np.zeros(4), lock_pin=np.ones(4),
+        rotor_speed=np.full(4, rotor), rotor_height=np.full(4, height + 0.1),
+        wheel_contact=np.array(contact), height_above_ground=height, terrain_height=0.0,
+        terrain_normal=np.array([0.0, 0.0, 1.0]),
+        specific_force=None if specific_force is None else np.array(specific_force))
+
+
+def _thrust(params, rotor, height):
+    k = aero.ground_effect_ratio(height + 0.1, 0.0, params.rotor_radius,
+                                 params.hover_induced_velocity,
+                                 params.rotors.ground_effect_z_min)
+    return 4.0 * params.c_T * rotor * rotor * k
+
+
+def test_observer_is_the_first_order_filter_of_force_minus_thrust():
+    """A constant external force F (world) on a level robot: the accelerometer reads (F + T e_z)
+    / m; the estimate after k steps is F (1 - (1 - dt / tau)^k), component by component."""
+    ctrl = Controller(ControllerConfig(kind='fusion', fusion_observer_time=0.1), P)
+    force = np.array([30.0, -40.0, 12.0])
+    rotor = 314.16
+    f_sp = (force + np.array([0.0, 0.0, _thrust(P, rotor, 3.0)])) / P.mass
+    view = _view(P, rotor, f_sp)
+    sp = Setpoint(position=(0.0, 0.0, 3.0))
+    for k in range(1, 51):
+        ctrl.step(k * DT, DT, view, Mode.HOVERING, sp)
+        expected = force * (1.0 - (1.0 - DT / 0.1) ** k)
+        assert ctrl.external_force == pytest.approx(expected, rel=1e-9, abs=1e-9)
+
+
+def test_observer_rotates_body_force_into_the_world():
+    """Yawed by 90 deg, a body-x accelerometer force is a world-y force."""
+    ctrl = Controller(ControllerConfig(kind='fusion', fusion_observer_time=DT), P)
+    half = math.pi / 4.0
+    q = (0.0, 0.0, math.sin(half), math.cos(half))
+    rotor = 314.16
+    f_sp = np.array([10.0 / P.mass, 0.0, _thrust(P, rotor, 3.0) / P.mass])
+    ctrl.step(DT, DT, _view(P, rotor, f_sp, quaternion=q), Mode.HOVERING,
+              Setpoint(position=(0.0, 0.0, 3.0)))
+    assert ctrl.external_force == pytest.approx((0.0, 10.0, 0.0), abs=1e-9)
+
+
+def test_observer_holds_in_contact_rests_on_the_ground_and_off_for_pid():
+    rotor = 314.16
+    f_sp = (np.array([20.0, 0.0, 0.0]) + [0.0, 0.0, _thrust(P, rotor, 3.0)]) / P.mass
+    sp = Setpoint(position=(0.0, 0.0, 3.0))
+    ctrl = Controller(ControllerConfig(kind='fusion', fusion_observer_time=DT), P)
+    ctrl.step(DT, DT, _view(P, rotor, f_sp), Mode.HOVERING, sp)
+    assert ctrl.external_force[0] == pytest.approx(20.0)
+    # A wheel on the ground: the ground's forces are not a disturbance; the estimate is held.
+    touching = _view(P, rotor, f_sp * 3.0, contact=(True, False, False, False))
+    ctrl.step(2 * DT, DT, touching, Mode.HOVERING, sp)
+    assert ctrl.external_force[0] == pytest.approx(20.0)
+    ctrl.step(3 * DT, DT, _view(P, rotor, f_sp), Mode.STATIC, sp)
+    assert ctrl.external_force == (0.0, 0.0, 0.0)
+    pid = Controller(ControllerConfig(kind='pid'), P)
+    pid.step(DT, DT, _view(P, rotor, f_sp), Mode.HOVERING, sp)
+    assert pid.external_force == (0.0, 0.0, 0.0)
+    # Not measured: nothing to estimate from.
+    quiet = Controller(ControllerConfig(kind='fusion'), P)
+    quiet.step(DT, DT, _view(P, rotor, None), Mode.HOVERING, sp)
+    assert quiet.external_force == (0.0, 0.0, 0.0)
+
+
+def test_observer_names_a_non_finite_accelerometer():
+    ctrl = Controller(ControllerConfig(kind='fusion'), P)
+    with pytest.raises(ControllerInputError, match='specific_force'):
+        ctrl.step(DT, DT, _view(P, specific_force=[0.0, math.nan, 9.81]), Mode.HOVERING,
+                  Setpoint(position=(0.0, 0.0, 3.0)))
+
+
+@pytest.mark.parametrize('angle_deg, heading_deg', [(0.0, 0.0), (10.0, 0.0), (30.0, 0.0),
+                                                    (30.0, 90.0), (25.0, -135.0)])
+def test_slope_normal_is_the_unit_normal_leaning_against_the_uphill_heading(angle_deg,
+                                                                            heading_deg):
+    a, h = math.radians(angle_deg), math.radians(heading_deg)
+    n = np.array(_slope_normal(Setpoint(slope_angle=a, slope_heading=h)))
+    uphill = np.array([math.cos(h) * math.cos(a), math.sin(h) * math.cos(a), math.sin(a)])
+    across = np.array([-math.sin(h), math.cos(h), 0.0])
+    assert np.linalg.norm(n) == pytest.approx(1.0)
+    assert n @ uphill == pytest.approx(0.0, abs=1e-12)
+    assert n @ across == pytest.approx(0.0, abs=1e-12)
+    assert n[2] == pytest.approx(math.cos(a))
+    # The body z of the attitude held on the ground is that normal, at any heading.
+    r = flatness.rotation_from_thrust(n, 0.7)
+    assert r[:, 2] == pytest.approx(n)
+
+
+def test_hold_brake_when_not_driving_and_full_brake_in_the_safe_command():
+    ctrl = Controller(ControllerConfig(kind='fusion', hold_brake=0.6), P)
+    cmd = ctrl.step(DT, DT, _view(P, height=0.3), Mode.STATIC, Setpoint())
+    assert cmd.brake == 0.6
+    assert ctrl.safe_command().brake == 1.0
+    flying = ctrl.step(2 * DT, DT, _view(P), Mode.HOVERING, Setpoint(position=(0.0, 0.0, 3.0)))
+    assert flying.brake == 0.6
+
+
+@pytest.mark.parametrize('field, value', [('fusion_observer_time', -0.1),
+                                          ('fusion_observer_time', math.nan),
+                                          ('hold_brake', 1.5), ('hold_brake', -0.1),
+                                          ('fusion_attitude_blend', -1.0),
+                                          ('fusion_blend_max_slope', 2.0)])
+def test_bad_landing_parameters_are_named(field, value):
+    with pytest.raises(ControllerConfigError, match=field):
+        ControllerConfig(**{field: value})
