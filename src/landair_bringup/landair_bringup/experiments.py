@@ -2,15 +2,18 @@
 
     ros2 run landair_bringup experiments [--scenarios NAME ...] [--controllers fusion pid]
                                   [--seeds N | --seed-list S ...] [--workers N]
-                                  [--backend processes|compose|pure] [--viz] [--out runs]
-                                  [--dry-run]
+                                  [--backend pure|processes|compose | --ros] [--viz]
+                                  [--out runs] [--dry-run]
 
 Default scenarios: slope_landing_10, slope_landing_30 (5.1), disturbance_sweep (5.2: 0, 40, 60
 and 80 N on both slopes, 10 seeds per level), driving_vibration (5.3: folded vs unfolded, flat
 and 28 deg). Every run is a separate worker process (``--worker``, running one run by id) with
-its own leased ROS domain, loopback only; ``--workers`` of them run at a time. ``--backend pure``
-(alias ``--pure``) runs the pure-core loop in the workers instead of the ROS nodes: the same core
-objects without middleware, for fast sweeps; a test shows it reproduces the lockstep ROS run.
+its own leased ROS domain, loopback only; ``--workers`` of them run at a time. The default
+backend is ``pure`` (alias ``--pure``): the pure-core loop in long-lived serving workers (one per
+core by default), the same core objects without middleware; tests/test_pure_loop.py shows it
+reproduces the lockstep ROS run bit for bit. ``--backend processes`` (alias ``--ros``) runs every
+run as the ROS stack (separate node processes in lockstep, one run at a time by default),
+``--backend compose`` as the nodes composed in one process.
 
 Output: runs/<timestamp>-experiments/<scenario>/<run id>/ (bag, logs, row.json) and per
 scenario summary.json, report.md and plots; at the top, summary.json with every run and the
@@ -47,9 +50,13 @@ def parse_args(argv):
     g.add_argument('--seed-list', type=int, nargs='+', metavar='S')
     p.add_argument('--workers', type=int, default=None,
                    help='parallel runs (default: 1 for ROS backends, CPU count for pure)')
-    p.add_argument('--backend', default='processes', choices=('processes', 'compose', 'pure'))
+    p.add_argument('--backend', default='pure', choices=('pure', 'processes', 'compose'),
+                   help='pure (default): the pure-core loop; processes: the ROS stack, one '
+                   'process per node; compose: the ROS nodes in one process')
     p.add_argument('--pure', action='store_const', const='pure', dest='backend',
-                   help='same as --backend pure')
+                   help='same as --backend pure (the default)')
+    p.add_argument('--ros', action='store_const', const='processes', dest='backend',
+                   help='same as --backend processes')
     p.add_argument('--viz', action='store_true', help='also start the viz node in every run')
     p.add_argument('--out', default='runs')
     p.add_argument('--dry-run', action='store_true', help='list the runs and exit')
