@@ -41,6 +41,7 @@ Steps 2-3 are a projection on a box, so they never undo each other.
 """
 from bisect import bisect_left
 from dataclasses import dataclass
+import functools
 import math
 
 import control
@@ -287,6 +288,76 @@ class LqrOutput:
 CONSTRAINT_NAMES = ('roll>', 'roll<', 'pitch>', 'pitch<', 'p>', 'p<', 'q>', 'q<', 'descent')
 
 
+class _Tables:
+    """The gain-schedule tables of one (LqrConfig, LqrModelParams), read-only (see _tables)."""
+    __slots__ = ('r_diag', 'heights', 'gains', 'contact_gains', 'limits', 'stacked', 'splits',
+                 'heights_list', 'contact_stacked')
+
+
+def _read_only(arr):
+    arr.setflags(write=False)
+    return arr
+
+
+@functools.lru_cache(maxsize=16)
+def _tables_of(_key, config, model):
+    """_tables, cached by the exact text of both parameter sets (_key)."""
+    t = _Tables()
+    q, r = config.weights()
+    t.r_diag = float(r[0, 0])
+    heights = np.asarray(config.heights)
+    gains, phis, gammas = [], [], []
+    for h in heights:
+        a, b, _ = linear_model(model, h)
+        gains.append(lqr_gain(a, b, q, r))
+        phi, gamma = prediction(a, b, config.horizon)
+        phis.append(phi)
+        gammas.append(gamma)
+    t.heights = _read_only(heights)
+    t.gains = _read_only(np.array(gains))
+    rows = LqrController._constraint_rows()
+    # Prediction of the constrained quantities only (G Phi, G Gamma), precomputed per grid
+    # point: the step interpolates these small matrices instead of multiplying per tick.
+    g_phis = np.array([rows @ phi for phi in phis])
+    g_gammas = np.array([rows @ gamma for gamma in gammas])
+    # One gain per set of wheels in contact (15 non-empty subsets of FL, FR, RL, RR): a
+    # spring that is not touching the ground must not be assumed to hold the robot.
+    contact_gains, contact_pred = {}, {}
+    for code in range(1, 16):
+        mask = tuple(bool(code >> i & 1) for i in range(4))
+        a, b, _ = linear_model(model, config.contact_height, contact=mask)
+        contact_gains[mask] = _read_only(lqr_gain(a, b, q, r))
+        phi, gamma = prediction(a, b, config.horizon)
+        contact_pred[mask] = (rows @ phi, rows @ gamma)
+    t.contact_gains = contact_gains
+    t.limits = _read_only(np.array([config.tilt_error_limit] * 4 + [config.rate_limit] * 4
+                                   + [config.descent_speed_limit]))
+    # The three airborne tables side by side, one row per grid height: the step
+    # interpolates one row (the same element-wise arithmetic as table by table).
+    n_k, n_phi = t.gains[0].size, g_phis[0].size
+    t.stacked = _read_only(np.concatenate([t.gains.reshape(len(heights), -1),
+                                           g_phis.reshape(len(heights), -1),
+                                           g_gammas.reshape(len(heights), -1)], axis=1))
+    t.splits = (n_k, n_k + n_phi)
+    t.heights_list = tuple(heights.tolist())
+    # Per contact set: [K; G Phi] (13, 13) stacked (one matrix-vector product gives both,
+    # row by row the same as two) and G Gamma.
+    t.contact_stacked = {mask: (_read_only(np.vstack([contact_gains[mask], g_phi])),
+                                _read_only(g_gamma))
+                         for mask, (g_phi, g_gamma) in contact_pred.items()}
+    return t
+
+
+def _tables(config, model):
+    """The LQR tables of (config, model): gains on the height grid and per contact set, the
+    soft constraints' prediction matrices. 25 Riccati solutions and matrix exponentials (~0.1-
+    0.4 s), so they are computed once per process for each parameter set and shared read-only
+    by every LqrController built with equal parameters (a sweep worker builds one controller
+    per run). The cache key is the repr of both frozen dataclasses: exact float text, so two
+    parameter sets share tables only when every value is the same float."""
+    return _tables_of((repr(config), repr(model)), config, model)
+
+
 class LqrController:
     """Gain-scheduled LQR of height and attitude with soft state limits and input limits."""
 
@@ -295,48 +366,17 @@ class LqrController:
             raise LqrConfigError(f'config must be an LqrConfig, got {type(config)!r}')
         self.config = config
         self.model = model
-        q, r = config.weights()
-        self._r_diag = float(r[0, 0])
-        heights = np.asarray(config.heights)
-        gains, phis, gammas = [], [], []
-        for h in heights:
-            a, b, _ = linear_model(model, h)
-            gains.append(lqr_gain(a, b, q, r))
-            phi, gamma = prediction(a, b, config.horizon)
-            phis.append(phi)
-            gammas.append(gamma)
-        self.heights = heights
-        self.gains = np.array(gains)
-        rows = self._constraint_rows()
-        # Prediction of the constrained quantities only (G Phi, G Gamma), precomputed per grid
-        # point: the step interpolates these small matrices instead of multiplying per tick.
-        self._g_phis = np.array([rows @ phi for phi in phis])
-        self._g_gammas = np.array([rows @ gamma for gamma in gammas])
-        # One gain per set of wheels in contact (15 non-empty subsets of FL, FR, RL, RR): a
-        # spring that is not touching the ground must not be assumed to hold the robot.
-        self.contact_gains = {}
-        self._contact_pred = {}
-        for code in range(1, 16):
-            mask = tuple(bool(code >> i & 1) for i in range(4))
-            a, b, _ = linear_model(model, config.contact_height, contact=mask)
-            self.contact_gains[mask] = lqr_gain(a, b, q, r)
-            phi, gamma = prediction(a, b, config.horizon)
-            self._contact_pred[mask] = (rows @ phi, rows @ gamma)
+        t = _tables(config, model)
+        self._r_diag = t.r_diag
+        self.heights = t.heights
+        self.gains = t.gains
+        self.contact_gains = dict(t.contact_gains)
         self.contact_gain = self.contact_gains[(True, True, True, True)]
-        self._limits = np.array([config.tilt_error_limit] * 4 + [config.rate_limit] * 4
-                                + [config.descent_speed_limit])
-        # The three airborne tables side by side, one row per grid height: the step
-        # interpolates one row (the same element-wise arithmetic as table by table).
-        n_k, n_phi = self.gains[0].size, self._g_phis[0].size
-        self._stacked = np.concatenate([self.gains.reshape(len(heights), -1),
-                                        self._g_phis.reshape(len(heights), -1),
-                                        self._g_gammas.reshape(len(heights), -1)], axis=1)
-        self._splits = (n_k, n_k + n_phi)
-        self._heights_list = heights.tolist()
-        # Per contact set: [K; G Phi] (13, 13) stacked (one matrix-vector product gives both,
-        # row by row the same as two) and G Gamma.
-        self._contact_stacked = {mask: (np.vstack([self.contact_gains[mask], g_phi]), g_gamma)
-                                 for mask, (g_phi, g_gamma) in self._contact_pred.items()}
+        self._limits = t.limits
+        self._stacked = t.stacked
+        self._splits = t.splits
+        self._heights_list = list(t.heights_list)
+        self._contact_stacked = dict(t.contact_stacked)
         self.u_max = model.max_rotor_thrust
         self.reset()
 
