@@ -132,10 +132,29 @@ class TickInput:
     body_rate: tuple = None
 
     def __post_init__(self):
-        for name, n, dtype in (('position', 3, float), ('velocity', 3, float),
-                               ('orientation', 4, float), ('wheel_contact', 4, bool),
-                               ('suspension_stroke', 4, float)):
-            object.__setattr__(self, name, _array(name, getattr(self, name), n, dtype))
+        # Every tick: the arrays are copied read-only and checked finite in one pass (a sum of
+        # finite floats is finite unless it overflows; any NaN or inf, or an overflow, goes to
+        # the per-field checks of _array, which name the field): the same arrays and the same
+        # verdicts as _array on each field, at half its cost.
+        arrays = []
+        for name, n in (('position', 3), ('velocity', 3), ('orientation', 4),
+                        ('suspension_stroke', 4)):
+            arr = np.array(getattr(self, name), dtype=float)
+            if arr.shape != (n,):
+                raise InputError(f'{name} must have shape ({n},), got {arr.shape}')
+            arrays.append(arr)
+        total = sum(arrays[0].tolist()) + sum(arrays[1].tolist()) + sum(arrays[2].tolist()) \
+            + sum(arrays[3].tolist())
+        if total - total != 0.0:
+            for name, n in (('position', 3), ('velocity', 3), ('orientation', 4),
+                            ('suspension_stroke', 4)):
+                _array(name, getattr(self, name), n)
+        for name, arr in zip(('position', 'velocity', 'orientation', 'suspension_stroke'),
+                             arrays):
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        object.__setattr__(self, 'wheel_contact',
+                           _array('wheel_contact', self.wheel_contact, 4, bool))
         norm = _norm(self.orientation)
         if abs(norm - 1.0) > 1e-3:
             raise InputError(f'orientation must be a unit quaternion [x, y, z, w], norm {norm:g}')

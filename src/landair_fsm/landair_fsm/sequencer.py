@@ -121,9 +121,22 @@ class ServoSample:
         if not math.isfinite(stamp):
             raise InputError(f'servo feedback stamp must be finite, got {stamp}')
         object.__setattr__(self, 'stamp', stamp)
-        for name, dtype in (('fold_angle', float), ('fold_rate', float), ('pin_engaged', bool),
-                            ('pin_retracted', bool)):
-            object.__setattr__(self, name, _frozen_array(name, getattr(self, name), dtype))
+        # Every control step: the two float arrays checked finite in one pass (a finite sum
+        # unless a value is NaN or inf, or the sum overflows; then _frozen_array names the
+        # field), the same arrays and verdicts as _frozen_array on each field.
+        angle = np.array(self.fold_angle, dtype=float)
+        rate = np.array(self.fold_rate, dtype=float)
+        if angle.shape == (4,) and rate.shape == (4,):
+            total = sum(angle.tolist()) + sum(rate.tolist())
+        if angle.shape != (4,) or rate.shape != (4,) or total - total != 0.0:
+            angle = _frozen_array('fold_angle', self.fold_angle, float)
+            rate = _frozen_array('fold_rate', self.fold_rate, float)
+        angle.setflags(write=False)
+        rate.setflags(write=False)
+        object.__setattr__(self, 'fold_angle', angle)
+        object.__setattr__(self, 'fold_rate', rate)
+        for name in ('pin_engaged', 'pin_retracted'):
+            object.__setattr__(self, name, _frozen_array(name, getattr(self, name), bool))
 
     @classmethod
     def from_pin_travel(cls, stamp, fold_angle, fold_rate, lock_pin, engaged_threshold,
