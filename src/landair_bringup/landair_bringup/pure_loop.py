@@ -33,9 +33,8 @@ import gc
 import math
 import time
 
-import numpy as np
-
 from landair_common.params_ros import ConfigError
+from landair_control import conversions as ctrl_conv
 from landair_control.controller_step import ControllerStep, controller_of
 from landair_control.planner_step import PlannerStep, planner_config_of
 from landair_fsm import config as fsm_config
@@ -52,6 +51,7 @@ from landair_sim.command_check import CommandRejected
 from landair_sim.held_inputs import HeldInputs
 from landair_sim.plant import Plant
 
+_ZERO3 = (0.0, 0.0, 0.0)
 GOAL_TYPES = {'DRIVE_TO': 0, 'TAKEOFF': 1, 'FLY_TO': 2, 'HOVER': 3, 'LAND': 4}
 PLANT_KEYS = {'physics_rate_hz', 'control_rate_hz', 'seed', 'slope_deg', 'slope_heading',
               'slope_start', 'roughness_class', 'friction_flat', 'friction_slope', 'initial_x',
@@ -188,16 +188,28 @@ class PureStack:
         k = int(state_msg.step)
         return out, fsm_conv.mode_msg(out, k, stamp), fsm_conv.servo_msg(out, k, stamp)
 
-    def planner_step(self, state_msg, mode_msg):
-        """The planner node's step: returns (PlannerStatus, Trajectory or None)."""
-        answer = self.planner.step(state_msg, mode_msg)
+    @staticmethod
+    def views(state_msg, mode_msg):
+        """(Setpoint or None, StateView) of the step's messages, converted once for planner
+        and controller (landair_control.conversions, what each step would convert itself); a
+        Mode the conversion refuses gives None, so each step refuses it as its node would."""
+        try:
+            setpoint = ctrl_conv.setpoint_from_mode(mode_msg)
+        except ValueError:
+            setpoint = None
+        return setpoint, ctrl_conv.state_from_msg(state_msg)
+
+    def planner_step(self, state_msg, mode_msg, views=(None, None)):
+        """The planner node's step: returns (PlannerStatus, Trajectory or None). views: the
+        step's (setpoint, state) conversions (``views``) or (None, None)."""
+        answer = self.planner.step(state_msg, mode_msg, *views)
         if answer.trajectory is not None:
             self.controller.add_trajectory(answer.trajectory)
         return answer.status, answer.trajectory
 
-    def controller_step(self, state_msg, mode_msg, status):
-        """The controller node's step: returns the ActuatorCommand."""
-        return self.controller.step(state_msg, mode_msg, status)[0]
+    def controller_step(self, state_msg, mode_msg, status, views=(None, None)):
+        """The controller node's step: returns the ActuatorCommand. views as planner_step."""
+        return self.controller.step(state_msg, mode_msg, status, *views)[0]
 
     def plant_step(self, act_msg, servo_msg):
         """plant_node.on_actuator / on_servo / advance."""
@@ -208,8 +220,10 @@ class PureStack:
             except CommandRejected:
                 self.rejected += 1
         force = self.inputs.scenario_force(self.plant.time, self.output.wheel_contact)
+        # the same floats as the node's arrays, as tuples: the plant's input check takes
+        # tuples of plain floats without converting them
         self.output = self.plant.step(self.inputs.actuator, self.inputs.servo,
-                                      Disturbance(force=force, torque=np.zeros(3)))
+                                      Disturbance(force=tuple(force.tolist()), torque=_ZERO3))
         return self.output
 
 
@@ -277,8 +291,9 @@ def _run_pure(run, say, keep_records):
                 result.late_starts.append(i)
             if goals[i].type == 'HOVER' and goals[i].hover_time == 0.0 and i + 1 < len(goals):
                 running = submit(i + 1, _start_time(i + 1, goals[i + 1], t, dt))
-        status, traj = stack.planner_step(state_msg, mode_msg)
-        cmd = stack.controller_step(state_msg, mode_msg, status)
+        views = stack.views(state_msg, mode_msg)
+        status, traj = stack.planner_step(state_msg, mode_msg, views)
+        cmd = stack.controller_step(state_msg, mode_msg, status, views)
         if keep_records:
             result.records.append(StepRecord(out, state_msg, mode_msg, servo_msg, status, cmd,
                                              traj))

@@ -131,12 +131,18 @@ class ControllerStep:
         revision = int(status.revision)
         return not revision or revision in self.trajectories
 
-    def step(self, state_msg, mode_msg, status):
+    def step(self, state_msg, mode_msg, status, setpoint=None, state=None):
+        """(ActuatorCommand, error text or None) for the step of state_msg. setpoint, state:
+        optional, the Setpoint and StateView that conversions.setpoint_from_mode /
+        state_from_msg make of these same messages, when the caller has them already (the pure
+        loop converts once for planner and controller); None: converted here."""
         step, stamp = int(state_msg.step), state_msg.header.stamp
         error = None
         try:
-            state = conversions.state_from_msg(state_msg)
-            setpoint = conversions.setpoint_from_mode(mode_msg)
+            if state is None:
+                state = conversions.state_from_msg(state_msg)
+            if setpoint is None:
+                setpoint = conversions.setpoint_from_mode(mode_msg)
             trajectory = None
             if status.revision:
                 trajectory = self.trajectory_refs.get(

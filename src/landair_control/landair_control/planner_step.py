@@ -142,11 +142,16 @@ class PlannerStep:
         """Revision in force (0 = none)."""
         return self.replanner.in_force
 
-    def step(self, state_msg, mode_msg):
+    def step(self, state_msg, mode_msg, setpoint=None, state=None):
+        """PlannerAnswer for the step of state_msg. setpoint, state: optional, the Setpoint and
+        StateView that conversions.setpoint_from_mode / state_from_msg make of these same
+        messages, when the caller has them already (the pure loop converts once for planner
+        and controller); None: converted here."""
         step, stamp = int(state_msg.step), state_msg.header.stamp
         try:
             mode = Mode(mode_msg.mode)
-            setpoint = conversions.setpoint_from_mode(mode_msg)
+            if setpoint is None:
+                setpoint = conversions.setpoint_from_mode(mode_msg)
             p, v = state_msg.pose.position, state_msg.velocity_world
             if not all(map(math.isfinite, (p.x, p.y, p.z, v.x, v.y, v.z,
                                            state_msg.terrain_height))):
@@ -160,7 +165,8 @@ class PlannerStep:
         if mode not in PLANNING_MODES:
             decision = self.replanner.step(step, mode, None, None)   # reads neither there
             return PlannerAnswer(self._status(step, stamp, False, decision.reason))
-        state = conversions.state_from_msg(state_msg)
+        if state is None:
+            state = conversions.state_from_msg(state_msg)
         decision = self.replanner.step(step, mode, setpoint, state)
         trajectory = log = None
         if decision.plan is not None:

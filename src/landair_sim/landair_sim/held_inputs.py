@@ -58,7 +58,9 @@ class HeldInputs:
         speeds, mode, torque, wheel, steer, brake = check_actuator(
             self.limits, msg.rotor_speed, msg.drive_mode, msg.drive_torque, msg.wheel_speed,
             msg.steering_angle, msg.brake)
-        self.actuator = ActuatorInput(rotor_speed=np.array(speeds), drive_mode=mode,
+        # rotor speeds as a tuple of the checked floats (Plant.step takes it without a
+        # conversion; an array would be converted back to floats every step)
+        self.actuator = ActuatorInput(rotor_speed=tuple(speeds), drive_mode=mode,
                                       drive_torque=torque, wheel_speed=wheel,
                                       steering_angle=steer, brake=brake)
         return self.actuator
