@@ -9,11 +9,11 @@ import struct
 
 import pytest
 
-from landair_bringup.cdr import CdrError, MessageDecoder
+from landair_bringup.cdr import CdrError, MessageDecoder, MessageEncoder
 
 pytest.importorskip('rclpy')
 
-from rclpy.serialization import serialize_message  # noqa: E402
+from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
 
 from landair_bringup.orchestra import TOPIC_TYPES  # noqa: E402
 from landair_sim.msgdefs import DefinitionSource, import_type  # noqa: E402
@@ -200,3 +200,39 @@ def test_every_message_of_a_pure_run_bag_decodes_as_mcap_ros2_decodes_it(tmp_pat
                 channel.topic)
             n += 1
     assert n > 10 * 1000 and '/landair/trajectory' in decoders
+
+
+@pytest.mark.parametrize('slots', (False, True), ids=('attributes', 'slots'))
+@pytest.mark.parametrize('topic', sorted(TOPIC_TYPES))
+def test_every_recorded_type_encodes_as_rclpy_serializes_it(topic, slots):
+    """MessageEncoder's bytes: rclpy reads them back as the same message, the independent
+    decoder reads the same values from them as from rclpy's bytes, and they are rclpy's bytes
+    up to the padding (zero here, uninitialised there) and rclpy's trailing bytes."""
+    cls = TOPIC_TYPES[topic][0]
+    name = _type_name(cls)
+    text = DefinitionSource().full_text(name)
+    encoder, decoder = MessageEncoder(text, name, slots=slots), MessageDecoder(text, name)
+    rng = random.Random(hash(topic) & 0xffff)
+    for _ in range(40):      # strings of 0-9 bytes move every later field's alignment
+        msg = _fill(cls(), rng)
+        data, ref = encoder.encode(msg), serialize_message(msg)
+        assert deserialize_message(data, cls) == msg, topic
+        assert decoder.decode(data) == decoder.decode(ref), topic
+        assert len(data) <= len(ref), topic
+        assert data[:4] == b'\x00\x01\x00\x00'
+
+
+def test_encoder_alignment_after_a_string_and_an_empty_sequence():
+    from types import SimpleNamespace
+    encoder = MessageEncoder('string s\nfloat64 d\nuint16 h\nint32[] v\nfloat64[] e\nuint8 b\n',
+                             'pkg/msg/T')
+    decoder = MessageDecoder('string s\nfloat64 d\nuint16 h\nint32[] v\nfloat64[] e\nuint8 b\n',
+                             'pkg/msg/T')
+    for s in ('', 'a', 'abc', 'abcd', 'abcdefg'):
+        msg = SimpleNamespace(s=s, d=-2.5, h=7, v=[-1, 0, 9], e=[], b=3)
+        body = struct.pack('<I', len(s) + 1) + s.encode() + b'\0'
+        body += b'\0' * (-len(body) % 8) + struct.pack('<d', -2.5) + struct.pack('<H', 7)
+        body += b'\0' * (-len(body) % 4) + struct.pack('<I3i', 3, -1, 0, 9)
+        body += struct.pack('<I', 0) + struct.pack('<B', 3)   # no alignment of an empty one
+        assert encoder.encode(msg) == b'\x00\x01\x00\x00' + body, s
+        assert decoder.decode(encoder.encode(msg)) == (s, -2.5, 7, (-1, 0, 9), (), 3)

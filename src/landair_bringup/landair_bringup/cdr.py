@@ -286,3 +286,197 @@ def _string(data, pos, endian):
         raise CdrError(f'string of {n} bytes runs past the end of the data')
     text = bytes(data[pos:end - 1 if n else end]).decode('utf-8')
     return text, end
+
+
+# -- encoding ----------------------------------------------------------------------------------
+
+_PAD = tuple(bytes(n) for n in range(8))
+_U32 = struct.Struct('<I')
+
+
+class MessageEncoder:
+    """Compiled little-endian XCDR1 encoder of one message type, from its complete definition
+    (the same text MessageDecoder reads): ``encode(msg)`` -> bytes with the 4-byte encapsulation
+    header, for any object whose attributes are named as the definition's fields (generated
+    ROS 2 message classes; fixed arrays and sequences as lists, tuples, numpy or array.array
+    arrays); ``slots=True`` reads every field from its slot ``_<name>`` instead, as the
+    generated ROS 2 Python classes store them (no property call per field). The bytes are
+    those rclpy's serializer writes for the same message except the alignment padding, which
+    is zero here (rclpy's is left uninitialised; no reader looks at
+    it), and the end: the message ends with its last field (rclpy's buffer sometimes carries
+    trailing bytes beyond it); tests/test_cdr.py checks every recorded type against rclpy.
+
+    Runs of fixed-size primitives are written with one precompiled struct.Struct per start
+    offset mod 8; the per-type writer is generated Python code (one function per type), so a
+    landair_msgs/PlantState is three struct calls and a string."""
+
+    def __init__(self, definition, type_name, slots=False, _sections=None, _depth=0):
+        if _depth > 50:
+            raise CdrError(f'{type_name}: definitions nest deeper than 50 levels')
+        self.type_name = _short(type_name)
+        sections = _sections if _sections is not None else split_definitions(
+            definition, type_name)
+        self._sections = sections
+        self._attr = '_' if slots else ''
+        self._env = {'_PAD': _PAD, '_U32': _U32, 'struct': struct}
+        self._lines = []
+        self._seg = None          # (Segment items [(code, size, count)], value expressions)
+        self._n = 0
+        self._emit_type(self.type_name, 'm', _depth)
+        self._flush()
+        body = '\n'.join('    ' + line for line in self._lines) or '    pass'
+        code = f'def _write(m, parts, off):\n{body}\n    return off\n'
+        exec(compile(code, f'<cdr encoder {self.type_name}>', 'exec'), self._env)  # noqa: S102
+        self._write = self._env['_write']
+        del self._sections
+
+    # -- compile -----------------------------------------------------------------------------
+    def _section(self, name, within):
+        if name == 'Header':
+            name = 'std_msgs/Header'
+        elif '/' not in name:
+            name = within.split('/')[0] + '/' + name
+        name = _short(name)
+        if name not in self._sections:
+            raise CdrError(f'{self.type_name}: no definition of {name} in the schema')
+        return name
+
+    def _name(self, prefix):
+        self._n += 1
+        return f'_{prefix}{self._n}'
+
+    def _fixed(self, code, size, count, expr):
+        if self._seg is None:
+            self._seg = ([], [])
+        items, exprs = self._seg
+        if items and items[-1][0] == code:
+            items[-1] = (code, size, items[-1][2] + count)
+        else:
+            items.append((code, size, count))
+        exprs.append(expr)
+
+    def _flush(self):
+        """Emit the pending run of fixed-size primitives."""
+        if self._seg is None:
+            return
+        items, exprs = self._seg
+        self._seg = None
+        structs = []
+        for start in range(8):
+            off, fmt = start, ['<']
+            for code, size, count in items:
+                pad = -off % size
+                if pad:
+                    fmt.append(f'{pad}x')
+                fmt.append(f'{count}{code}')
+                off += pad + size * count
+            structs.append(struct.Struct(''.join(fmt)))
+        name = self._name('S')
+        self._env[name] = tuple(structs)
+        self._lines += [f's = {name}[off & 7]',
+                        f'parts.append(s.pack({", ".join(exprs)}))',
+                        'off += s.size']
+
+    def _emit_type(self, type_name, expr, depth):
+        if depth > 50:
+            raise CdrError(f'{self.type_name}: definitions nest deeper than 50 levels')
+        fields = _fields(self._sections[type_name])
+        if not fields:       # an empty struct is serialized as one uint8 (rosidl's rule)
+            self._fixed('B', 1, 1, '0')
+        for ftype, fname in fields:
+            base, count = _parse_type(ftype)
+            path = f'{expr}.{self._attr}{fname}'
+            if base == 'wstring':
+                raise CdrError(f'{self.type_name}: field {fname} is a wstring (not supported)')
+            if count == -1:
+                self._flush()
+                self._emit_sequence(base, path, type_name, depth)
+            elif base in PRIMITIVES:
+                code, size = PRIMITIVES[base]
+                if base in BYTE_TYPES:
+                    # byte/char/uint8 fields may hold bytes objects (rosidl's 'octet')
+                    value = (f'*_bytes_of({path}, {count})' if count else
+                             f'_byte_of({path})')
+                    self._env['_bytes_of'] = _bytes_of
+                    self._env['_byte_of'] = _byte_of
+                else:
+                    value = f'*_list({path})' if count else path
+                    self._env['_list'] = _list
+                self._fixed(code, size, count or 1, value)
+            elif base == 'string':
+                for i in range(count or 1):
+                    self._flush()
+                    self._emit_string(f'{path}[{i}]' if count else path)
+            else:
+                sub = self._section(base, type_name)
+                for i in range(count or 1):
+                    self._emit_type(sub, f'{path}[{i}]' if count else path, depth + 1)
+
+    def _emit_string(self, expr):
+        self._lines += [f'b = {expr}.encode()',
+                        'n = len(b) + 1',
+                        'pad = -off & 3',
+                        "parts.append(_PAD[pad] + _U32.pack(n) + b + b'\\0')",
+                        'off += pad + 4 + n']
+
+    def _emit_sequence(self, base, expr, within, depth):
+        v = self._name('v')
+        self._lines += [f'{v} = {expr}',
+                        'pad = -off & 3',
+                        f'parts.append(_PAD[pad] + _U32.pack(len({v})))',
+                        'off += pad + 4']
+        if base in PRIMITIVES:
+            code, size = PRIMITIVES[base]
+            if base in BYTE_TYPES:
+                self._env['_bytes_of'] = _bytes_of
+                self._lines += [f'if len({v}):',
+                                f'    b = bytes(_bytes_of({v}, len({v})))',
+                                '    parts.append(b)',
+                                '    off += len(b)']
+            else:
+                self._env['_list'] = _list
+                self._lines += [f'if len({v}):',
+                                f'    pad = -off % {size}',
+                                f"    parts.append(_PAD[pad] + struct.pack('<%d{code}' % "
+                                f'len({v}), *_list({v})))',
+                                f'    off += pad + {size} * len({v})']
+        elif base == 'string':
+            self._lines += [f'for e in {v}:',
+                            '    b = e.encode()',
+                            '    n = len(b) + 1',
+                            '    pad = -off & 3',
+                            "    parts.append(_PAD[pad] + _U32.pack(n) + b + b'\\0')",
+                            '    off += pad + 4 + n']
+        else:
+            sub = MessageEncoder(None, self._section(base, within), bool(self._attr),
+                                 _sections=self._sections, _depth=depth + 1)
+            name = self._name('W')
+            self._env[name] = sub._write
+            self._lines += [f'for e in {v}:',
+                            f'    off = {name}(e, parts, off)']
+
+    # -- use ---------------------------------------------------------------------------------
+    def encode(self, msg):
+        """bytes: the 4-byte encapsulation header (little endian) and the message."""
+        parts = [b'\x00\x01\x00\x00']
+        self._write(msg, parts, 0)
+        return b''.join(parts)
+
+
+def _list(values):
+    """The values of a numpy or array.array array as Python numbers (struct packs those
+    fastest), other sequences as they are."""
+    tolist = getattr(values, 'tolist', None)
+    return values if tolist is None else tolist()
+
+
+def _byte_of(value):
+    """An int of a byte field (rosidl keeps 'octet' fields as bytes of length 1)."""
+    return value[0] if isinstance(value, (bytes, bytearray)) else value
+
+
+def _bytes_of(values, n):
+    """n ints of a byte array or sequence (bytes, or a list of ints or 1-byte bytes)."""
+    if isinstance(values, (bytes, bytearray)):
+        return values
+    return [_byte_of(x) for x in values]

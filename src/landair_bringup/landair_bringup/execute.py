@@ -4,8 +4,8 @@ Backends:
 - ``processes`` (default): every node a separate process (mission.run_stack).
 - ``compose``: every node in one process on one executor (compose.run_composed).
 - ``pure``: the pure-core loop, no ROS at all while simulating (pure_loop.run_pure); its
-  messages are then serialized (rclpy's CDR serializer, no middleware) into an MCAP file with
-  the recorder's own writer, so the metrics come from a bag in every case.
+  messages are then serialized (landair_bringup.cdr.MessageEncoder, no middleware) into an MCAP
+  file with the recorder's own writer, so the metrics come from a bag in every case.
 
 ``execute_run(run, out_dir, backend)`` returns ``(row, data, result)``: the summary row
 (report.summary_row), the BagData read back from the bag (None without one) and the backend's
@@ -101,11 +101,14 @@ def _record_messages(rec):
 
 def write_bag(result, path):
     """Write a pure run's messages into an MCAP file with the recorder's writer: the same file
-    layout as a recorded run (complete definitions, CDR from rclpy's serializer, or for /clock
-    the same bytes from recorder.clock_cdr, log time = the step's simulation time, the recorder's
-    stats document). Returns the path."""
-    from rclpy.serialization import serialize_message
-
+    layout as a recorded run (complete definitions, CDR from landair_bringup.cdr.MessageEncoder,
+    compiled from the channel's own schema text: the bytes rclpy's serializer writes except the
+    alignment padding, zero here, and rclpy's trailing bytes; for /clock the same bytes from
+    recorder.clock_cdr; log time = the step's simulation time, the recorder's stats document).
+    (rclpy's serializer was ~40 % of the time of writing a bag; the encoder is several times
+    faster.)
+    Returns the path."""
+    from landair_bringup.cdr import MessageEncoder
     from landair_bringup.orchestra import TOPIC_TYPES
     from landair_common import topics
     from landair_sim.msgdefs import DefinitionSource
@@ -119,8 +122,8 @@ def write_bag(result, path):
         text = defs.full_text(name)
         ch = rec.add_channel(topic, name, text, qos_yaml([qos_dict(profile)]),
                              defs.type_hash(name))
-        channels[topic] = ch.id, ch.layout.step_of
-    clock_id, clock_step_of = channels[topics.CLOCK]
+        channels[topic] = ch.id, ch.layout.step_of, MessageEncoder(text, name, slots=True).encode
+    clock_id, clock_step_of, _ = channels[topics.CLOCK]
     write, count_received = rec.write, rec.count_received
     for r in result.records:
         ns = r.state.header.stamp.sec * 1_000_000_000 + r.state.header.stamp.nanosec
@@ -130,8 +133,8 @@ def write_bag(result, path):
         count_received(clock_id, clock_step_of(data))
         write(clock_id, data, ns, ns)
         for topic, msg in _record_messages(r):
-            cid, step_of = channels[topic]
-            data = serialize_message(msg)
+            cid, step_of, encode = channels[topic]
+            data = encode(msg)
             count_received(cid, step_of(data))
             write(cid, data, ns, ns)
     rec.close({'format': 'landair_record_stats/1', 'complete': True, 'source': 'pure_loop',
