@@ -6,10 +6,15 @@
   wall time of a steady window (after ``--warmup`` steps), read from the plant node itself.
 - ``pure``: landair_bringup's pure-core loop (no ROS while simulating) on a real landing run
   (scenario slope_landing_10, fusion, seed 0, records not kept): simulated over wall seconds of
-  the whole run. Needs the built workspace (source scripts/env.sh).
+  the whole run (setup included), cold (the first run in the process) and warm (later runs in
+  the same process, as in a sweep worker). Needs the built workspace (source scripts/env.sh).
 
     python bench/bench_modes.py compose [--seconds 10] [--json PATH]
-    python bench/bench_modes.py pure [--scenario slope_landing_10] [--json PATH]
+    python bench/bench_modes.py pure [--scenario slope_landing_10] [--repeats 2] [--json PATH]
+    python bench/bench_modes.py execute [--scenario slope_landing_30] [--repeats 2] [--json PATH]
+
+- ``execute``: one sweep run's whole cost on the pure backend (loop, bag, read-back, metrics),
+  as a long-lived experiments worker pays it.
 """
 import argparse
 import json
@@ -80,31 +85,72 @@ def compose(sim_seconds, physics_hz=1000.0, control_hz=250.0, warmup=100, wall_t
             'drops': lost + gaps, 'physics_hz': physics_hz, 'control_hz': control_hz}
 
 
-def pure(scenario='slope_landing_10', controller='fusion', seed=0):
+def pure(scenario='slope_landing_10', controller='fusion', seed=0, repeats=2):
+    """The run ``repeats`` times in this process: ``rtf`` of the first (the cold figure: every
+    per-process cache empty, as a fresh process sees it), ``rtf_warm`` the median of the others
+    (what a sweep's long-lived worker sees from its second run on: the LQR tables of equal
+    parameters are cached per process). Also CPU seconds of each run (the process's own CPU
+    time, which moves less with the machine's load than wall time)."""
     from landair_bringup.pure_loop import run_pure
     from landair_bringup.scenario import find_scenario
     run = find_scenario(scenario).runs(controllers=[controller], seeds=[seed])[0]
-    result = run_pure(run, say=lambda _text: None, keep_records=False)
-    return {'rtf': result.sim_time_s / result.wall_time_s, 'sim_seconds': result.sim_time_s,
-            'wall_seconds': result.wall_time_s, 'outcome': result.outcome.value,
-            'scenario': scenario, 'controller': controller, 'run_id': run.run_id}
+    walls, cpus = [], []
+    for _ in range(max(1, repeats)):
+        c0 = time.process_time()
+        result = run_pure(run, say=lambda _text: None, keep_records=False)
+        cpus.append(time.process_time() - c0)
+        walls.append(result.wall_time_s)
+    sim = result.sim_time_s
+    warm = sorted(walls[1:])
+    return {'rtf': sim / walls[0], 'rtf_warm': sim / warm[len(warm) // 2] if warm else None,
+            'rtf_cpu': sim / cpus[0], 'sim_seconds': sim, 'wall_seconds': walls,
+            'cpu_seconds': cpus, 'outcome': result.outcome.value, 'scenario': scenario,
+            'controller': controller, 'run_id': run.run_id}
+
+
+def execute(scenario='slope_landing_30', controller='fusion', seed=0, repeats=2):
+    """One sweep run's whole cost, as a serving worker of ``make experiments`` pays it:
+    landair_bringup.execute.execute_run on the pure backend (loop, bag written, bag read back,
+    metrics) ``repeats`` times in this process into a temporary folder. ``run_wall_s`` and
+    ``run_cpu_s``: the median of the runs after the first (a worker's steady state; the first
+    also pays the per-process caches), ``first_wall_s`` the first."""
+    from landair_bringup.execute import execute_run
+    from landair_bringup.scenario import find_scenario
+    run = find_scenario(scenario).runs(controllers=[controller], seeds=[seed])[0]
+    walls, cpus = [], []
+    with tempfile.TemporaryDirectory(prefix='landair-bench-') as tmp:
+        for i in range(max(2, repeats)):
+            c0, w0 = time.process_time(), time.perf_counter()
+            row, _, _ = execute_run(run, os.path.join(tmp, str(i)), 'pure', say=lambda _t: None)
+            walls.append(time.perf_counter() - w0)
+            cpus.append(time.process_time() - c0)
+    rest_w, rest_c = sorted(walls[1:]), sorted(cpus[1:])
+    return {'run_wall_s': rest_w[len(rest_w) // 2], 'run_cpu_s': rest_c[len(rest_c) // 2],
+            'first_wall_s': walls[0], 'wall_s': walls, 'cpu_s': cpus,
+            'sim_seconds': row.get('sim_time_s'), 'success': row.get('success'),
+            'run_id': run.run_id, 'rtf': row.get('sim_time_s', 0.0) / rest_w[len(rest_w) // 2]}
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    ap.add_argument('mode', choices=('compose', 'pure'))
+    ap.add_argument('mode', choices=('compose', 'pure', 'execute'))
     ap.add_argument('--seconds', type=float, default=10.0, help='compose: simulated seconds')
     ap.add_argument('--physics-hz', type=float, default=1000.0)
-    ap.add_argument('--scenario', default='slope_landing_10', help='pure: scenario name')
+    ap.add_argument('--scenario', default=None, help='pure (default slope_landing_10), '
+                    'execute (default slope_landing_30): scenario name')
     ap.add_argument('--controller', default='fusion', choices=('fusion', 'pid'))
+    ap.add_argument('--repeats', type=int, default=2, help='pure: runs in this process')
     ap.add_argument('--json', metavar='PATH')
     opts = ap.parse_args(argv)
     if not 0.5 <= opts.seconds <= 600.0:
         ap.error('--seconds must be in [0.5, 600]')
     if opts.mode == 'compose':
         result = compose(opts.seconds, opts.physics_hz)
+    elif opts.mode == 'execute':
+        result = execute(opts.scenario or 'slope_landing_30', opts.controller,
+                         repeats=opts.repeats)
     else:
-        result = pure(opts.scenario, opts.controller)
+        result = pure(opts.scenario or 'slope_landing_10', opts.controller, repeats=opts.repeats)
     print(json.dumps(result, indent=1))
     if opts.json:
         with open(opts.json, 'w', encoding='utf-8') as f:

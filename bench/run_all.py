@@ -6,12 +6,15 @@ Benchmarks (NAME): plant_core, plant_node, stack (full stack in lockstep, separa
 record, plant, fsm, planner, controller; 250 Hz control, 1 kHz physics), compose (the same nodes
 in one process), pure (the pure-core loop), control (planner replan and controller step
 latencies), recorder (recorder throughput), scaling (the stack with 1, 2 and 4 parallel runs and
-at 500 Hz / 1 kHz / 2 kHz physics), sweep (SPEC 5.1-5.2 disturbance sweep with the pure loop,
-2 workers) and sweep_workers (a 28-run subset of it with 1, 2 and 4 workers; not in the
-default set: ``--only sweep_workers``). Each benchmark runs as its own
-subprocess (its own leased ROS domain, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST), writing JSON to
-a temporary file, with a wall-clock bound after which it is stopped by PID. Every figure is
-stored with the machine it ran on (platform, cores, load average before and after).
+at 500 Hz / 1 kHz / 2 kHz physics), sweep (``make experiments`` with its default options:
+SPEC 5.1-5.3 on the pure backend, one worker per core) and sweep_workers (a 28-run pure
+subset with 1, 2 and 4 workers; not in the default set: ``--only sweep_workers``). The
+issue-17 figures are also stored under stable top-level keys (``stable_keys``:
+stack_lockstep_rtf, stack_separate_rtf, pure_loop_rtf, sweep_wall_s). Each benchmark runs as
+its own subprocess (its own leased ROS domain, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST),
+writing JSON to a temporary file, with a wall-clock bound after which it is stopped by PID.
+Every figure is stored with the machine it ran on (platform, cores, load average before and
+after).
 """
 import argparse
 import json
@@ -115,9 +118,13 @@ def bench_scaling(quick, workdir):
 
 
 def run_sweep(args, workers, workdir, label):
-    """landair_bringup.experiments --pure with ``workers`` workers; its wall time and run count."""
-    argv = [sys.executable, '-m', 'landair_bringup.experiments', '--pure', '--workers',
-            str(workers), *args, '--out', os.path.join(ROOT, 'runs')]
+    """landair_bringup.experiments with ``args`` (its default backend, pure) and ``workers``
+    workers (None: its default, one per core); its wall time, run count and wall seconds per
+    run."""
+    argv = [sys.executable, '-m', 'landair_bringup.experiments', *args,
+            '--out', os.path.join(ROOT, 'runs')]
+    if workers is not None:
+        argv += ['--workers', str(workers)]
     t0 = time.monotonic()
     proc = ManagedProcess(label, argv, env=dict(os.environ),
                           log_path=os.path.join(workdir, f'{label}.log'), cwd=ROOT).start()
@@ -127,13 +134,15 @@ def run_sweep(args, workers, workdir, label):
         pass
     finally:
         status = proc.stop()
+    wall = time.monotonic() - t0
     log = proc.read_log()
     report = [line[len('report: '):] for line in log.splitlines()
               if line.startswith('report: ')]
-    return {'wall_s': time.monotonic() - t0, 'exit_status': status, 'workers': workers,
-            'runs': sum(1 for line in log.splitlines() if line.startswith('[')
-                        and '/' in line.split(']')[0]),
-            'report': report[-1] if report else None, 'log_tail': log[-1500:]}
+    runs = sum(1 for line in log.splitlines() if line.startswith('[')
+               and '/' in line.split(']')[0])
+    return {'wall_s': wall, 'exit_status': status, 'workers': workers or os.cpu_count(),
+            'runs': runs, 'wall_s_per_run': wall / runs if runs else None,
+            'args': args, 'report': report[-1] if report else None, 'log_tail': log[-1500:]}
 
 
 def run_one(name, quick, workdir):
@@ -162,14 +171,29 @@ def run_one(name, quick, workdir):
     if name == 'scaling':
         return bench_scaling(quick, workdir)
     if name == 'sweep':
-        return run_sweep(['--scenarios', 'slope_landing_10', 'slope_landing_30',
-                          'disturbance_sweep'] + (['--seeds', '1'] if quick else []), 2,
-                         workdir, 'sweep')
+        # ``make experiments`` with its default options: SPEC 5.1-5.3 (132 runs), pure
+        # backend, one worker per core
+        return run_sweep(['--seeds', '1'] if quick else [], None, workdir, 'sweep')
     if name == 'sweep_workers':
         # The same 28-run subset (disturbance_sweep, 2 seeds) with 1, 2 and 4 workers.
-        args = ['--scenarios', 'disturbance_sweep', '--seeds', '1' if quick else '2']
+        args = ['--pure', '--scenarios', 'disturbance_sweep', '--seeds', '1' if quick else '2']
         return {str(w): run_sweep(args, w, workdir, f'sweep_w{w}') for w in (1, 2, 4)}
     raise ValueError(name)
+
+
+def stable_keys(results):
+    """The issue-17 figures under stable top-level keys (None when not measured in this run):
+    stack_lockstep_rtf, the default ``make run`` layout in lockstep (today the separate
+    processes: the same measurement as stack_separate_rtf, bench/stack.py); pure_loop_rtf, the
+    pure-core loop on slope_landing_10 in a fresh process (pure_loop_rtf_warm: a later run in
+    the same process); sweep_wall_s, ``make experiments`` with its default options."""
+    stack = results.get('stack', {})
+    pure = results.get('pure', {})
+    sweep = results.get('sweep', {})
+    return {'stack_lockstep_rtf': stack.get('rtf'), 'stack_separate_rtf': stack.get('rtf'),
+            'pure_loop_rtf': pure.get('rtf'), 'pure_loop_rtf_warm': pure.get('rtf_warm'),
+            'sweep_wall_s': None if sweep.get('exit_status') not in (0, None) else
+            sweep.get('wall_s'), 'sweep_runs': sweep.get('runs')}
 
 
 def _fmt(v, spec='.2f'):
@@ -196,7 +220,8 @@ def table(results):
                      f"drops {c.get('drops')}"))
     p = results.get('pure', {})
     if p:
-        rows.append(('pure-core loop RTF (slope_landing_10 fusion)', _fmt(p.get('rtf')) + ' x'))
+        rows.append(('pure-core loop RTF (slope_landing_10 fusion), cold / warm process',
+                     f"{_fmt(p.get('rtf'))} x / {_fmt(p.get('rtf_warm'))} x"))
     if s.get('rtf') and c.get('rtf'):
         rows.append(('ratio compose / stack', _fmt(c['rtf'] / s['rtf'])))
     if s.get('rtf') and p.get('rtf'):
@@ -218,8 +243,9 @@ def table(results):
         rows.append((f'stack RTF at {hz} Hz physics', _fmt(v['rtf'])))
     sw = results.get('sweep', {})
     if sw:
-        rows.append((f"sweep SPEC 5.1-5.2 ({sw.get('runs')} runs), pure, 2 workers, wall s",
-                     _fmt(sw.get('wall_s'), '.0f')))
+        rows.append((f"make experiments, default options ({sw.get('runs')} runs, "
+                     f"{sw.get('workers')} workers), wall s / s per run",
+                     f"{_fmt(sw.get('wall_s'), '.0f')} / {_fmt(sw.get('wall_s_per_run'))}"))
         if sw.get('report'):
             rows.append(('sweep report', sw['report']))
     for w, v in results.get('sweep_workers', {}).items():
@@ -250,6 +276,7 @@ def main(argv=None):
             results[name] = doc
             if doc.get('error'):
                 print(f'[bench] {name}: {doc["error"]}\n{doc.get("log_tail", "")}', flush=True)
+    results.update(stable_keys(results))
     text = table(results)
     results['table'] = text
     with open(opts.output, 'w', encoding='utf-8') as f:
