@@ -11,7 +11,9 @@ Per control step k, exactly what the nodes do with the messages of step k:
    ``replan_period_steps`` > 0, receding-horizon replans, each a Trajectory with the next
    revision; PlannerStatus k names the revision in force;
 4. controller: ``landair_control.controller_step.ControllerStep.step`` (the controller node's
-   own step core) -> ActuatorCommand;
+   own step core) -> ActuatorCommand; planner and controller get the step's Setpoint and
+   StateView converted once (``PureStack.views``, the conversions each node makes of the same
+   messages);
 5. plant: the commands pass the plant node's checks (landair_sim.held_inputs.HeldInputs, as in
    the node) and ``Plant.step`` integrates [t_k, t_k+1) with the scenario disturbance in force.
 
