@@ -12,6 +12,8 @@ VIRTUAL_ENV_DISABLE_PROMPT=1 source "$_landair_root/.venv/bin/activate"
 export AMENT_PREFIX_PATH="$_landair_root/.venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
 export CMAKE_PREFIX_PATH="$_landair_root/.venv${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}"
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${LANDAIR_DISCOVERY_RANGE:-LOCALHOST}"
+# Static peers reach other machines whatever the range: loopback-only means none.
+if [ "$ROS_AUTOMATIC_DISCOVERY_RANGE" = LOCALHOST ]; then unset ROS_STATIC_PEERS; fi
 # 101: outside the 10..100 range that DomainLease hands to tests and runs, so a hand-started
 # node never lands in a test's domain.
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-101}"

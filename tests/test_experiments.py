@@ -13,6 +13,8 @@ import sys
 
 import pytest
 
+from landair_common.lifeline import child_popen_kwargs
+from landair_common.process import run as run_child
 from landair_common.testing import DomainLease
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -25,8 +27,8 @@ SUMMARY_KEYS = ('scenario', 'controller', 'slope_deg', 'disturbance_n', 'seed', 
 def _run(args, timeout):
     with DomainLease() as lease:
         env = lease.env()
-        return subprocess.run([sys.executable, *SCRIPT, *args], env=env, capture_output=True,
-                              text=True, timeout=timeout)
+        return run_child([sys.executable, *SCRIPT, *args], env=env, capture_output=True,
+                         text=True, timeout=timeout)
 
 
 def _processes_mentioning(text, *more):
@@ -110,7 +112,8 @@ def test_a_serving_worker_killed_mid_run_fails_that_run_only(tmp_path):
         proc = subprocess.Popen(
             [sys.executable, *SCRIPT, '--scenarios', 'slope_landing_10', 'slope_landing_30',
              '--controllers', 'fusion', 'pid', '--pure', '--workers', '1', '--out', out],
-            env=lease.env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+            env=lease.env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+            **child_popen_kwargs())
         try:
             deadline = time.monotonic() + 120.0
             workers = []

@@ -16,12 +16,12 @@ reader (mcap + landair_bringup.cdr, definitions from the file).
 import json
 import math
 import os
-import subprocess
 import sys
 
 import pytest
 import yaml
 
+from landair_common.process import run as run_child
 from landair_bringup.metrics import (MODE_NAMES, drop_report, fold_events,
                                      fold_order_violations, lock_violations, read_bag,
                                      run_metrics)
@@ -127,7 +127,7 @@ def _kill_scenario(tmp_path):
 @pytest.mark.parametrize('victim', ['planner', 'record'])
 def test_killing_a_node_mid_run_fails_naming_it_and_leaves_no_process(tmp_path, victim):
     out = tmp_path / 'runs'
-    proc = subprocess.run(
+    proc = run_child(
         [sys.executable, '-m', 'landair_bringup.run', '--scenario',
          str(_kill_scenario(tmp_path)), '--out', str(out), '--kill', f'{victim}@1.5'],
         capture_output=True, text=True, timeout=600)

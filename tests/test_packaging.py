@@ -9,12 +9,12 @@
 import os
 import pkgutil
 import signal
-import subprocess
 import sys
 
 import pytest
 import rclpy
 
+from landair_common.process import run as run_child
 from landair_common.process import ManagedProcess, executable_path, wait_until
 from landair_common.testing import run_without_rclpy
 
@@ -64,8 +64,8 @@ def test_executable_starts_answers_and_exits_on_sigint(package, executable, tmp_
     path = executable_path(package, executable)
     answer = EXECUTABLES[(package, executable)]
     if answer == 'cli':
-        done = subprocess.run([path, '--help'], env=ros_domain.env(), capture_output=True,
-                              text=True, timeout=60)
+        done = run_child([path, '--help'], env=ros_domain.env(), capture_output=True,
+                         text=True, timeout=60)
         assert done.returncode == 0, done.stderr
         assert 'usage' in done.stdout.lower()
         return
@@ -115,6 +115,6 @@ def test_blocker_really_blocks_rclpy():
 
 
 def test_flake8_clean():
-    done = subprocess.run([sys.executable, '-m', 'flake8', 'src', 'tests', 'bench', 'scripts'],
-                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    done = run_child([sys.executable, '-m', 'flake8', 'src', 'tests', 'bench', 'scripts'],
+                     cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stdout + done.stderr

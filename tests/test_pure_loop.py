@@ -8,7 +8,6 @@ the run deterministic), and so must the FSM modes and the controller's commands.
 """
 import dataclasses
 import os
-import subprocess
 import sys
 
 import numpy as np
@@ -16,6 +15,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
+from landair_common.process import run as run_child
 from landair_bringup.pure_loop import FSM_NODE_DEFAULTS, PureLoopError, run_pure
 from support.mission_runs import mission_run, short_mission
 
@@ -169,8 +169,8 @@ def test_pure_modules_import_without_rclpy():
             'import landair_bringup.scenario, landair_bringup.metrics, '
             'landair_bringup.report, landair_bringup.pure_loop\n'
             'print("ok")')
-    proc = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
-                          timeout=120)
+    proc = run_child([sys.executable, '-c', code], capture_output=True, text=True,
+                     timeout=120)
     assert proc.returncode == 0 and 'ok' in proc.stdout, proc.stderr
 
 

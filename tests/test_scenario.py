@@ -6,12 +6,12 @@ the terrain's closed form (ramp height tan(slope) * (d - slope_start), slope ang
 import copy
 import math
 import os
-import subprocess
 import sys
 
 import pytest
 import yaml
 
+from landair_common.process import run as run_child
 from landair_bringup.scenario import (ScenarioError, find_scenario, load_scenario,
                                       parse_scenario, scenario_dir)
 
@@ -178,9 +178,9 @@ def test_run_refuses_a_bad_scenario_before_starting_anything(tmp_path):
     path = tmp_path / 'bad.yaml'
     path.write_text(yaml.safe_dump(variant(mission__1__speed=99.0)))
     out = tmp_path / 'runs'
-    proc = subprocess.run([sys.executable, '-m', 'landair_bringup.run',
-                           '--scenario', str(path), '--out', str(out)],
-                          capture_output=True, text=True, timeout=120)
+    proc = run_child([sys.executable, '-m', 'landair_bringup.run',
+                      '--scenario', str(path), '--out', str(out)],
+                     capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert "'mission[1].speed'" in proc.stderr and '[0, 20]' in proc.stderr, proc.stderr
     assert not out.exists() or not any(out.iterdir())

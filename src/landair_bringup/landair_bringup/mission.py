@@ -557,11 +557,13 @@ def _run(run, orch, mon, specs, result, say, kill):
 def _arm_kill(orch, mon, kill):
     """Fault injection: SIGKILL ``kill[0]`` by its PID once simulated time reaches ``kill[1]``."""
     name, at = kill
+    fired = []
 
     def maybe_kill():
         proc = orch.procs.get(name)
-        if proc is not None and proc.running() and mon.sim_time is not None and (
+        if not fired and proc is not None and proc.running() and mon.sim_time is not None and (
                 mon.sim_time >= at):
+            fired.append(mon.sim_time)   # once: the victim stays 'running' until reaped
             proc.signal(signal.SIGKILL)
             if orch.say:
                 orch.say(f'fault injection: SIGKILL to {name} (pid {proc.pid}) at '

@@ -130,9 +130,10 @@ def ros_node(name, package, executable, params_file=None, extra_args=(), heartbe
 
 
 def write_params_file(path, params):
-    """Write {node: {name: value}} as a ROS params YAML (``<node>: ros__parameters:``)."""
-    doc = {node: {'ros__parameters': dict(values)} for node, values in params.items()
-           if values}
+    """Write {node: {name: value}} as a ROS params YAML (``<node>: ros__parameters:``). Every
+    node gets its key, even with no parameters: a node refuses a file without its key (another
+    node's file, landair_common.params_files)."""
+    doc = {node: {'ros__parameters': dict(values)} for node, values in params.items()}
     with open(path, 'w', encoding='utf-8') as f:
         yaml.safe_dump(doc, f, sort_keys=True)
     return path

@@ -21,6 +21,7 @@ or the options were refused (nothing was started); 130 interrupted.
 """
 import argparse
 import datetime
+import math
 import os
 import signal
 import sys
@@ -46,14 +47,27 @@ def parse_args(argv):
     return p.parse_args(argv)
 
 
-def _kill_arg(text):
+KILLABLE = ('plant', 'fsm', 'planner', 'controller', 'viz', 'record')
+
+
+def _kill_arg(text, with_viz=True, backend='processes'):
+    """(node, simulated s) of --kill NODE@T; ScenarioError naming what is wrong."""
     if text is None:
         return None
     name, sep, at = text.partition('@')
+    usage = f'{text!r} must be NODE@SIM_SECONDS, e.g. planner@12.5'
     try:
-        return name, float(at)
+        t = float(at)
     except ValueError:
-        raise ScenarioError('--kill', f'{text!r} must be NODE@SIM_SECONDS, e.g. planner@12.5')
+        raise ScenarioError('--kill', usage) from None
+    nodes = [n for n in KILLABLE if with_viz or n != 'viz']
+    if not sep or name not in nodes:
+        raise ScenarioError('--kill', f'{usage}; NODE is one of {", ".join(nodes)}')
+    if not math.isfinite(t) or t < 0.0:
+        raise ScenarioError('--kill', f'{usage}; SIM_SECONDS must be finite and >= 0, got {at}')
+    if backend != 'processes':
+        raise ScenarioError('--kill', f'needs --backend processes (got {backend})')
+    return name, t
 
 
 def _interrupt(signum, _frame):
@@ -65,7 +79,7 @@ def main(argv=None):
     try:
         scenario = find_scenario(opts.scenario)
         runs = scenario.runs(controllers=opts.controllers, seeds=opts.seeds)
-        kill = _kill_arg(opts.kill)
+        kill = _kill_arg(opts.kill, not opts.no_viz, opts.backend)
         if opts.backend == 'processes':
             from landair_bringup.mission import check_parameters
             check_parameters(scenario)

@@ -604,6 +604,9 @@ def load_scenario(path):
             data = yaml.load(f, Loader=_UniqueKeyLoader)
     except OSError as exc:
         raise ScenarioError('<file>', f'cannot read: {exc.strerror}', str(path)) from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError('<file>', f'not UTF-8 text (byte {exc.start}): not a scenario YAML',
+                            str(path)) from None
     except ScenarioError as exc:
         raise ScenarioError(exc.key, exc.problem, str(path)) from None
     except yaml.YAMLError as exc:

@@ -6,9 +6,49 @@ period [t_k, t_k+1) only once it holds every required answer for k. While it wai
 state k every ``resend_period`` (wall) seconds, and a participant that sees state k again re-sends
 its cached answer for k, so a message published before a subscription matched is not a deadlock.
 
+Run identity: the plant stamps every state with its ``run_id`` (a random nonzero incarnation,
+new at every start, unless the run sets it); a participant follows the run_id of the first
+state it takes (``RunFollower``) and ignores, counts and names every state of another run, so a
+stray PlantState (a second plant, a ``replay`` into the live domain) never stalls the stack.
+Each participant stamps its answers with the run_id it follows and its own incarnation
+(``source_id``); the plant accepts answers of its own run only, and on each command topic from
+one source (landair_sim.plant_node).
+
 ``StepGate`` collects the answers for the step in progress: answers for an older step are late
 duplicates (ignored and counted), answers for a newer step are a protocol error (raised).
 """
+import os
+
+
+def incarnation():
+    """A random nonzero 32-bit id: a run_id or a source_id (new at every process start)."""
+    return int.from_bytes(os.urandom(4), 'little') or 1
+
+
+class RunFollower:
+    """A participant's side of the run identity: ``follows(run_id)`` is True for the run it
+    follows (the first one offered), False for any other (counted in ``foreign``)."""
+
+    def __init__(self):
+        self.run_id = None
+        self.foreign = 0
+        self.foreign_runs = set()
+
+    def follows(self, run_id):
+        run_id = int(run_id)
+        if self.run_id is None:
+            self.run_id = run_id
+        if run_id == self.run_id:
+            return True
+        self.foreign += 1
+        self.foreign_runs.add(run_id)
+        return False
+
+    def describe(self):
+        """One line for logs and /diagnostics."""
+        runs = ', '.join(f'{r:#010x}' for r in sorted(self.foreign_runs)[:4])
+        return (f'{self.foreign} PlantState of other runs ignored ({runs}); following run '
+                f'{self.run_id:#010x}' if self.run_id is not None else 'no run yet')
 
 
 class LockstepError(RuntimeError):

@@ -1,29 +1,69 @@
 """The Jazzy entry-point shape every landair node uses (a ROS adapter, not core).
 
-``run_node(factory, name)``: rclpy.init, build the node, spin until Ctrl-C or an external shutdown,
-then destroy the node and shut rclpy down. A configuration error (one of ``config_errors``,
-raised by the constructor) is logged as fatal naming the parameter and gives exit status 2.
+``run_node(factory, name)``: loopback by default (landair_common.loopback, before rclpy.init),
+the parameter files checked (landair_common.params_files), rclpy.init, build the node, spin
+until a signal or an external shutdown (landair_common.shutdown: one clean path for every
+node, bounded by a deadline), then destroy the node and shut rclpy down.
+
+Exit status 2 with one line for a bad configuration: a missing, unreadable or non-YAML
+``--params-file``, a file without this node's key or with a key that names no node of the
+stack, an argument rclpy.init refuses, or one of ``config_errors`` raised by the constructor
+(logged as fatal, naming the parameter). 0 after a signal or an external shutdown.
 """
 import rclpy
 from rclpy.executors import ExternalShutdownException
+from rclpy.signals import SignalHandlerOptions
 
+from landair_common import loopback
+from landair_common.params_files import ParamsFileError, check_params_files
 from landair_common.params_ros import ConfigError
+from landair_common.shutdown import ShutdownGuard, exit_message
 
 
-def run_node(factory, name, args=None, config_errors=(ConfigError,), spin=rclpy.spin):
-    """Run the node ``factory()`` builds; return the exit status (0, or 2 on bad config)."""
-    rclpy.init(args=args)
-    node = None
+def _init(args, name):
+    """rclpy.init inside the error handling: a refused argument is a ConfigError."""
     try:
-        node = factory()
-        spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except config_errors as exc:
-        rclpy.logging.get_logger(name).fatal(f'bad configuration: {exc}')
-        return 2
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:   # noqa: B902 - RCLError and friends: rcl's own message
+        text = ' '.join(str(exc).split())
+        raise ConfigError(f'rclpy.init refused the arguments: {text}') from exc
+
+
+def run_node(factory, name, args=None, config_errors=(ConfigError,), spin=None,
+             on_error=None):
+    """Run the node ``factory()`` builds; return the exit status (0, or 2 on bad config).
+
+    spin: None (the guard's loop) or ``spin(node, guard)``, which must return once
+    ``guard.requested``; on_error: ``on_error(node, exc)`` for an exception a callback raised
+    while running (default: it ends the node with a traceback)."""
+    guard = ShutdownGuard(name).install()
+    try:
+        loopback.apply_default()
+        try:
+            check_params_files(args, name)
+            _init(args, name)
+        except (ConfigError, ParamsFileError) as exc:
+            exit_message(name, f'bad configuration: {exc}')
+            return 2
+        node = None
+        try:
+            node = factory()
+            if spin is not None:
+                spin(node, guard)
+            else:
+                guard.spin(node, on_error=None if on_error is None else (
+                    lambda exc: on_error(node, exc)))
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        except config_errors as exc:
+            text = ' '.join(str(exc).split())   # one line
+            rclpy.logging.get_logger(name).fatal(f'bad configuration: {text}')
+            return 2
+        finally:
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
+        return 0
     finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+        guard.done()
+        guard.restore()

@@ -1,4 +1,6 @@
 """Child processes of tests, scripts and the orchestration: started, watched and stopped by PID.
+Every child dies with this process (parent-death signal, landair_common.lifeline); ``run``
+is subprocess.run with the same lifeline, for one-shot children of tests.
 
 Pure (no rclpy). Rules this module enforces: a child is only ever signalled through its own PID
 (never by name); stop() escalates SIGINT -> SIGTERM -> SIGKILL with a deadline each, and always
@@ -8,6 +10,8 @@ import os
 import signal
 import subprocess
 import time
+
+from landair_common.lifeline import child_popen_kwargs
 
 
 def executable_path(package, executable):
@@ -47,6 +51,12 @@ def wait_until(predicate, timeout, what, interval=0.01, idle=None):
             idle()
 
 
+def run(argv, **kwargs):
+    """subprocess.run(argv, **kwargs) whose child dies with this process (SIGTERM on parent
+    death, its own session) and holds this process's domain leases."""
+    return subprocess.run(argv, **child_popen_kwargs(), **kwargs)
+
+
 class ManagedProcess:
     """One child process with its output in a log file (or inherited), stopped by its PID.
     With ``pipes=True`` its stdin and stdout are text pipes (line-buffered) for a request/reply
@@ -74,16 +84,17 @@ class ManagedProcess:
             self._log = open(self.log_path, 'ab')
             out = self._log
         # A new session: a Ctrl-C in the user's terminal reaches the orchestrator only, which then
-        # stops its children in order instead of all of them racing.
+        # stops its children in order instead of all of them racing. The child dies with this
+        # process (SIGTERM on parent death) and holds its domain leases (landair_common.lifeline).
+        lifeline = child_popen_kwargs()
         if self.pipes:
             self.proc = subprocess.Popen(self.argv, env=self.env, cwd=self.cwd,
                                          stdout=subprocess.PIPE, stderr=out,
-                                         stdin=subprocess.PIPE, start_new_session=True,
-                                         text=True, bufsize=1)
+                                         stdin=subprocess.PIPE, text=True, bufsize=1, **lifeline)
         else:
             self.proc = subprocess.Popen(self.argv, env=self.env, cwd=self.cwd, stdout=out,
                                          stderr=subprocess.STDOUT if out else None,
-                                         stdin=subprocess.DEVNULL, start_new_session=True)
+                                         stdin=subprocess.DEVNULL, **lifeline)
         return self
 
     def poll(self):

@@ -13,6 +13,10 @@
 - ``CLOCK``: /clock, reliable keep-last, as rclpy's time source subscribes to it; depth 100 for
   the same reason (the recorder's log time is the latest /clock).
 - ``EVENTS``: diagnostics and sporadic events, reliable, a small history.
+- ``REQUESTS``: the mission action's goal, cancel and result services: reliable keep-all.
+  rclpy's default (keep-last 10) silently dropped the requests of a burst beyond ten goals
+  (their clients waited for ever); with keep-all every request is taken and answered (the FSM
+  accepts or refuses each goal with a reason).
 """
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 
@@ -27,3 +31,5 @@ COMMAND = _keep_last(50)
 LATCHED = _keep_last(100, DurabilityPolicy.TRANSIENT_LOCAL)
 CLOCK = _keep_last(100)
 EVENTS = _keep_last(20)
+REQUESTS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)

@@ -17,10 +17,15 @@ internal: rclpy 7 (Jazzy) keeps the parameter values of the command line and the
 files in ``Node._parameter_overrides`` and has no public call that tells a value the user gave
 from a default (``get_parameter('use_sim_time')`` is False both when unset and when set false).
 """
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_policy_name_from_kind
+
+from landair_common import qos, topics
+from landair_common.lockstep import RunFollower, incarnation
 
 QUIET_PUBLISHER = PublisherEventCallbacks(use_default_callbacks=False)
 QUIET_SUBSCRIPTION = SubscriptionEventCallbacks(use_default_callbacks=False)
@@ -58,27 +63,65 @@ class StackNode(Node):
             self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
 
     # -- answering the lockstep ----------------------------------------------------------------
-    def start_answering(self):
-        """Before the first step: nothing answered yet (last_step -1, no cached answer)."""
+    def start_answering(self, diagnostics_period=1.0):
+        """Before the first step: nothing answered yet (last_step -1, no cached answer). The
+        node's lockstep counters (the run followed, states of other runs and stale states
+        ignored) go to /diagnostics at most every ``diagnostics_period`` wall seconds, and only
+        when they changed: a clean run publishes none (its bags stay the same)."""
+        self._pub_lockstep_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
+                                                        qos.EVENTS)
+        self.create_timer(diagnostics_period, self.publish_lockstep_diagnostics,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.last_step = -1
         self.cache = None
+        self.run = RunFollower()
+        self.source_id = incarnation()
+        self.stale_states = 0
+        self._diag_counts = (0, 0)
 
     def is_new_state(self, msg, publisher):
         """For a PlantState: True when its step is new to this node. A step answered already
         (the plant re-sends state k while it waits) gets the cached answer again on
-        ``publisher``; an older step is stale and logged (throttled)."""
+        ``publisher``; an older step is stale and logged (throttled); a state of another run
+        (a stray plant, a replay) is ignored, counted and logged (throttled)."""
+        if not self.run.follows(msg.run_id):
+            self.get_logger().error(self.run.describe(), throttle_duration_sec=1.0)
+            return False
         step = int(msg.step)
         if step == self.last_step and self.cache is not None:
             publisher.publish(self.cache)
             return False
         if step < self.last_step:
+            self.stale_states += 1
             self.get_logger().error(f'stale PlantState step {step} (answered {self.last_step})',
                                     throttle_duration_sec=1.0)
             return False
         return True
 
+    def publish_lockstep_diagnostics(self):
+        counts = (self.run.foreign, self.stale_states)
+        if counts == self._diag_counts:
+            return
+        self._diag_counts = counts
+        status = DiagnosticStatus(name=f'landair {self.get_name()} lockstep',
+                                  hardware_id=self.get_name())
+        bad = self.run.foreign or self.stale_states
+        status.level = DiagnosticStatus.WARN if bad else DiagnosticStatus.OK
+        status.message = self.run.describe() if self.run.foreign else (
+            f'{self.stale_states} stale PlantState ignored' if bad else 'ok')
+        run = self.run.run_id
+        values = {'run_id': 'none' if run is None else f'{run:#010x}',
+                  'foreign_states': str(self.run.foreign), 'stale_states': str(self.stale_states),
+                  'last_step': str(self.last_step), 'source_id': f'{self.source_id:#010x}'}
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        self._pub_lockstep_diag.publish(DiagnosticArray(status=[status]))
+
     def answer(self, step, msg, publisher):
-        """Publish the answer of ``step`` and keep it for re-sends."""
+        """Publish the answer of ``step`` and keep it for re-sends. A command (a message with
+        run_id and source_id) is stamped with the run followed and this node's incarnation."""
+        if hasattr(msg, '_source_id'):
+            msg._run_id = self.run.run_id or 0
+            msg._source_id = self.source_id
         publisher.publish(msg)
         self.cache = msg
         self.last_step = step

@@ -4,7 +4,8 @@ and message checks shared by the packages' tests.
 Every process of the project that starts rclpy must run with ROS_AUTOMATIC_DISCOVERY_RANGE set to
 LOCALHOST and an explicit ROS_DOMAIN_ID. ``DomainLease`` hands out a domain id that no other
 landair process on this machine holds (an exclusive ``flock`` on a file per id, released by the
-kernel when the holder dies), so two test runs or two experiment workers never see each other.
+kernel when the holder and the children that inherited it are gone), so two test runs or two
+experiment workers never see each other.
 This module imports neither rclpy nor pytest at import time (pytest is a test dependency only:
 ``session_domain_fixture`` imports it when a conftest asks for the fixture).
 """
@@ -17,6 +18,7 @@ import time
 
 import numpy as np
 
+from landair_common import lifeline
 from landair_common.process import wait_until
 
 # Domain ids 0..101 and 215..232 are safe with Fast DDS's default port mapping; keep clear of 0
@@ -43,6 +45,9 @@ class DomainLease:
                 continue
             self.domain_id = domain
             self._fd = fd
+            # Children started while the lease is held keep it open: the domain is free again
+            # only once this process and all of them are gone (landair_common.lifeline).
+            lifeline.hold_fd(fd)
             return
         raise RuntimeError('no free ROS domain id in '
                            f'{DOMAIN_RANGE.start}..{DOMAIN_RANGE.stop - 1}')
@@ -61,6 +66,7 @@ class DomainLease:
 
     def release(self):
         if self._fd is not None:
+            lifeline.drop_fd(self._fd)
             os.close(self._fd)
             self._fd = None
 

@@ -143,6 +143,8 @@ def actuator_msg(command, step, stamp):
     msg = new_message(ActuatorCommand)
     msg._header = header_msg(stamp)
     msg._step = int(step)
+    msg._run_id = 0       # the node's StackNode.answer sets run_id and source_id
+    msg._source_id = 0
     msg._rotor_speed = np.array([float(w) for w in command.rotor_speed], _F64)
     msg._drive_mode = int(command.drive_mode)
     msg._drive_torque = float(command.drive_torque)

@@ -80,11 +80,14 @@ def mode_msg(out, step, stamp):
     return msg
 
 
-def servo_msg(out, step, stamp):
-    """TickOutput -> landair_msgs/ServoCommand for step ``step`` (header frame_id empty)."""
+def servo_msg(out, step, stamp, run_id=0, source_id=0):
+    """TickOutput -> landair_msgs/ServoCommand for step ``step`` (header frame_id empty);
+    run_id: of the PlantState answered, source_id: the FSM's incarnation."""
     msg = new_message(ServoCommand)
     msg._header = header_msg(stamp, '')
     msg._step = step
+    msg._run_id = run_id
+    msg._source_id = source_id
     msg._fold_target = np.array([float(a) for a in out.fold_target], _F64)
     msg._lock_engage = [bool(b) for b in out.lock_engage]
     return msg

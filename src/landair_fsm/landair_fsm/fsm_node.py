@@ -17,7 +17,10 @@ own pin_engaged / pin_retracted flags), as on hardware; its age is judged by the
 (``servo_feedback_timeout``); until the first one arrives the PlantState is used. ServoFeedback
 is always subscribed: its saturation flags go to /diagnostics.
 
-Mission action: every goal is accepted by the action server. A goal the core refuses (invalid,
+Mission action: every goal is accepted by the action server; its goal, cancel and result
+services keep every request (qos.REQUESTS, keep-all: a burst of goals is never dropped by the
+middleware, each client gets an answer). The core holds one active and one waiting goal; a goal
+beyond those is refused with the reason. A goal the core refuses (invalid,
 or not allowed in the state it starts in) is finished at once with action status ABORTED and
 result outcome REFUSED with the reason; the FSM state is unchanged. Results of the other
 outcomes: SUCCEEDED (status succeeded), FAILED and ABORTED (status aborted, or canceled after a
@@ -46,6 +49,7 @@ from landair_fsm.conversions import (goal_from_request, mode_msg, result_msg,
                                      servo_msg, tick_input)
 from landair_fsm.goals import GoalOutcome
 from landair_fsm.machine import ModeMachine
+from landair_common.lockstep import RunFollower, incarnation
 from landair_common.node_main import run_node
 from landair_common import qos, topics
 from landair_common.messages import time_msg, time_of
@@ -118,6 +122,9 @@ class FsmNode(StackNode):
         self._cache = None           # (Mode, ServoCommand) of the last answered step
         self._resends = 0
         self._ticks = 0
+        self._run = RunFollower()        # the plant run followed (landair_common.lockstep)
+        self._source_id = incarnation()  # this FSM's incarnation, on every ServoCommand
+        self._stale_states = 0
         self._started_wall = time.monotonic()
         self._last_state_wall = None
         self._stream_lost = False
@@ -136,7 +143,9 @@ class FsmNode(StackNode):
         self.action = ActionServer(
             self, Mission, topics.MISSION_ACTION, execute_callback=self._deliver_result,
             goal_callback=lambda request: GoalResponse.ACCEPT,
-            handle_accepted_callback=self.on_goal_accepted, cancel_callback=self.on_cancel)
+            handle_accepted_callback=self.on_goal_accepted, cancel_callback=self.on_cancel,
+            goal_service_qos_profile=qos.REQUESTS, result_service_qos_profile=qos.REQUESTS,
+            cancel_service_qos_profile=qos.REQUESTS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(min(0.25, self.cfg.state_timeout / 4.0), self.check_stream,
                           clock=steady)
@@ -159,12 +168,16 @@ class FsmNode(StackNode):
         del self._feedback[:-64]
 
     def on_plant_state(self, msg):
+        if not self._run.follows(msg.run_id):
+            # A stray state (a second plant, a replay): never adopted, never feeds the watchdog.
+            self.get_logger().error(self._run.describe(), throttle_duration_sec=1.0)
+            return
         step = int(msg.step)
         if self._last_step is not None and step < self._last_step:
-            # Not a re-send: a restarted plant. Do not feed the watchdog; restart the fsm too.
-            self.get_logger().error(f'PlantState step {step} after step {self._last_step}: '
-                                    'plant restarted? ignored (restart the fsm as well)',
-                                    throttle_duration_sec=1.0)
+            # Out of order within the run followed: stale, ignored (the watchdog is not fed).
+            self._stale_states += 1
+            self.get_logger().error(f'stale PlantState step {step} after step '
+                                    f'{self._last_step} ignored', throttle_duration_sec=1.0)
             return
         self._last_state_wall = time.monotonic()
         self._stream_lost = False
@@ -185,8 +198,8 @@ class FsmNode(StackNode):
                 return
         self._ticks += 1
         self._last_step, self._last_stamp, self._last_out = step, msg.header.stamp, out
-        mode, servo = mode_msg(out, step, msg.header.stamp), servo_msg(out, step,
-                                                                       msg.header.stamp)
+        mode = mode_msg(out, step, msg.header.stamp)
+        servo = servo_msg(out, step, msg.header.stamp, self._run.run_id, self._source_id)
         self._cache = (mode, servo)
         self.pub_mode.publish(mode)
         self.pub_servo.publish(servo)
@@ -299,6 +312,10 @@ class FsmNode(StackNode):
             status.level, status.message = DiagnosticStatus.OK, out.mode.name
         values = {'ticks': str(self._ticks), 'resent_answers': str(self._resends),
                   'last_step': str(self._last_step),
+                  'run_id': 'none' if self._run.run_id is None else f'{self._run.run_id:#010x}',
+                  'foreign_states': str(self._run.foreign),
+                  'stale_states': str(self._stale_states),
+                  'source_id': f'{self._source_id:#010x}',
                   'servo_feedback_source': self.cfg.servo_feedback_source,
                   'fold_saturated': ','.join(str(b).lower() for b in self._saturated)}
         if out is not None:

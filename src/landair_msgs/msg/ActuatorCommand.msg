@@ -6,6 +6,9 @@ uint8 DRIVE_WHEEL_SPEED=1              # the plant's wheel-speed loop tracks whe
 
 std_msgs/Header header                 # stamp: simulation time the command is for
 uint64 step                            # lockstep step index k this command answers
+uint32 run_id                          # run_id of the PlantState answered (0 = unknown, a hand tool)
+uint32 source_id                       # the sender's incarnation (nonzero, new at every start;
+                                       # 0 = a hand tool): the plant follows one source per topic
 float64[4] rotor_speed                 # rad/s, commanded rotor speeds, each in [0, max]
 uint8 drive_mode                       # DRIVE_TORQUE or DRIVE_WHEEL_SPEED
 float64 drive_torque                   # N m, total rear-axle drive torque (DRIVE_TORQUE)

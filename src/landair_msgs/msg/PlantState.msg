@@ -4,6 +4,8 @@
 
 std_msgs/Header header                 # stamp: simulation time; frame_id: world frame ("odom")
 uint64 step                            # lockstep control-step index k of this state (0 at start)
+uint32 run_id                          # the plant's incarnation (nonzero, new at every start): a
+                                       # participant follows one run_id and ignores the others
 
 # Rigid body (REP 103: world ENU z up, body FLU).
 geometry_msgs/Pose pose                # base_link in odom: position m, orientation unit quaternion

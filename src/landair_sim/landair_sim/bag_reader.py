@@ -60,23 +60,27 @@ def parse_offered_qos(text):
         raise BagError(f'offered_qos_profiles is not YAML: {exc}') from None
     if not isinstance(items, list):
         raise BagError(f'offered_qos_profiles must be a YAML list, got {type(items).__name__}')
-    out = []
-    for item in items:
-        if not isinstance(item, dict):
-            raise BagError('offered_qos_profiles entries must be mappings')
-        prof = {}
-        for key, names in _V8_POLICIES.items():
-            value = item.get(key, 'system_default')
-            prof[key] = names.get(value, 'unknown') if isinstance(value, int) else str(
-                value).lower()
-        prof['depth'] = int(item.get('depth', 0))
-        for key in ('deadline', 'lifespan', 'liveliness_lease_duration'):
-            d = item.get(key) or {'sec': 0, 'nsec': 0}
-            prof[key] = int(d.get('sec', 0)) * 1_000_000_000 + int(d.get('nsec', 0))
-        prof['avoid_ros_namespace_conventions'] = bool(
-            item.get('avoid_ros_namespace_conventions', False))
-        out.append(prof)
-    return out
+    try:
+        return [_offered_qos(item) for item in items]
+    except (TypeError, ValueError, AttributeError) as exc:   # damaged metadata: named, not raw
+        raise BagError(f'offered_qos_profiles entry is damaged ({exc})') from None
+
+
+def _offered_qos(item):
+    if not isinstance(item, dict):
+        raise BagError('offered_qos_profiles entries must be mappings')
+    prof = {}
+    for key, names in _V8_POLICIES.items():
+        value = item.get(key, 'system_default')
+        prof[key] = names.get(value, 'unknown') if isinstance(value, int) else str(
+            value).lower()
+    prof['depth'] = int(item.get('depth', 0))
+    for key in ('deadline', 'lifespan', 'liveliness_lease_duration'):
+        d = item.get(key) or {'sec': 0, 'nsec': 0}
+        prof[key] = int(d.get('sec', 0)) * 1_000_000_000 + int(d.get('nsec', 0))
+    prof['avoid_ros_namespace_conventions'] = bool(
+        item.get('avoid_ros_namespace_conventions', False))
+    return prof
 
 
 @dataclasses.dataclass(frozen=True)
@@ -185,7 +189,8 @@ class BagReader:
             try:
                 qos = tuple(parse_offered_qos(ch.metadata.get('offered_qos_profiles', '')))
             except BagError as exc:
-                raise BagError(f'{self.path}: channel {ch.topic}: {exc}') from None
+                raise BagError(f'{self.path}: channel {ch.topic}: {exc}; '
+                               + recover_hint(self.path)) from None
             self.channels[cid] = ChannelInfo(
                 id=cid, topic=ch.topic, type=schema.name if schema else '',
                 schema_encoding=schema.encoding if schema else '',

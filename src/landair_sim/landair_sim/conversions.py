@@ -61,11 +61,13 @@ def clock_msg(t):
     return msg
 
 
-def plant_state_msg(out, stamp=None):
-    """PlantOutput -> landair_msgs/PlantState (the arrays are copied, the stamp is not)."""
+def plant_state_msg(out, stamp=None, run_id=0):
+    """PlantOutput -> landair_msgs/PlantState (the arrays are copied, the stamp is not);
+    run_id: the plant's incarnation."""
     msg = new_message(PlantState)
     msg._header = header_msg(stamp or time_msg(out.t), WORLD_FRAME)
     msg._step = int(out.step)
+    msg._run_id = int(run_id)
     msg._pose = _pose(out)
     msg._twist = _twist(out)
     msg._velocity_world = _vec(out.velocity_world)

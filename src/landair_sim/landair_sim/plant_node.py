@@ -14,19 +14,30 @@ Stepping modes (parameter ``stepping``):
 In both modes a rejected command is counted per field, logged (throttled) and the last valid
 command is held; after ``command_timeout`` simulated seconds without a valid command the
 actuators go to safe idle (rotors stopped, drive torque zero, full brake; servos hold and keep the
-pins as they are).
+pins as they are). A /landair/disturbance wrench is in force for ``disturbance_timeout``
+simulated seconds after it arrived (0 = until the next one), like a command.
+
+Run identity and command sources (landair_common.lockstep): every PlantState carries the
+plant's ``run_id`` (random per start unless set). A command stamped with another nonzero run_id
+is rejected (field ``run_id``) and does not answer the step. On each command topic the plant
+follows one source: the first nonzero ``source_id`` that answers (the FSM's or the controller's
+incarnation); any other source, a hand tool's 0 included, is then rejected (field
+``source_id``), counted, and named on /diagnostics with the nodes publishing on the topic. This
+stops a second local publisher (a stray tool, a second FSM) from moving the arms or rotors; a
+hostile process that copies the source_id is stopped only by SROS2 access control, which is not
+on the registries here. With ``answer_timeout`` > 0 the lockstep plant exits (status 1) after
+that many wall seconds without any command: it never spins on alone.
 """
 import dataclasses
 import math
+import time
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
 from landair_msgs.msg import ActuatorCommand, PlantState, ServoCommand, ServoFeedback
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import SingleThreadedExecutor
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState
 
@@ -34,7 +45,7 @@ from landair_common import qos, topics
 from landair_sim import conversions, terrain_params
 from landair_sim.command_check import CommandRejected, check_disturbance
 from landair_sim.held_inputs import HeldInputs
-from landair_common.lockstep import LockstepError, StepGate
+from landair_common.lockstep import LockstepError, StepGate, incarnation
 from landair_common.node_main import run_node
 from landair_model.params import ParameterError, load_plant_params
 from landair_common.params_ros import ConfigError, Param, declare
@@ -54,6 +65,14 @@ PARAMS = (
           60.0),
     Param('command_timeout', 0.5, 'simulated seconds without a valid command before idle', 0.0,
           3600.0),
+    Param('disturbance_timeout', 0.5,
+          'simulated seconds a /landair/disturbance wrench stays in force (0 = until the next)',
+          0.0, 3600.0),
+    Param('run_id', 0, 'run identity on every PlantState (0 = a random one at start)', 0,
+          2 ** 32 - 1),
+    Param('answer_timeout', 300.0,
+          'lockstep: wall seconds without any command before the plant exits (0 = never)', 0.0,
+          1e6),
     Param('duration', 0.0, 'simulated seconds to run, then hold (0 = no limit)', 0.0, 1e6),
     Param('publish_every', 1, 'publish odom, imu and joint states every N steps', 1, 1000),
     Param('diagnostics_period', 1.0, 'simulated seconds between diagnostics', 0.01, 3600.0),
@@ -85,6 +104,9 @@ class PlantNodeConfig:
     rate_factor: float
     resend_period: float
     command_timeout: float
+    disturbance_timeout: float
+    run_id: int
+    answer_timeout: float
     duration: float
     publish_every: int
     diagnostics_period: float
@@ -128,7 +150,7 @@ class PlantNode(StackNode):
         cfg = self.cfg
         try:
             self.params = load_plant_params(cfg.plant_config or None)
-        except (ParameterError, OSError) as exc:
+        except (ValueError, OSError) as exc:   # ParameterError, UnicodeDecodeError, YAML
             raise ConfigError(f"plant_config '{cfg.plant_config}': {exc}") from exc
         try:
             terrain = terrain_from_values(dataclasses.asdict(cfg))
@@ -146,6 +168,11 @@ class PlantNode(StackNode):
         self.last_valid_servo = 0.0
         self.topic_force = np.zeros(3)
         self.topic_torque = np.zeros(3)
+        self.topic_wrench_time = 0.0     # sim s the /landair/disturbance wrench arrived
+        self.run_id = cfg.run_id or incarnation()
+        self.sources = {}                # command topic -> source_id followed
+        self.rogues = {}                 # command topic -> source_ids rejected
+        self.last_answer_wall = time.monotonic()
         self.rejected = RejectionCounter()
         self.fault = ''
         self.gate = StepGate(cfg.lockstep_inputs.split(','))
@@ -170,6 +197,9 @@ class PlantNode(StackNode):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if cfg.stepping == 'lockstep':
             self.create_timer(cfg.resend_period, self.resend, clock=steady)
+            if cfg.answer_timeout > 0:
+                self.create_timer(min(1.0, cfg.answer_timeout / 4.0), self.check_answers,
+                                  clock=steady)
         else:
             self.create_timer(self.plant.dt_control / cfg.rate_factor, self.free_run_tick,
                               clock=steady)
@@ -177,7 +207,7 @@ class PlantNode(StackNode):
         self.get_logger().info(
             f'plant up: {cfg.stepping}, physics {cfg.physics_rate_hz:g} Hz, control '
             f'{cfg.control_rate_hz:g} Hz ({self.plant.substeps} substeps), slope '
-            f'{cfg.slope_deg:g} deg, arms {cfg.initial_arms}')
+            f'{cfg.slope_deg:g} deg, arms {cfg.initial_arms}, run_id {self.run_id:#010x}')
 
     # -- inputs -------------------------------------------------------------------------------
     def reject(self, topic, exc):
@@ -193,10 +223,53 @@ class PlantNode(StackNode):
             return True
         return False
 
-    def on_actuator(self, msg):
-        if self.stale(msg.step):
+    def foreign(self, topic, msg):
+        """True (rejected, counted, logged) for a command of another run or source."""
+        run, source = int(msg.run_id), int(msg.source_id)
+        if run and run != self.run_id:
+            self.rejected.add(topic, 'run_id')
+            self.get_logger().error(f'rejected {topic} of run {run:#010x} (this run is '
+                                    f'{self.run_id:#010x})', throttle_duration_sec=1.0)
+            return True
+        followed = self.sources.get(topic)
+        if followed is None:
+            if source:
+                self.sources[topic] = source
+                self.get_logger().info(f'{topic}: following source {source:#010x}')
+            return False
+        if source == followed:
+            return False
+        self.rejected.add(topic, 'source_id')
+        self.rogues.setdefault(topic, set()).add(source)
+        self.get_logger().error(f'rejected {topic} from source {source:#010x} (following '
+                                f'{followed:#010x})', throttle_duration_sec=1.0)
+        return True
+
+    def check_answers(self):
+        silent = time.monotonic() - self.last_answer_wall
+        if not self.done and silent > self.cfg.answer_timeout:
+            self.get_logger().fatal(f'no lockstep command for {silent:.0f} s (answer_timeout '
+                                    f'{self.cfg.answer_timeout:g} s): exiting')
+            raise SystemExit(1)
+
+    def check_stamp(self, msg):
+        """Lockstep: a stamped command answering step k must carry t_k (a stale or future
+        stamp is rejected like a bad field: the last valid command is held, the step is
+        answered). An all-zero stamp is a hand tool's and is not checked."""
+        stamp = msg.header.stamp
+        if self.cfg.stepping != 'lockstep' or (stamp.sec == 0 and stamp.nanosec == 0):
             return
+        t = stamp.sec + stamp.nanosec * 1e-9
+        if int(msg.step) == self.gate.step and abs(t - self.plant.time) > 1e-6:
+            raise CommandRejected('header.stamp', f'{t:.6f} s is not the time of step '
+                                  f'{self.gate.step} ({self.plant.time:.6f} s)')
+
+    def on_actuator(self, msg):
+        if self.foreign('actuator_command', msg) or self.stale(msg.step):
+            return
+        self.last_answer_wall = time.monotonic()
         try:
+            self.check_stamp(msg)
             self.inputs.accept_actuator(msg)
         except CommandRejected as exc:
             self.reject('actuator_command', exc)
@@ -205,9 +278,11 @@ class PlantNode(StackNode):
         self.answer('actuator', msg.step)
 
     def on_servo(self, msg):
-        if self.stale(msg.step):
+        if self.foreign('servo_command', msg) or self.stale(msg.step):
             return
+        self.last_answer_wall = time.monotonic()
         try:
+            self.check_stamp(msg)
             self.inputs.accept_servo(msg)
         except CommandRejected as exc:
             self.reject('servo_command', exc)
@@ -227,6 +302,7 @@ class PlantNode(StackNode):
             return
         self.topic_force = np.array(force)
         self.topic_torque = np.array(torque)
+        self.topic_wrench_time = self.plant.time
 
     def answer(self, name, step):
         if self.cfg.stepping != 'lockstep' or name not in self.gate.required or self.done:
@@ -252,10 +328,12 @@ class PlantNode(StackNode):
         actuator = self.inputs.actuator
         if timeout > 0.0 and t - self.last_valid_actuator > timeout:
             actuator = ActuatorInput.idle()
-        force = self.topic_force + self.inputs.scenario_force(
-            t, self.plant.output().wheel_contact)
-        return actuator, self.inputs.servo, Disturbance(force=force,
-                                                        torque=self.topic_torque.copy())
+        topic_force, topic_torque = self.topic_force, self.topic_torque
+        if (self.cfg.disturbance_timeout > 0.0
+                and t - self.topic_wrench_time > self.cfg.disturbance_timeout):
+            topic_force, topic_torque = np.zeros(3), np.zeros(3)
+        force = topic_force + self.inputs.scenario_force(t, self.plant.output().wheel_contact)
+        return actuator, self.inputs.servo, Disturbance(force=force, torque=topic_torque.copy())
 
     def advance(self):
         if self.done or self.fault:
@@ -290,7 +368,7 @@ class PlantNode(StackNode):
                 self.pub_odom.publish(conversions.odometry_msg(out, stamp))
                 self.pub_imu.publish(conversions.imu_msg(out, stamp))
                 self.pub_joints.publish(conversions.joint_state_msg(out, stamp))
-        self.pub_state.publish(conversions.plant_state_msg(out, stamp))
+        self.pub_state.publish(conversions.plant_state_msg(out, stamp, self.run_id))
         if out.t >= self.next_diagnostics:
             self.next_diagnostics = out.t + self.cfg.diagnostics_period
             self.publish_diagnostics()
@@ -306,7 +384,17 @@ class PlantNode(StackNode):
             status.level, status.message = DiagnosticStatus.OK, 'ok'
         values = {'time': f'{self.plant.time:.3f}', 'step': str(self.plant.step_index),
                   'stepping': self.cfg.stepping, 'rejected_total': str(self.rejected.total),
-                  'late_answers': str(self.gate.late)}
+                  'late_answers': str(self.gate.late), 'run_id': f'{self.run_id:#010x}'}
+        for topic, source in sorted(self.sources.items()):
+            values[f'source.{topic}'] = f'{source:#010x}'
+        for topic, rogues in sorted(self.rogues.items()):
+            values[f'rogue_sources.{topic}'] = ', '.join(f'{r:#010x}' for r in sorted(rogues))
+            nodes = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                           for i in self.get_publishers_info_by_topic(
+                               self.resolve_topic_name(getattr(topics, topic.upper()))))
+            values[f'publishers.{topic}'] = ', '.join(nodes)
+            if status.level == DiagnosticStatus.WARN:
+                status.message += f'; {topic} from foreign sources rejected'
         values.update({f'rejected.{k}': str(v) for k, v in sorted(self.rejected.by_field.items())})
         status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         msg = DiagnosticArray(status=[status])
@@ -314,27 +402,18 @@ class PlantNode(StackNode):
         self.pub_diag.publish(msg)
 
 
-def spin_taking_failures(node):
-    """rclpy.spin, except that a message rclpy fails to take is counted, not fatal.
-
-    Seen intermittently: rclpy failed to convert a received message into Python ('Unable to
-    convert call argument'). A message that cannot be taken is bad input: count it and keep
-    stepping instead of dying.
-    """
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    while rclpy.ok():
-        try:
-            executor.spin_once(timeout_sec=0.5)
-        except RuntimeError as exc:
-            if not rclpy.ok():
-                break   # shutting down: a publish on the invalidated context, not bad input
-            node.take_failed(exc)
-
-
 def main(args=None):
+    # A message rclpy fails to take is counted, not fatal (seen intermittently: 'Unable to
+    # convert call argument'): bad input, the plant keeps stepping. Shutdown noise (a publish
+    # on a context going away) never gets here: landair_common.shutdown ends the loop first.
     return run_node(PlantNode, 'plant', args, config_errors=(ConfigError, ParameterError),
-                    spin=spin_taking_failures)
+                    on_error=_take_failed)
+
+
+def _take_failed(node, exc):
+    if not isinstance(exc, RuntimeError):
+        raise exc
+    node.take_failed(exc)
 
 
 if __name__ == '__main__':

@@ -35,7 +35,10 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 from rclpy.utilities import remove_ros_args
 
+from landair_common import loopback
 from landair_common import topics as stack_topics
+from landair_common.params_files import ParamsFileError, check_params_files
+from landair_common.params_ros import ROS_OWN
 from landair_sim.msgdefs import DefinitionError, DefinitionSource, import_type
 from landair_sim.recorder import (CHUNK_INTERVAL_RANGE, CHUNK_SIZE_RANGE, COMPRESSIONS,
                                   DEFAULT_CHUNK_SIZE, DEFAULT_MAX_CHUNK_INTERVAL,
@@ -129,6 +132,12 @@ class RecordNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
+        unknown = sorted(set(getattr(self, '_parameter_overrides', None) or {})
+                         - set(PARAMETERS) - set(ROS_OWN))
+        if unknown:
+            raise RecorderConfigError(
+                f"{', '.join(repr(n) for n in unknown)}: not a parameter of node "
+                f"'{NODE_NAME}' (its parameters: {', '.join(sorted(PARAMETERS))})")
         for name, (default, description, extra) in PARAMETERS.items():
             self.declare_parameter(name, default, ParameterDescriptor(
                 description=description, **extra))
@@ -386,12 +395,23 @@ def parameter_overrides(opts):
 def main(args=None):
     argv = sys.argv if args is None else ['record', *args]
     opts = build_parser().parse_args(remove_ros_args(argv)[1:])
-    # Own SIGINT/SIGTERM handling: the node must still be able to log and finish the file after
-    # the signal, so rclpy's handlers (which shut the context down at once) are not installed.
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    # Own SIGINT/SIGTERM/SIGHUP handling: the node must still be able to log and finish the
+    # file after the signal, so rclpy's handlers (which shut the context down at once) are not
+    # installed. Loopback by default and the parameter files checked before rclpy.init, whose
+    # refusals are one line and exit 2 (landair_common.node_main does the same for the nodes).
+    loopback.apply_default()
+    try:
+        check_params_files(argv, NODE_NAME)
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:   # noqa: B902 - ParamsFileError, rcl's RCLError
+        text = ' '.join(str(exc).split())
+        what = '' if isinstance(exc, ParamsFileError) else 'rclpy.init refused the arguments: '
+        print(f'record: error: {what}{text}', file=sys.stderr)
+        return 2
     node = None
     status = 0
-    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    previous = {sig: signal.getsignal(sig)
+                for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
     try:
         node = RecordNode(parameter_overrides=parameter_overrides(opts))
         wake = node.create_guard_condition(lambda: None)
@@ -401,8 +421,8 @@ def main(args=None):
             if not node.done.done():
                 node.done.set_result(0)
             wake.trigger()
-        signal.signal(signal.SIGINT, stop)
-        signal.signal(signal.SIGTERM, stop)
+        for sig in previous:
+            signal.signal(sig, stop)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while not node.done.done():
@@ -410,10 +430,12 @@ def main(args=None):
         status = node.done.result() if node.done.done() else 0
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (RecorderConfigError, RecorderError, FileExistsError, ParameterException) as exc:
-        print(f'record: error: {exc}', file=sys.stderr)
-        status = 2
-        node = None
+    except (RecorderConfigError, RecorderError, OSError, ParameterException) as exc:
+        # OSError: FileExistsError, or an output directory that does not exist / is not
+        # writable (it was a traceback and exit 1).
+        text = ' '.join(str(exc).split())
+        print(f'record: error: {text}', file=sys.stderr)
+        status = 2 if node is None else 1   # refused at start, or the writer failed later
     finally:
         # A second signal must not cut the summary short; finishing is bounded by the drain.
         for sig in previous:

@@ -29,6 +29,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 
+from landair_common import loopback
 from landair_common import topics as stack_topics
 from landair_sim.bag_reader import BagError, BagReader, ReplaySchedule
 from landair_sim.msgdefs import DefinitionError, import_type
@@ -205,7 +206,14 @@ def main(args=None):
     except BagError as exc:
         print(f'replay: error: {exc}', file=sys.stderr)
         return 2
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    loopback.apply_default()
+    try:
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:   # noqa: B902 - rcl's RCLError: bad --ros-args
+        bag.close()
+        print(f"replay: error: rclpy.init refused the arguments: {' '.join(str(exc).split())}",
+              file=sys.stderr)
+        return 2
     node = None
     status = 0
     previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}

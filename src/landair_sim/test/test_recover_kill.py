@@ -16,10 +16,10 @@ its publishers are still up and its file is open. Then:
 import json
 import os
 import signal
-import subprocess
 
 import pytest
 import rclpy
+from landair_common.process import run as run_child
 from landair_msgs.msg import PlantState
 from mcap.reader import make_reader
 from rclpy.serialization import deserialize_message, serialize_message
@@ -94,8 +94,8 @@ def test_kill_9_then_recover_keeps_all_but_the_open_chunk(tmp_path, ros_domain):
     assert part.exists() and not out.exists()
     with pytest.raises(BagError, match='recover'):
         BagReader(str(part))
-    done = subprocess.run([executable_path('landair_sim', 'recover'), str(part)],
-                          capture_output=True, text=True, timeout=120, env=ros_domain.env())
+    done = run_child([executable_path('landair_sim', 'recover'), str(part)],
+                     capture_output=True, text=True, timeout=120, env=ros_domain.env())
     assert done.returncode == 0, done.stderr
     assert out.exists() and part.exists()          # a new file; the input is untouched
 

@@ -16,10 +16,10 @@ reliable, keep-all) receives what a real ``replay`` process publishes:
 The schedule itself (when each message is due) is checked as arithmetic, not by timing.
 """
 import signal
-import subprocess
 
 import pytest
 import rclpy
+from landair_common.process import run as run_child
 from landair_msgs.msg import Mode, PlantState
 from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
@@ -211,8 +211,8 @@ def test_truncated_file_gives_a_clear_error_and_exit_2(bag, tmp_path, ros_domain
     data = open(path, 'rb').read()
     cut = tmp_path / 'cut.mcap'
     cut.write_bytes(data[:len(data) // 2])
-    done = subprocess.run([executable_path('landair_sim', 'replay'), str(cut)],
-                          capture_output=True, text=True, timeout=60, env=ros_domain.env())
+    done = run_child([executable_path('landair_sim', 'replay'), str(cut)],
+                     capture_output=True, text=True, timeout=60, env=ros_domain.env())
     assert done.returncode == 2
     assert f'recover {cut}' in done.stderr and 'Traceback' not in done.stderr + done.stdout
 

@@ -1,0 +1,83 @@
+"""Parameter files checked before rclpy.init (pure: YAML only, no rclpy).
+
+rcl reads ``--params-file`` itself: a missing or non-YAML file then fails inside rclpy.init
+with an RCLError traceback, and a file whose node keys match no node, or only another node,
+is silently ignored (its parameters never reach anyone). ``check_params_files`` refuses each
+of these with one line (ParamsFileError, exit status 2 in landair_common.node_main):
+
+- the file is missing, unreadable, not UTF-8 text or not YAML, or not a mapping of node keys;
+- a node key (``plant``, ``/plant``, ``/ns/plant``) names no node of the stack
+  (``STACK_NODES``; a typo such as ``planer``); keys with wildcards (``/**``) match any node;
+- no key of the file matches this node: another node's file (``fsm`` given the planner's).
+"""
+import fnmatch
+import sys
+
+import yaml
+
+STACK_NODES = ('plant', 'fsm', 'planner', 'controller', 'viz', 'record', 'replay')
+
+
+class ParamsFileError(ValueError):
+    """A --params-file that rcl would refuse with a traceback, or that would be ignored."""
+
+
+def params_file_args(args):
+    """Paths given with ``--params-file`` inside the ``--ros-args`` sections of ``args``."""
+    paths, in_ros, it = [], False, iter(args)
+    for tok in it:
+        if tok == '--ros-args':
+            in_ros = True
+        elif tok == '--':
+            in_ros = False
+        elif in_ros and tok == '--params-file':
+            paths.append(next(it, None))
+    return paths
+
+
+def _key_matches(key, node_name):
+    key = str(key)
+    if '*' in key or '?' in key:
+        pattern = key.lstrip('/')
+        return fnmatch.fnmatchcase(node_name, pattern.replace('**', '*')) or pattern in ('**', '*')
+    return key.rstrip('/').rsplit('/', 1)[-1] == node_name
+
+
+def check_params_file(path, node_name, known=STACK_NODES):
+    """Raise ParamsFileError for a file this node must not start with (module docstring)."""
+    if path is None:
+        raise ParamsFileError('--params-file needs a path')
+    try:
+        with open(path, 'rb') as f:
+            text = f.read().decode('utf-8')
+    except OSError as exc:
+        raise ParamsFileError(f"params file '{path}': {exc.strerror or exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise ParamsFileError(f"params file '{path}' is not UTF-8 text (byte {exc.start})") \
+            from exc
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        where = getattr(exc, 'problem_mark', None)
+        at = f' at line {where.line + 1}' if where is not None else ''
+        raise ParamsFileError(f"params file '{path}' is not YAML{at}") from exc
+    if not isinstance(doc, dict) or not doc:
+        raise ParamsFileError(f"params file '{path}' must map node names to "
+                              "'ros__parameters:' (e.g. 'plant: ros__parameters: ...')")
+    for key, value in doc.items():
+        wild = '*' in str(key) or '?' in str(key)
+        if not wild and str(key).rstrip('/').rsplit('/', 1)[-1] not in known:
+            raise ParamsFileError(f"params file '{path}': node key '{key}' names no node of the "
+                                  f"stack ({', '.join(known)})")
+        if not isinstance(value, dict) or 'ros__parameters' not in value:
+            raise ParamsFileError(f"params file '{path}': node key '{key}' needs "
+                                  "'ros__parameters:'")
+    if not any(_key_matches(k, node_name) for k in doc):
+        raise ParamsFileError(f"params file '{path}' has no parameters for node '{node_name}' "
+                              f"(its node keys: {', '.join(map(str, doc))})")
+
+
+def check_params_files(args, node_name, known=STACK_NODES):
+    """check_params_file for every --params-file of ``args`` (default sys.argv)."""
+    for path in params_file_args(sys.argv if args is None else args):
+        check_params_file(path, node_name, known)

@@ -1,0 +1,103 @@
+"""The one shutdown path of every landair node (a ROS adapter: it spins an rclpy executor).
+
+``ShutdownGuard`` replaces rclpy's signal handlers (rclpy.init with SignalHandlerOptions.NO):
+SIGINT, SIGTERM and SIGHUP only *request* the stop; the spin loop sees the request within one
+wait (``poll`` s) and returns; only then is the node destroyed and the context shut down. No
+callback ever runs on a context that is already shut down, which is what made fsm and planner
+exit 1 with "context is not valid" when rclpy's handler shut the context down under a running
+callback. A second or third signal changes nothing (it is counted). If the clean shutdown
+overruns ``deadline`` wall seconds after the first signal, a watchdog thread ends the process
+with status 1 and one line on stderr, so a node never needs a SIGKILL (and a child whose parent
+died, which gets SIGTERM from landair_common.lifeline, is gone within the deadline).
+
+``spin(node)`` is the loop: a SingleThreadedExecutor's spin_once until the guard trips or the
+context ends (ExternalShutdownException included); an error raised by a callback *after* the
+stop was requested is shutdown noise and ends the loop; before it, ``on_error(exc)`` decides
+(default: re-raise).
+"""
+import os
+import signal
+import sys
+import threading
+
+SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+DEFAULT_DEADLINE = 5.0   # wall s from the first signal to the forced exit
+
+
+class ShutdownGuard:
+    """Turns SIGINT/SIGTERM/SIGHUP into a stop request (see module docstring)."""
+
+    def __init__(self, name, deadline=None, signals=SIGNALS):
+        self.name = name
+        env = os.environ.get('LANDAIR_SHUTDOWN_DEADLINE')
+        self.deadline = float(deadline if deadline is not None else
+                              env if env else DEFAULT_DEADLINE)
+        self.signals = tuple(signals)
+        self.signum = None        # the first signal received
+        self.count = 0            # signals received
+        self.finished = threading.Event()
+        self._previous = {}
+
+    @property
+    def requested(self):
+        return self.signum is not None
+
+    def install(self):
+        for sig in self.signals:
+            self._previous[sig] = signal.signal(sig, self._on_signal)
+        return self
+
+    def restore(self):
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+        self._previous = {}
+
+    def request(self, signum=signal.SIGINT):
+        """Request the stop as a signal would (for callers without a signal)."""
+        self._on_signal(signum, None)
+
+    def _on_signal(self, signum, _frame):
+        self.count += 1
+        if self.signum is not None:
+            return
+        self.signum = signum
+        if self.deadline > 0:
+            threading.Thread(target=self._watchdog, name=f'{self.name}-shutdown-watchdog',
+                             daemon=True).start()
+
+    def _watchdog(self):
+        if self.finished.wait(self.deadline):
+            return
+        try:
+            os.write(2, (f'{self.name}: clean shutdown overran {self.deadline:g} s after '
+                         f'{signal.Signals(self.signum).name}; exiting\n').encode())
+        finally:
+            os._exit(1)
+
+    def done(self):
+        """The clean shutdown is complete (the watchdog stands down)."""
+        self.finished.set()
+
+    def spin(self, node, executor=None, on_error=None, poll=0.1):
+        """Spin ``node`` until the stop is requested or its context ends."""
+        from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+        if executor is None:
+            executor = SingleThreadedExecutor(context=node.context)
+            executor.add_node(node)
+        context = node.context
+        while not self.requested and context.ok():
+            try:
+                executor.spin_once(timeout_sec=poll)
+            except ExternalShutdownException:
+                break
+            except Exception as exc:   # noqa: B902 - a callback's error, judged below
+                if self.requested or not context.ok():
+                    break   # shutdown noise: a publish on a context going away
+                if on_error is None:
+                    raise
+                on_error(exc)
+
+
+def exit_message(name, text):
+    """One line on stderr, for the refusals that happen before a logger exists."""
+    print(f'{name}: {text}', file=sys.stderr, flush=True)
