@@ -103,7 +103,10 @@ class MissionClient:
     def __init__(self, orchestra):
         self.orchestra = orchestra
         self.monitor = orchestra.monitor
-        self.client = ActionClient(self.monitor.node, Mission, topics.MISSION_ACTION)
+        self.client = ActionClient(self.monitor.node, Mission, topics.MISSION_ACTION,
+                                   goal_service_qos_profile=qos.REQUESTS,
+                                   result_service_qos_profile=qos.REQUESTS,
+                                   cancel_service_qos_profile=qos.REQUESTS)
 
     def wait_until_ready(self, timeout):
         """Wait for the action server; TimeoutError / StackError otherwise."""

@@ -361,3 +361,57 @@ def test_a_failed_goal_after_a_succeeded_one_keeps_the_node_alive(harness):
     assert res.result.outcome == Mission.Result.REFUSED
     mode, servo = h.lockstep()
     assert mode.step == servo.step == h.k - 1
+
+
+def test_a_stray_plant_state_of_another_run_is_ignored_and_counted(harness):
+    # Issue 14.1: one PlantState with a higher step from another plant (a second plant, a
+    # replay) used to be adopted: every real state after it was 'stale' and the stack stalled.
+    h = harness
+    for _ in range(5):
+        h.lockstep()
+    stray = plant_state(10_000, h.servo, h.robot)
+    stray.run_id = 0xDEAD
+    h.pub_state.publish(stray)
+    h.spin_until(lambda: h.fsm._run.foreign == 1, 10.0, 'the stray state to be counted')
+    for _ in range(5):
+        mode, servo = h.lockstep()            # the real run goes on, step by step
+    assert mode.step == 9 and servo.step == 9 and servo.run_id == 0
+    assert servo.source_id == h.fsm._source_id != 0
+    assert not any(m.step == 10_000 for m in h.modes)
+    assert '1 PlantState of other runs ignored (0x0000dead)' in h.fsm._run.describe()
+
+
+def test_a_burst_of_100_goals_gets_an_answer_for_every_goal(harness):
+    # Issue 14.3: with rclpy's default service queue (keep-last 10) only about ten of a burst
+    # of goals got any answer; the other clients hung. Every goal must be accepted or refused.
+    h = harness
+    h.lockstep()
+    client = ActionClient(h.node, Mission, topics.MISSION_ACTION,
+                          goal_service_qos_profile=qos.REQUESTS,
+                          result_service_qos_profile=qos.REQUESTS,
+                          cancel_service_qos_profile=qos.REQUESTS)
+    try:
+        h.spin_until(client.server_is_ready, 20.0, 'the action server')
+        sent = [client.send_goal_async(Mission.Goal(type=GoalType.DRIVE_TO,
+                                                    target=_point(2.0 + i, 0, 0)))
+                for i in range(100)]
+        h.spin_until(lambda: all(f.done() for f in sent), 120.0, 'an answer to every goal')
+        handles = [f.result() for f in sent]
+        assert all(handle.accepted for handle in handles)
+        results = [handle.get_result_async() for handle in handles]
+        # The first goal waits for its start (the next tick); one waiting goal at a time, so
+        # the 99 others are refused, each with the reason.
+        h.spin_until(lambda: sum(r.done() for r in results) == 99, 120.0, '99 refusals')
+        assert not results[0].done()
+        for r in results[1:]:
+            assert r.result().result.outcome == Mission.Result.REFUSED
+            assert 'one waiting goal at a time' in r.result().result.reason
+        cancel = handles[0].cancel_goal_async()
+        h.spin_until(cancel.done, 20.0, 'the cancel response')
+        h.lockstep()
+        h.lockstep()
+        res = h.spin_until(lambda: results[0].done() and results[0].result(), 20.0,
+                           'the result of the canceled first goal')
+        assert res.status == GoalStatus.STATUS_CANCELED
+    finally:
+        client.destroy()
