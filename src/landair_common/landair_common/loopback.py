@@ -6,15 +6,19 @@ runs with ``LOCALHOST`` and without ``ROS_STATIC_PEERS`` (peers would reach off 
 a node started the ``ros2 run`` way, without scripts/env.sh, still stays on this machine. With
 LOCALHOST (exported or defaulted) and Fast DDS, and no profile file of the user's own, the
 process also gets a Fast DDS profile whose transports are UDPv4 restricted to 127.0.0.1 plus
-shared memory, so its sockets bind the loopback interface only (without it the participants
-bind their unicast ports on 0.0.0.0 even with LOCALHOST).
+shared memory, so its receiving sockets (discovery and data, the fixed ports of the domain) bind
+127.0.0.1 instead of 0.0.0.0. Measured: two ephemeral sending sockets of Fast DDS still bind
+the host address and 0.0.0.0 (no packet leaves loopback with LOCALHOST; what they bind is
+listed by tests/test_reliability.py). Adding unicast locator lists and initial peers to the
+profile made the participant hang at creation, so the profile stays this small.
 """
 import hashlib
 import os
 import tempfile
 
 RANGE = 'ROS_AUTOMATIC_DISCOVERY_RANGE'
-PROFILE_VARS = ('FASTDDS_DEFAULT_PROFILES_FILE', 'FASTRTPS_DEFAULT_PROFILES_FILE')
+# Fast DDS 2.14 (Jazzy) reads FASTRTPS_DEFAULT_PROFILES_FILE; FASTDDS_... is the 3.x name.
+PROFILE_VARS = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
 PROFILE_XML = """<?xml version="1.0" encoding="UTF-8" ?>
 <!-- landair: Fast DDS bound to the loopback interface (landair_common.loopback) -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
@@ -65,5 +69,5 @@ def apply_default(environ=None):
     fastdds = env.get('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp') in ('', 'rmw_fastrtps_cpp')
     if (env[RANGE] == 'LOCALHOST' and fastdds and not any(env.get(v) for v in PROFILE_VARS)
             and env.get('LANDAIR_LOOPBACK_PROFILE', '1') != '0'):
-        env['FASTDDS_DEFAULT_PROFILES_FILE'] = profile_path()
+        env['FASTRTPS_DEFAULT_PROFILES_FILE'] = profile_path()
     return env

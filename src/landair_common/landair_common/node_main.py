@@ -65,5 +65,6 @@ def run_node(factory, name, args=None, config_errors=(ConfigError,), spin=None,
             rclpy.try_shutdown()
         return 0
     finally:
+        # The signals stay blocked (taken by the guard's thread) until the process exits: a
+        # late SIGTERM after the clean shutdown must not turn exit 0 into death by signal.
         guard.done()
-        guard.restore()

@@ -8,7 +8,8 @@ of these with one line (ParamsFileError, exit status 2 in landair_common.node_ma
 - the file is missing, unreadable, not UTF-8 text or not YAML, or not a mapping of node keys;
 - a node key (``plant``, ``/plant``, ``/ns/plant``) names no node of the stack
   (``STACK_NODES``; a typo such as ``planer``); keys with wildcards (``/**``) match any node;
-- no key of the file matches this node: another node's file (``fsm`` given the planner's).
+- no key of the file matches this node: another node's file (``fsm`` given the planner's);
+- a ``-p`` without ``NAME:=VALUE``.
 """
 import fnmatch
 import sys
@@ -23,7 +24,9 @@ class ParamsFileError(ValueError):
 
 
 def params_file_args(args):
-    """Paths given with ``--params-file`` inside the ``--ros-args`` sections of ``args``."""
+    """Paths given with ``--params-file`` inside the ``--ros-args`` sections of ``args``. A
+    ``-p``/``--param`` without ``name:=value`` raises ParamsFileError (rcl would log its own
+    error line and a lexer trace first)."""
     paths, in_ros, it = [], False, iter(args)
     for tok in it:
         if tok == '--ros-args':
@@ -32,6 +35,12 @@ def params_file_args(args):
             in_ros = False
         elif in_ros and tok == '--params-file':
             paths.append(next(it, None))
+        elif in_ros and tok in ('-p', '--param'):
+            rule = next(it, None)
+            name, sep, _ = (rule or '').partition(':=')
+            if not sep or not name:
+                raise ParamsFileError(f"'{tok} {rule or ''}'".replace(" '", "'") +
+                                      ' must be -p NAME:=VALUE')
     return paths
 
 

@@ -1,14 +1,16 @@
 """The one shutdown path of every landair node (a ROS adapter: it spins an rclpy executor).
 
 ``ShutdownGuard`` replaces rclpy's signal handlers (rclpy.init with SignalHandlerOptions.NO):
-SIGINT, SIGTERM and SIGHUP only *request* the stop; the spin loop sees the request within one
-wait (``poll`` s) and returns; only then is the node destroyed and the context shut down. No
-callback ever runs on a context that is already shut down, which is what made fsm and planner
-exit 1 with "context is not valid" when rclpy's handler shut the context down under a running
-callback. A second or third signal changes nothing (it is counted). If the clean shutdown
-overruns ``deadline`` wall seconds after the first signal, a watchdog thread ends the process
-with status 1 and one line on stderr, so a node never needs a SIGKILL (and a child whose parent
-died, which gets SIGTERM from landair_common.lifeline, is gone within the deadline).
+SIGINT, SIGTERM and SIGHUP are blocked in every thread and taken by one thread of the guard's
+(``sigwait``), so they are seen even while the main thread is stuck inside a C call (seen: a
+participant that never finished creating ignored SIGINT for good). They only *request* the stop:
+the spin loop sees the request within one wait (``poll`` s) and returns; only then is the node
+destroyed and the context shut down. No callback ever runs on a context that is already shut down,
+which is what made fsm and planner exit 1 with "context is not valid" when rclpy's handler shut the
+context down under a running callback. A second or third signal changes nothing (it is counted). If
+the clean shutdown overruns ``deadline`` wall seconds after the first signal, a watchdog thread
+ends the process with status 1 and one line on stderr, so a node never needs a SIGKILL (and a child
+whose parent died, which gets SIGTERM from landair_common.lifeline, is gone within the deadline).
 
 ``spin(node)`` is the loop: a SingleThreadedExecutor's spin_once until the guard trips or the
 context ends (ExternalShutdownException included); an error raised by a callback *after* the
@@ -36,21 +38,37 @@ class ShutdownGuard:
         self.signum = None        # the first signal received
         self.count = 0            # signals received
         self.finished = threading.Event()
-        self._previous = {}
+        self._previous = None
+        self._handlers = {}
 
     @property
     def requested(self):
         return self.signum is not None
 
     def install(self):
-        for sig in self.signals:
-            self._previous[sig] = signal.signal(sig, self._on_signal)
+        """Block the signals (threads started later inherit the mask) and take them in a
+        daemon thread. Call before rclpy.init, so the middleware's threads block them too."""
+        # Python-level handlers as well: threads started before install (numpy's BLAS pool at
+        # import) do not block the signals, and the kernel may hand a process signal to one of
+        # them; without a handler SIGTERM would then kill the process at once.
+        self._handlers = {sig: signal.signal(sig, self._on_signal) for sig in self.signals}
+        self._previous = signal.pthread_sigmask(signal.SIG_BLOCK, self.signals)
+        threading.Thread(target=self._take_signals, name=f'{self.name}-signals',
+                         daemon=True).start()
         return self
 
+    def _take_signals(self):
+        while True:
+            self._on_signal(signal.sigwait(self.signals), None)
+
     def restore(self):
-        for sig, handler in self._previous.items():
+        """Unblock the signals again (the process is about to exit, or a test goes on)."""
+        if self._previous is not None:
+            signal.pthread_sigmask(signal.SIG_SETMASK, self._previous)
+            self._previous = None
+        for sig, handler in self._handlers.items():
             signal.signal(sig, handler)
-        self._previous = {}
+        self._handlers = {}
 
     def request(self, signum=signal.SIGINT):
         """Request the stop as a signal would (for callers without a signal)."""
@@ -75,8 +93,13 @@ class ShutdownGuard:
             os._exit(1)
 
     def done(self):
-        """The clean shutdown is complete (the watchdog stands down)."""
+        """The clean shutdown is complete: the watchdog stands down and the signals are
+        ignored from now on. (Python's finalization resets its handlers to the default, and a
+        late SIGTERM handed to a thread that does not block it would then kill the process
+        that already shut down cleanly; an ignored signal stays ignored.)"""
         self.finished.set()
+        for sig in self.signals:
+            signal.signal(sig, signal.SIG_IGN)
 
     def spin(self, node, executor=None, on_error=None, poll=0.1):
         """Spin ``node`` until the stop is requested or its context ends."""

@@ -1,0 +1,556 @@
+"""Issue 14: faults that must not stall, orphan or crash the stack. Each test reproduces one
+fault against the real executables and checks the new behaviour.
+
+- Children die with their parent: a child of a SIGKILLed parent gets SIGTERM
+  (landair_common.lifeline) and is gone; the parent's domain lease stays held while any child
+  that inherited it is alive; SIGKILL of run.py ends every node it started.
+- Bad configuration exits 2 with one line (no traceback), unknown parameters and parameter files
+  of other nodes or with mistyped node keys included; ``--kill`` is validated.
+- One clean shutdown path: repeated SIGINT / SIGTERM to every node of a stepping stack gives
+  exit 0, no traceback, no "context is not valid".
+- Lockstep and command sources: a stray PlantState of another run does not stall the plant's
+  participants; commands of another run or a second source are rejected and named on
+  /diagnostics; a /landair/disturbance wrench times out.
+- Loopback: a node started without ROS_AUTOMATIC_DISCOVERY_RANGE runs with LOCALHOST and binds
+  its receiving sockets on 127.0.0.1.
+"""
+import ipaddress
+import math
+import os
+import signal
+import socket
+import struct
+import sys
+import time
+
+import pytest
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+from landair_msgs.msg import ActuatorCommand, PlantState, ServoCommand
+
+from landair_bringup.orchestra import pid_alive
+from landair_common import qos, topics
+from landair_common.process import ManagedProcess, executable_path, wait_until
+from landair_common.process import run as run_child
+from support.rosprobe import Probe
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+# -- (a) children that die with their parent ---------------------------------------------------
+PARENT = """
+import signal, sys, time
+from landair_common.process import ManagedProcess
+from landair_common.testing import DomainLease
+lease = DomainLease()
+code = ('import signal, time\\n'
+        + ('signal.signal(signal.SIGTERM, signal.SIG_IGN)\\n' if sys.argv[1] == 'ignore' else '')
+        + 'print("ready", flush=True)\\n'
+        + 'time.sleep(600)')
+child = ManagedProcess('child', [sys.executable, '-c', code]).start()
+print(lease.domain_id, child.pid, flush=True)
+time.sleep(600)
+"""
+
+
+def _lease_free(domain_id):
+    import fcntl
+    from landair_common.testing import _LOCK_DIR
+    fd = os.open(os.path.join(_LOCK_DIR, f'{domain_id}.lock'), os.O_RDWR)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return False
+    finally:
+        os.close(fd)   # closing drops the test's own lock at once
+    return True
+
+
+def _start_parent(mode):
+    parent = ManagedProcess('parent', [sys.executable, '-c', PARENT, mode], pipes=True).start()
+    # Two lines on the shared stdout: the parent's (lease, child pid), the child's 'ready'.
+    lines = [parent.proc.stdout.readline().split() for _ in range(2)]
+    line = next(ln for ln in lines if len(ln) == 2)
+    assert ['ready'] in lines, lines
+    return parent, int(line[0]), int(line[1])
+
+
+def test_a_child_dies_with_its_sigkilled_parent():
+    parent, _, child = _start_parent('normal')
+    try:
+        parent.proc.kill()                           # SIGKILL by PID: no cleanup at all
+        parent.proc.wait(timeout=30)
+        wait_until(lambda: not pid_alive(child), 10.0, f'the child {child} to die')
+    finally:
+        parent.stop()
+        if pid_alive(child):
+            os.kill(child, signal.SIGKILL)
+
+
+def test_the_domain_lease_is_held_until_the_children_are_gone():
+    # A child that ignores its parent-death SIGTERM outlives the parent: the domain must stay
+    # leased (it used to be released with the parent, and the next run collided with it).
+    parent, domain, child = _start_parent('ignore')
+    try:
+        parent.proc.kill()
+        parent.proc.wait(timeout=30)
+        assert pid_alive(child)
+        assert not _lease_free(domain), 'the lease was released while its child still runs'
+        os.kill(child, signal.SIGKILL)
+        wait_until(lambda: not pid_alive(child), 10.0, f'the child {child} to die')
+        wait_until(lambda: _lease_free(domain), 10.0, f'domain {domain} to be free again')
+    finally:
+        parent.stop()
+        if pid_alive(child):
+            os.kill(child, signal.SIGKILL)
+
+
+def _children_of(pid):
+    out = []
+    for entry in os.listdir('/proc'):
+        if entry.isdigit():
+            try:
+                with open(f'/proc/{entry}/stat', 'rb') as f:
+                    rest = f.read().decode(errors='replace').rsplit(')', 1)[-1].split()
+            except OSError:
+                continue
+            if int(rest[1]) == pid and rest[0] != 'Z':
+                out.append(int(entry))
+    return out
+
+
+def _cmdline(pid):
+    try:
+        with open(f'/proc/{pid}/cmdline', 'rb') as f:
+            return f.read().replace(b'\0', b' ').decode(errors='replace')
+    except OSError:
+        return ''
+
+
+def _drive_scenario(tmp_path):
+    with open(os.path.join(ROOT, 'config', 'scenarios', 'full_mission.yaml')) as f:
+        data = yaml.safe_load(f)
+    data['name'] = 'orphan_test'
+    data['kind'] = 'driving'
+    data['controllers'] = ['fusion']
+    data['mission'] = [{'goal': 'DRIVE_TO', 'target': [60.0, 0.0], 'speed': 1.0}]
+    path = tmp_path / 'drive.yaml'
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+@pytest.mark.parametrize('sig', [signal.SIGKILL, signal.SIGHUP])
+def test_killing_run_py_ends_every_node_it_started(tmp_path, ros_domain, sig):
+    run = ManagedProcess('run', [sys.executable, '-m', 'landair_bringup.run', '--scenario',
+                                 str(_drive_scenario(tmp_path)), '--out', str(tmp_path / 'runs'),
+                                 '--no-viz'], env=ros_domain.env(),
+                         log_path=str(tmp_path / 'run.log')).start()
+    nodes = []
+    try:
+        names = ('plant', 'fsm', 'planner', 'controller', 'record')
+
+        def all_up():
+            kids = {p: _cmdline(p) for p in _children_of(run.pid)}
+            up = [p for p, cmd in kids.items() if any(f'/{n} ' in cmd + ' ' for n in names)]
+            return up if len(up) == len(names) else None
+        nodes[:] = wait_until(all_up, 180.0, 'the five nodes of run.py')
+        # Let the lockstep run a little (the nodes are busy, not idle, when the parent dies).
+        wait_until(lambda: 'mode DRIVE' in run.read_log(), 180.0, 'the DRIVE goal to start')
+        os.kill(run.pid, sig)
+        run.proc.wait(timeout=30)
+        t0 = time.monotonic()
+        wait_until(lambda: not any(pid_alive(p) for p in nodes), 20.0,
+                   'every node to end after its parent died')
+        print(f'nodes gone {time.monotonic() - t0:.2f} s after {signal.Signals(sig).name} '
+              'of run.py')
+    finally:
+        run.stop()
+        for p in nodes:
+            if pid_alive(p):
+                os.kill(p, signal.SIGKILL)
+
+
+# -- (b) bad configuration: exit 2, one line ---------------------------------------------------
+def _write(tmp_path, name, content):
+    path = tmp_path / name
+    if isinstance(content, bytes):
+        path.write_bytes(content)
+    else:
+        path.write_text(content)
+    return str(path)
+
+
+BINARY = bytes(range(256)) * 4
+
+
+def _bad_config_cases(tmp_path):
+    plant = executable_path('landair_sim', 'plant')
+    fsm = executable_path('landair_fsm', 'fsm')
+    planner = executable_path('landair_control', 'planner')
+    record = executable_path('landair_sim', 'record')
+    run = [sys.executable, '-m', 'landair_bringup.run']
+    planner_file = _write(tmp_path, 'planner.yaml', yaml.safe_dump(
+        {'planner': {'ros__parameters': {'use_sim_time': True}}}))
+    typo_file = _write(tmp_path, 'typo.yaml', yaml.safe_dump(
+        {'plant': {'ros__parameters': {'slope_deg': 10.0}},
+         'planer': {'ros__parameters': {'use_sim_time': True}}}))
+    return {
+        'binary plant_config': (
+            [plant, '--ros-args', '-p', f'plant_config:={_write(tmp_path, "b.bin", BINARY)}'],
+            "plant_config"),
+        'missing params file': (
+            [plant, '--ros-args', '--params-file', str(tmp_path / 'missing.yaml')],
+            'No such file'),
+        'non-YAML params file': (
+            [plant, '--ros-args', '--params-file', _write(tmp_path, 'x.yaml', 'a: [1, 2\n')],
+            'is not YAML'),
+        'binary params file': (
+            [plant, '--ros-args', '--params-file', _write(tmp_path, 'y.yaml', BINARY)],
+            'not UTF-8'),
+        "another node's params file": (
+            [fsm, '--ros-args', '--params-file', planner_file],
+            "has no parameters for node 'fsm'"),
+        'mistyped node key': (
+            [plant, '--ros-args', '--params-file', typo_file],
+            "node key 'planer' names no node"),
+        'unknown parameter': (
+            [planner, '--ros-args', '-p', 'replan_sise:=3'],
+            "'replan_sise': not a parameter of node 'planner'"),
+        'bad --ros-args': (
+            [planner, '--ros-args', '-p', 'no_value'],
+            'must be -p NAME:=VALUE'),
+        'record output dir missing': (
+            [record, '-o', '/nonexistent/dir/x.mcap'],
+            '/nonexistent/dir'),
+        'record unknown parameter': (
+            [record, '--ros-args', '-p', 'chunk_sise:=5000'],
+            "'chunk_sise': not a parameter of node 'record'"),
+        'run.py binary scenario': (
+            [*run, '--scenario', _write(tmp_path, 's.yaml', BINARY)], 'not UTF-8'),
+        'run.py --kill unknown node': ([*run, '--kill', 'plnt@3'], 'NODE is one of'),
+        'run.py --kill negative time': ([*run, '--kill', 'plant@-3'], 'finite and >= 0'),
+        'run.py --kill nan': ([*run, '--kill', 'plant@nan'], 'finite and >= 0'),
+    }
+
+
+CASES = ('binary plant_config', 'missing params file', 'non-YAML params file',
+         'binary params file', "another node's params file", 'mistyped node key',
+         'unknown parameter', 'bad --ros-args', 'record output dir missing',
+         'record unknown parameter', 'run.py binary scenario', 'run.py --kill unknown node',
+         'run.py --kill negative time', 'run.py --kill nan')
+
+
+@pytest.mark.parametrize('case', CASES)
+def test_bad_configuration_exits_2_with_one_line(tmp_path, ros_domain, case):
+    argv, needle = _bad_config_cases(tmp_path)[case]
+    done = run_child(argv, env=ros_domain.env(), cwd=str(tmp_path), capture_output=True,
+                     text=True, timeout=120)
+    text = done.stdout + done.stderr
+    assert done.returncode == 2, text
+    assert 'Traceback' not in text, text
+    lines = [ln for ln in text.splitlines() if ln.strip()]
+    assert len(lines) == 1 and needle in lines[0], text
+
+
+# -- (c) one clean shutdown path ---------------------------------------------------------------
+STACK = (('plant', 'landair_sim'), ('fsm', 'landair_fsm'), ('planner', 'landair_control'),
+         ('controller', 'landair_control'), ('viz', 'landair_sim'))
+
+
+@pytest.mark.parametrize('round_', range(2))
+def test_repeated_sigint_and_sigterm_stop_every_node_cleanly(tmp_path, ros_domain, round_):
+    """A stepping stack (plant, fsm, planner, controller, viz: all busy) gets SIGINT, SIGINT
+    and SIGTERM in quick succession in every node: each exits 0, with no traceback and no
+    'context is not valid' (fsm and planner used to exit 1 with it, intermittently)."""
+    procs = [ManagedProcess(name, [executable_path(pkg, name)], env=ros_domain.env(),
+                            log_path=str(tmp_path / f'{name}.log')) for name, pkg in STACK]
+    probe = Probe('shutdown_test')
+    try:
+        states = probe.collect(PlantState, topics.PLANT_STATE, qos.STATE)
+        for p in procs:
+            p.start()
+        probe.spin_until(lambda: states and states[-1].step >= 100, 180.0,
+                         'the stack to step to 100')
+        for sig in (signal.SIGINT, signal.SIGINT, signal.SIGTERM):
+            for p in procs:
+                p.signal(sig)
+            time.sleep(0.02 * (1 + round_))
+        for p in procs:
+            p.proc.wait(timeout=30)
+        for p in procs:
+            log = p.read_log()
+            assert p.poll() == 0, f'{p.name} exited {p.poll()}:\n{log}'
+            assert 'Traceback' not in log and 'context is not valid' not in log, log
+    finally:
+        for p in procs:
+            p.stop()
+        probe.close()
+
+
+# -- (f, i) lockstep identity, command sources, disturbance timeout ------------------------------
+def _diag_values(probe, name='landair plant'):
+    out = {}
+    for msg in probe.received.get(topics.DIAGNOSTICS, []):
+        for st in msg.status:
+            if st.name == name:
+                out = {kv.key: kv.value for kv in st.values}
+    return out
+
+
+@pytest.fixture
+def lockstep_plant(tmp_path, ros_domain):
+    proc = ManagedProcess('plant', [executable_path('landair_sim', 'plant'), '--ros-args',
+                                    '-p', 'diagnostics_period:=0.02'], env=ros_domain.env(),
+                          log_path=str(tmp_path / 'plant.log'))
+    probe = Probe('lockstep_test')
+    try:
+        probe.collect(PlantState, topics.PLANT_STATE, qos.STATE)
+        probe.collect(DiagnosticArray, topics.DIAGNOSTICS, qos.EVENTS)
+        pubs = {'act': probe.node.create_publisher(ActuatorCommand, topics.ACTUATOR_COMMAND,
+                                                   qos.COMMAND),
+                'servo': probe.node.create_publisher(ServoCommand, topics.SERVO_COMMAND,
+                                                     qos.COMMAND),
+                'rogue': probe.node.create_publisher(ServoCommand, topics.SERVO_COMMAND,
+                                                     qos.COMMAND),
+                'wrench': probe.node.create_publisher(WrenchStamped, topics.DISTURBANCE,
+                                                      qos.COMMAND)}
+        proc.start()
+        yield proc, probe, pubs
+    finally:
+        status = proc.stop()
+        probe.close()
+        assert status == 0, proc.read_log()
+
+
+def _answer(probe, pubs, k, source=0x1234, run_id=None, rogue=None):
+    """Answer state k as the stack does (run_id of the state, a fixed source_id); with
+    ``rogue`` a second servo publisher answers k too (unlock all pins)."""
+    states = probe.received[topics.PLANT_STATE]
+    state = probe.spin_until(lambda: next((s for s in reversed(states) if s.step == k), None),
+                             60.0, f'state {k}')
+    run = state.run_id if run_id is None else run_id
+    if rogue is not None:
+        pubs['rogue'].publish(ServoCommand(step=k, header=state.header, run_id=run,
+                                           source_id=rogue, lock_engage=[False] * 4))
+    pubs['act'].publish(ActuatorCommand(step=k, header=state.header, run_id=run,
+                                        source_id=source, brake=1.0))
+    pubs['servo'].publish(ServoCommand(step=k, header=state.header, run_id=run,
+                                       source_id=source, lock_engage=[True] * 4))
+    return state
+
+
+def test_commands_of_another_run_or_source_are_rejected_and_named(lockstep_plant):
+    proc, probe, pubs = lockstep_plant
+    for k in range(5):
+        state = _answer(probe, pubs, k)
+    assert state.run_id != 0
+    # A second servo source answering every step (it would unlock the pins in flight).
+    for k in range(5, 15):
+        state = _answer(probe, pubs, k, rogue=0xBAD)
+    # A command of another run does not answer the step: with the servo answer in, the plant
+    # still waits at step 15 until the actuator command of its own run comes.
+    states = probe.received[topics.PLANT_STATE]
+    state = probe.spin_until(lambda: next((s for s in states if s.step == 15), None), 60.0,
+                             'state 15')
+    pubs['servo'].publish(ServoCommand(step=15, header=state.header, run_id=state.run_id,
+                                       source_id=0x1234, lock_engage=[True] * 4))
+    pubs['act'].publish(ActuatorCommand(step=15, header=state.header, run_id=state.run_id ^ 1,
+                                        source_id=0x1234, brake=1.0))
+    probe.spin_for(1.0)
+    assert max(s.step for s in states) == 15
+    for k in range(15, 25):
+        _answer(probe, pubs, k)
+    probe.spin_until(lambda: _diag_values(probe).get('rejected.actuator_command.run_id') == '1',
+                     60.0, 'the command of another run on /diagnostics')
+    values = probe.spin_until(lambda: (lambda v: v if int(
+        v.get('rejected.servo_command.source_id', 0)) >= 10 else None)(_diag_values(probe)),
+        60.0, 'the rogue source to be counted')
+    assert values['source.servo_command'] == '0x00001234'
+    assert values['rogue_sources.servo_command'] == '0x00000bad'
+    assert 'lockstep_test' in values['publishers.servo_command']
+    assert all(s.lock_pin.min() == 1.0 for s in states)   # the pins never moved
+
+
+def test_a_disturbance_wrench_times_out_like_a_command(lockstep_plant):
+    proc, probe, pubs = lockstep_plant
+    _answer(probe, pubs, 0)
+    msg = WrenchStamped()
+    msg.header.frame_id = 'odom'
+    msg.wrench.force.x = 20.0
+    pubs['wrench'].publish(msg)
+    probe.spin_for(0.5)
+    forces = {}
+    for k in range(1, 250):       # 1 s of simulated time; disturbance_timeout is 0.5 s
+        state = _answer(probe, pubs, k)
+        forces[k] = state.disturbance_force.x
+    on = [k for k, f in forces.items() if f == 20.0]
+    assert on and forces[max(forces)] == 0.0, forces
+    # In force from its arrival for 0.5 s of simulated time (125 steps at 250 Hz), then off.
+    assert 120 <= max(on) - min(on) + 1 <= 127
+
+
+def test_a_stray_plant_state_does_not_stall_the_participants(tmp_path, ros_domain):
+    """The real fsm, planner and controller follow the run of the first PlantState they take;
+    a stray state of another run with a higher step (a second plant, a replay) used to be
+    adopted and stall the stack for good."""
+    names = (('fsm', 'landair_fsm'), ('planner', 'landair_control'),
+             ('controller', 'landair_control'))
+    procs = [ManagedProcess(n, [executable_path(p, n)], env=ros_domain.env(),
+                            log_path=str(tmp_path / f'{n}.log')) for n, p in names]
+    probe = Probe('stray_test')
+    try:
+        act = probe.collect(ActuatorCommand, topics.ACTUATOR_COMMAND, qos.COMMAND)
+        servo = probe.collect(ServoCommand, topics.SERVO_COMMAND, qos.COMMAND)
+        probe.collect(DiagnosticArray, topics.DIAGNOSTICS, qos.EVENTS)
+        pub = probe.node.create_publisher(PlantState, topics.PLANT_STATE, qos.STATE)
+        for p in procs:
+            p.start()
+        # The robot at rest: the state of a plant at step 0, re-stamped for each step k.
+        from landair_common.messages import time_msg
+        from landair_model.params import load_plant_params
+        from landair_model.terrain import terrain_from_values
+        from landair_sim.conversions import plant_state_msg
+        from landair_sim.plant import Plant
+        plant = Plant(load_plant_params(), terrain_from_values({}), physics_rate_hz=1000.0,
+                      control_rate_hz=250.0)
+        plant.reset(position=(0.0, 0.0, None), yaw=0.0, arms='folded', on_ground=True)
+        out = plant.output()
+        run_id = 0x51C0FFEE
+
+        def answered(k):
+            return (any(m.step == k for m in act) and any(m.step == k for m in servo))
+
+        def step(k):
+            msg = plant_state_msg(out, time_msg(k / 250.0), run_id=run_id)
+            msg.step = k
+            # Published until answered: the first ones may go out before every match.
+            probe.spin_until(lambda: (pub.publish(msg) or True) and answered(k), 120.0,
+                             f'the answers to step {k}')
+        probe.spin_until(lambda: pub.get_subscription_count() >= 3, 120.0, 'discovery')
+        for k in range(3):
+            step(k)
+        stray = plant_state_msg(plant.output(), run_id=0xDEAD)
+        stray.step = 10_000
+        for _ in range(5):    # a few copies: keep-last queues of a busy node may drop one
+            pub.publish(stray)
+            probe.spin_for(0.05)
+        for k in range(3, 8):
+            step(k)
+        assert all(m.run_id == run_id for m in act + servo)
+        assert not any(m.step == 10_000 for m in act + servo)
+
+        def counted():
+            found = {}
+            for msg in probe.received[topics.DIAGNOSTICS]:
+                for st in msg.status:
+                    for kv in st.values:
+                        if kv.key == 'foreign_states' and int(kv.value) > 0:
+                            found[st.name] = int(kv.value)
+            return found if len(found) >= 3 else None
+        try:
+            found = probe.spin_until(counted, 60.0, 'the stray state on /diagnostics of all three')
+        except TimeoutError:
+            seen = {(st.name, kv.key, kv.value) for msg in probe.received[topics.DIAGNOSTICS]
+                    for st in msg.status for kv in st.values if 'states' in kv.key}
+            raise AssertionError(f'diagnostics seen: {sorted(seen)}') from None
+        assert set(found) == {'landair fsm', 'landair planner lockstep',
+                              'landair controller lockstep'}, found
+    finally:
+        for p in procs:
+            p.stop()
+        probe.close()
+
+
+# -- (e) loopback by default ----------------------------------------------------------------------
+def _sockets(pid):
+    """[(proto, local ip, port)] of the sockets process ``pid`` holds (Linux /proc)."""
+    inodes = set()
+    for fd in os.listdir(f'/proc/{pid}/fd'):
+        try:
+            target = os.readlink(f'/proc/{pid}/fd/{fd}')
+        except OSError:
+            continue
+        if target.startswith('socket:['):
+            inodes.add(target[8:-1])
+    out = []
+    for proto in ('udp', 'tcp', 'udp6', 'tcp6'):
+        with open(f'/proc/{pid}/net/{proto}') as f:
+            next(f)
+            for line in f:
+                parts = line.split()
+                if parts[9] not in inodes:
+                    continue
+                addr, port = parts[1].split(':')
+                if len(addr) == 8:
+                    ip = socket.inet_ntoa(struct.pack('<I', int(addr, 16)))
+                else:
+                    ip = socket.inet_ntop(socket.AF_INET6, struct.pack(
+                        '<4I', *struct.unpack('>4I', bytes.fromhex(addr))))
+                out.append((proto, ip, int(port, 16)))
+    return out
+
+
+def test_a_node_without_the_discovery_range_runs_on_loopback(tmp_path, ros_domain):
+    env = ros_domain.env()
+    env.pop('ROS_AUTOMATIC_DISCOVERY_RANGE')
+    env.pop('FASTRTPS_DEFAULT_PROFILES_FILE', None)
+    env['ROS_STATIC_PEERS'] = '192.0.2.77'
+    proc = ManagedProcess('plant', [executable_path('landair_sim', 'plant')], env=env,
+                          log_path=str(tmp_path / 'plant.log')).start()
+    probe = Probe('loopback_test')
+    try:
+        states = probe.collect(PlantState, topics.PLANT_STATE, qos.STATE)
+        probe.spin_until(lambda: states, 120.0, 'a PlantState over loopback')
+        with open(f'/proc/{proc.pid}/environ', 'rb') as f:
+            environ = f.read().split(b'\0')
+        assert b'ROS_AUTOMATIC_DISCOVERY_RANGE' not in b' '.join(environ)   # not exported...
+        socks = _sockets(proc.pid)
+        domain = int(env['ROS_DOMAIN_ID'])
+        # ... yet the participant's fixed ports (7400 + 250 d + 10 + 2 i, + 1) bind loopback.
+        fixed = [s for s in socks if 7400 + 250 * domain <= s[2] < 7400 + 250 * (domain + 1)]
+        assert fixed, socks
+        assert all(ipaddress.ip_address(ip).is_loopback for _, ip, _ in fixed), socks
+        others = sorted({ip for _, ip, _ in socks
+                         if not ipaddress.ip_address(ip).is_loopback})
+        print(f'plant sockets: {socks}; not on loopback: {others} (ephemeral send sockets)')
+    finally:
+        assert proc.stop() == 0, proc.read_log()
+        probe.close()
+
+
+def test_env_sh_clears_static_peers():
+    done = run_child(['bash', '-c', 'export ROS_STATIC_PEERS=192.0.2.77; unset '
+                      'LANDAIR_DISCOVERY_RANGE; source scripts/env.sh --no-workspace; '
+                      'echo "peers=${ROS_STATIC_PEERS:-none} '
+                      'range=$ROS_AUTOMATIC_DISCOVERY_RANGE"'],
+                     cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert 'peers=none range=LOCALHOST' in done.stdout, done.stdout + done.stderr
+
+
+def test_shutdown_guard_deadline_ends_a_stuck_process(tmp_path):
+    """The guard takes signals in its own thread: a main thread stuck in a C call still gets
+    its deadline exit (status 1, one line), never a hang that needs SIGKILL."""
+    code = ('import time\n'
+            'from landair_common.shutdown import ShutdownGuard\n'
+            "g = ShutdownGuard('stuck', deadline=1.0).install()\n"
+            "print('ready', flush=True)\n"
+            'time.sleep(600)\n')     # time.sleep is one C call: no Python handler runs in it
+    proc = ManagedProcess('stuck', [sys.executable, '-c', code], pipes=True).start()
+    try:
+        assert proc.proc.stdout.readline().strip() == 'ready'
+        proc.signal(signal.SIGTERM)
+        proc.signal(signal.SIGINT)
+        assert proc.proc.wait(timeout=30) == 1
+    finally:
+        proc.stop()
+
+
+def test_math_isfinite_guard_for_kill_time():
+    # The --kill parser refuses what float() accepts but is no time (nan, inf).
+    from landair_bringup.run import _kill_arg
+    from landair_bringup.scenario import ScenarioError
+    assert _kill_arg('planner@1.5') == ('planner', 1.5)
+    for text in ('plant@inf', 'plant@nan', 'plant', 'viz@1'):
+        with pytest.raises(ScenarioError):
+            _kill_arg(text, with_viz=text != 'viz@1')
+    assert not math.isnan(_kill_arg('record@0')[1])
