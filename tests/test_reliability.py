@@ -554,3 +554,104 @@ def test_math_isfinite_guard_for_kill_time():
         with pytest.raises(ScenarioError):
             _kill_arg(text, with_viz=text != 'viz@1')
     assert not math.isnan(_kill_arg('record@0')[1])
+
+
+# -- (g) bags that do not depend on load --------------------------------------------------------
+REC_TOPICS = (topics.CLOCK, topics.PLANT_STATE, topics.ACTUATOR_COMMAND, topics.SERVO_COMMAND,
+              topics.ODOM)
+
+
+def _record_lockstep(tmp_path, env, name, slow_every, n_steps=60):
+    """Plant + recorder, the test answering as the participants do (a re-sent state gets the
+    cached answers again). With ``slow_every`` the first answer of every such step comes only
+    after 0.12 s, so the plant (resend_period 0.02 s) re-sends that state several times: the
+    wall timing of a loaded machine. Returns (bag path, stats document)."""
+    import json
+    from nav_msgs.msg import Odometry
+    from rosgraph_msgs.msg import Clock
+    bag, stats = tmp_path / f'{name}.mcap', tmp_path / f'{name}.json'
+    rec = ManagedProcess('record', [executable_path('landair_sim', 'record'), '-o', str(bag),
+                                    '--stats', str(stats), '--topics', *REC_TOPICS], env=env,
+                         log_path=str(tmp_path / f'{name}-record.log'))
+    plant = ManagedProcess('plant', [executable_path('landair_sim', 'plant'), '--ros-args', '-p',
+                                     'resend_period:=0.02'], env=env,
+                           log_path=str(tmp_path / f'{name}-plant.log'))
+    probe = Probe(f'load_test_{name}')
+    try:
+        states = probe.collect(PlantState, topics.PLANT_STATE, qos.STATE)
+        act = probe.node.create_publisher(ActuatorCommand, topics.ACTUATOR_COMMAND, qos.COMMAND)
+        servo = probe.node.create_publisher(ServoCommand, topics.SERVO_COMMAND, qos.COMMAND)
+        # Announce the plant's topics so the recorder subscribes before the plant exists.
+        probe.node.create_publisher(Clock, topics.CLOCK, qos.CLOCK)
+        probe.node.create_publisher(PlantState, topics.PLANT_STATE, qos.STATE)
+        probe.node.create_publisher(Odometry, topics.ODOM, qos.STATE)
+        rec.start()
+        probe.spin_until(lambda: all(any(i.node_name == 'record' for i in
+                                         probe.node.get_subscriptions_info_by_topic(t))
+                                     for t in REC_TOPICS), 120.0, 'the recorder to subscribe')
+        plant.start()
+        cache, seen, held = {}, 0, {}
+
+        def answer():
+            nonlocal seen
+            while seen < len(states):
+                s = states[seen]
+                seen += 1
+                k = int(s.step)
+                if k in cache:
+                    for pub, msg in zip((act, servo), cache[k]):
+                        pub.publish(msg)
+                elif slow_every and k % slow_every == slow_every // 2 and k not in held:
+                    held[k] = time.monotonic()
+                elif k not in held or time.monotonic() - held[k] > 0.12:
+                    cache[k] = (ActuatorCommand(step=k, header=s.header, brake=1.0),
+                                ServoCommand(step=k, header=s.header, lock_engage=[True] * 4))
+                    for pub, msg in zip((act, servo), cache[k]):
+                        pub.publish(msg)
+            return max(cache, default=-1) >= n_steps
+
+        probe.spin_until(answer, 180.0, f'{n_steps} steps')
+        assert plant.stop() == 0, plant.read_log()
+        assert rec.stop() == 0, rec.read_log()
+        with open(stats) as f:
+            return bag, json.load(f)
+    finally:
+        plant.stop()
+        rec.stop()
+        probe.close()
+
+
+def _bag_counts(path):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    counts, clock, steps = {}, [], []
+    with open(path, 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _, channel, _, msg in reader.iter_decoded_messages():
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+            if channel.topic == topics.CLOCK:
+                clock.append(msg.clock.sec * 1_000_000_000 + msg.clock.nanosec)
+            elif channel.topic == topics.PLANT_STATE:
+                steps.append(msg.step)
+    return counts, clock, steps
+
+
+def test_a_bag_does_not_depend_on_load(tmp_path, ros_domain):
+    """Issue 14.8: the plant re-sends state k (and /clock) while it waits and the participants
+    re-send their answers; the recorder wrote the re-sends, so a bag's counts changed with
+    machine load. Now one recording with re-sends forced and one without give the same counts
+    per topic, one PlantState per step and a strictly increasing /clock."""
+    env = ros_domain.env()
+    bag_a, stats_a = _record_lockstep(tmp_path, env, 'quiet', slow_every=0)
+    bag_b, stats_b = _record_lockstep(tmp_path, env, 'loaded', slow_every=10)
+    counts_a, _, _ = _bag_counts(bag_a)
+    counts_b, clock, steps = _bag_counts(bag_b)
+    dropped = stats_b['resends_dropped']
+    assert dropped.get(topics.PLANT_STATE, 0) >= 6, dropped
+    assert dropped.get(topics.CLOCK, 0) >= 6, dropped
+    assert dropped.get(topics.ACTUATOR_COMMAND, 0) >= 1, dropped
+    # The plant stops between two steps: both bags end within a step of each other.
+    for topic in REC_TOPICS:
+        assert abs(counts_a[topic] - counts_b[topic]) <= 1, (topic, counts_a, counts_b)
+    assert all(b > a for a, b in zip(clock, clock[1:])), 'the bag /clock went back or repeated'
+    assert steps == list(range(len(steps))), 'a PlantState step repeated or is missing'

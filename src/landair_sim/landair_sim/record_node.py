@@ -2,15 +2,18 @@
 
     record [--output PATH] [--folder] [--topics T ...] [--compression zstd|lz4|none]
            [--chunk-size BYTES] [--max-chunk-interval S] [--stats PATH] [--overwrite]
-           [--duration S] [--log-time clock|stamp] [--ros-args -p name:=value ...]
+           [--duration S] [--log-time clock|stamp] [--keep-resends]
+           [--ros-args -p name:=value ...]
 
-Every option is also a ROS parameter of the node ``record`` (same name, underscores). Topics
-are found by discovery every ``discovery_period`` s: by default landair_common.topics.ALL, anything
-under /landair, /clock and /diagnostics; with ``topics`` exactly that list. Each topic gets a
-raw subscription whose QoS matches its publishers (rosbag2's rule: reliable / transient local
-only if every publisher offers it), so latched topics such as /landair/mode are recorded with
-their last sample. SIGINT or SIGTERM (or ``duration``) finishes the file with summary, index
-and stats, and the process exits 0. Exit status 2: bad parameters or existing output; 1: the
+Every option is also a ROS parameter of the node ``record`` (same name, underscores). Topics are
+found by discovery every ``discovery_period`` s: by default landair_common.topics.ALL, anything
+under /landair, /clock and /diagnostics; with ``topics`` exactly that list. Each topic gets a raw
+subscription whose QoS matches its publishers (rosbag2's rule: reliable / transient local only if
+every publisher offers it), so latched topics such as /landair/mode are recorded with their last
+sample. The lockstep re-sends (a re-sent topic's message with the step and size of the one before
+it, and a /clock that does not advance) are not recorded unless ``keep_resends``: bags of one seed
+do not depend on machine load. SIGINT or SIGTERM (or ``duration``) finishes the file with summary,
+index and stats, and the process exits 0. Exit status 2: bad parameters or existing output; 1: the
 writer failed.
 """
 import argparse
@@ -69,6 +72,7 @@ class RecordNodeConfig:
     warn_depth: int = 2000
     discovery_period: float = 0.2
     duration: float = 0.0
+    keep_resends: bool = False
     recorder: RecorderConfig = RecorderConfig()
 
     def __post_init__(self):
@@ -119,7 +123,15 @@ PARAMETERS = {
                          {'floating_point_range': _float_range(0.01, 60.0)}),
     'duration': (0.0, 's (wall) to record, 0 = until SIGINT/SIGTERM',
                  {'floating_point_range': _float_range(0.0, 1e7)}),
+    'keep_resends': (False, 'record the lockstep re-sends too (by default a message of a '
+                     're-sent topic with the step and size of the one before is dropped, and '
+                     '/clock is kept strictly increasing)', {}),
 }
+# The topics the lockstep re-sends while the plant waits (state k, and each participant's cached
+# answer to it): their count depended on machine load, so two runs of one seed gave different
+# bags. A re-send is the same step with the same serialized size as the message before it.
+RESENT_TOPICS = (stack_topics.PLANT_STATE, stack_topics.MODE, stack_topics.SERVO_COMMAND,
+                 stack_topics.PLANNER_STATUS, stack_topics.ACTUATOR_COMMAND)
 
 
 def default_output(now=None):
@@ -150,6 +162,7 @@ class RecordNode(Node):
                                                   now=time.monotonic()),
                                      warn_depth=self.config.warn_depth)
         self._subscriptions_by_topic = {}
+        self.resends_dropped = {}        # topic -> lockstep re-sends not recorded
         self._skipped = {}
         self._warned_lag = False
         self._wall_start = time.time()
@@ -177,7 +190,8 @@ class RecordNode(Node):
             overwrite=p['overwrite'], stats=p['stats'],
             stats_interval=float(p['stats_interval']), queue_depth=p['queue_depth'],
             warn_depth=p['warn_depth'], discovery_period=float(p['discovery_period']),
-            duration=float(p['duration']), recorder=recorder)
+            duration=float(p['duration']), keep_resends=bool(p['keep_resends']),
+            recorder=recorder)
 
     def _value(self, name):
         try:
@@ -254,14 +268,31 @@ class RecordNode(Node):
         times = self._clock_times.times
         layout = channel.layout
         cid = channel.id
+        dropped = self.resends_dropped
+        last = [None, None]      # step (or /clock ns) and size of the last message written
+        dedup = not self.config.keep_resends
         if topic == stack_topics.CLOCK:
             observe = self._clock_times.observe_clock
 
             def process(data):
                 ns = clock_ns(data)
                 observe(ns)
+                t = ns or 0              # clock_ns gives None for t = 0
+                if dedup and last[0] is not None and t <= last[0]:
+                    dropped[topic] = dropped.get(topic, 0) + 1
+                    return
+                last[0] = t
                 log, pub = times(ns)
                 submit(cid, data, log, pub)
+        elif dedup and topic in RESENT_TOPICS:
+            def process(data):
+                step = layout.step_of(data)
+                if step is not None and step == last[0] and len(data) == last[1]:
+                    dropped[topic] = dropped.get(topic, 0) + 1
+                    return
+                last[0], last[1] = step, len(data)
+                log, pub = times(layout.stamp_ns(data))
+                submit(cid, data, log, pub, step)
         else:
             def process(data):
                 log, pub = times(layout.stamp_ns(data))
@@ -326,6 +357,7 @@ class RecordNode(Node):
             'queue': snapshot['queue'],
             'selected_not_seen': unseen,
             'skipped': dict(self._skipped),
+            'resends_dropped': dict(self.resends_dropped),
             'config': {'compression': self.config.recorder.compression,
                        'chunk_size': self.config.recorder.chunk_size,
                        'max_chunk_interval': self.config.recorder.max_chunk_interval,
@@ -348,6 +380,8 @@ class RecordNode(Node):
                          f'repeats {t["step_repeats"]} backwards {t["step_backwards"]}')
             log.info(f'{topic}: received {t["received"]}, written {t["written"]}, '
                      f'lost {t["lost"]}{steps}')
+        for topic, n in sorted(doc['resends_dropped'].items()):
+            log.info(f'{topic}: {n} lockstep re-sends not recorded')
         for topic in doc['selected_not_seen']:
             log.warning(f'{topic}: asked for, but no publisher was ever seen')
         log.info(f'wrote {doc["message_count"]} messages to {self.paths.final} '
@@ -375,6 +409,8 @@ def build_parser():
     parser.add_argument('--warn-depth', type=int, metavar='N')
     parser.add_argument('--discovery-period', type=float, metavar='S')
     parser.add_argument('--duration', type=float, metavar='S')
+    parser.add_argument('--keep-resends', action='store_true', default=None,
+                        help='record the lockstep re-sends too')
     parser.add_argument('--overwrite', action='store_true', default=None)
     return parser
 
