@@ -1,10 +1,15 @@
 """``recover``: rebuild a valid, indexed MCAP from a file whose writer was killed (pure, no rclpy).
 
+A file whose summary section (footer, summary, chunk indexes) is intact is rebuilt from it first:
+schemas and channels from the summary, then every chunk the index names, read at its offset; a
+damaged chunk (bad length, CRC, decompression) is skipped and every other chunk kept, so damage
+in the first chunk (where the schema and channel records sit) costs that chunk only.
+
 A recorder killed by SIGKILL (or a power cut, or a copy cut short) leaves ``<name>.mcap.part``
-without summary, index or footer, possibly ending in half a chunk. ``recover`` reads it record by
-record from the start, keeps every complete record (schemas, channels, metadata, attachments and
-every chunk whose CRC and decompression check out; a damaged chunk in the middle is skipped,
-not fatal), stops at the first cut-off record, and writes a new file with summary and index.
+without summary, index or footer, possibly ending in half a chunk. ``recover`` then reads it record
+by record from the start, keeps every complete record (schemas, channels, metadata, attachments and
+every chunk whose CRC and decompression check out; a damaged chunk in the middle is skipped, not
+fatal), stops at the first cut-off record, and writes a new file with summary and index.
 
 It never writes over its input: by default ``x.mcap.part`` becomes ``x.mcap`` and any other
 ``x.mcap`` becomes ``x.recovered.mcap``; ``--output`` chooses the name, ``--in-place`` replaces
@@ -24,6 +29,7 @@ import zstandard
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
+from mcap.reader import SeekingReader
 from mcap.records import Attachment, Channel, Chunk, Header, Message, Metadata, Schema
 from mcap.stream_reader import CRCValidationError, breakup_chunk
 from mcap.writer import Writer
@@ -54,6 +60,7 @@ class RecoveryReport:
     truncated_bytes: int = 0     # bytes after the last complete record
     input_complete: bool = False  # the input already had its data-end record
     profile: str = ''
+    from_summary: bool = False   # rebuilt from the input's intact summary and chunk index
 
     @property
     def total(self):
@@ -71,7 +78,10 @@ class RecoveryReport:
         out.append(f'chunks kept: {self.chunks_kept}, damaged and skipped: '
                    f'{self.chunks_damaged}; bytes cut off at the end: {self.truncated_bytes}; '
                    f'messages without channel: {self.orphan_messages}')
-        if self.input_complete:
+        if self.from_summary:
+            out.append('read through the input\'s intact summary and chunk index'
+                       + (' (its damaged chunks skipped)' if self.chunks_damaged else ''))
+        elif self.input_complete:
             out.append('note: the input was already a complete MCAP file')
         return out
 
@@ -187,12 +197,16 @@ def recover(input_path, output=None, in_place=False, overwrite=False,
         raise RecoverError(f'compression {compression!r} is not one of {sorted(COMPRESSIONS)}')
     input_path, output, folder = _resolve(os.path.abspath(input_path), output, in_place,
                                           overwrite)
-    records = _collect(input_path)
+    records = _summary_records(input_path)
+    from_summary = records is not None
+    if records is None:
+        records = _collect(input_path)
     first = next(records, (None, None))
     if first[0] != 'header':
         raise RecoverError(f'{input_path}: the file ends before its MCAP header record is '
                            'complete: nothing to recover')
-    report = RecoveryReport(input=input_path, output=output, messages={})
+    report = RecoveryReport(input=input_path, output=output, messages={},
+                            from_summary=from_summary)
     tmp = f'{output}.recovering{os.getpid()}'
     counts = collections.Counter()
     channel_info = {}
@@ -257,6 +271,62 @@ def recover(input_path, output=None, in_place=False, overwrite=False,
     if folder is not None:
         _write_folder_metadata(folder, output, channel_info, counts, first_last)
     return report
+
+
+def _summary_records(path):
+    """(kind, record) as scan() yields them, from the intact summary section of ``path``:
+    the header, the summary's schemas and channels, every indexed chunk read at its offset
+    ('chunk_damaged' when it does not check out), the indexed metadata and attachments, then
+    'data_end'. None when there is no readable summary with a chunk index (a .part file, a
+    damaged footer or summary): the caller scans the file instead."""
+    try:
+        with open(path, 'rb') as f:
+            summary = SeekingReader(f, validate_crcs=True).get_summary()
+            f.seek(len(MAGIC))
+            head = f.read(9)
+            header = None
+            if len(head) == 9 and head[0] == Opcode.HEADER:
+                header = _read(f.read(int.from_bytes(head[1:], 'little')), Header)
+    except (OSError, *_CHUNK_ERRORS):
+        return None
+    if summary is None or not summary.chunk_indexes or not summary.channels:
+        return None
+    return _summary_walk(path, summary, header)
+
+
+def _summary_walk(path, summary, header):
+    size = os.path.getsize(path)
+    yield 'header', header or Header(profile='ros2', library='')
+    for schema in summary.schemas.values():
+        yield 'schema', schema
+    for channel in summary.channels.values():
+        yield 'channel', channel
+    with open(path, 'rb') as f:
+        def record_at(offset, length, opcode):
+            if offset < len(MAGIC) or offset + length > size or length < 9:
+                return None
+            f.seek(offset)
+            head = f.read(9)
+            if head[0] != opcode or int.from_bytes(head[1:], 'little') != length - 9:
+                return None
+            return f.read(length - 9)
+        for idx in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+            body = record_at(idx.chunk_start_offset, idx.chunk_length, Opcode.CHUNK)
+            if body is None:
+                yield 'chunk_damaged', None
+            else:
+                yield from _chunk_records(body)
+        for kind, cls, indexes, opcode in (
+                ('metadata', Metadata, summary.metadata_indexes, Opcode.METADATA),
+                ('attachment', Attachment, summary.attachment_indexes, Opcode.ATTACHMENT)):
+            for idx in indexes:
+                body = record_at(idx.offset, idx.length, opcode)
+                try:
+                    if body is not None:
+                        yield kind, _read(body, cls)
+                except _CHUNK_ERRORS:
+                    pass
+    yield 'data_end', None
 
 
 def _collect(path):
