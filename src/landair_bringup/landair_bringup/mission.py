@@ -464,6 +464,13 @@ def _attempt(run, out_dir, say, with_viz, kill, make_orchestra):
                 result.exit_status = orch.shutdown()
             finally:
                 mon.close()
+            # Every node shuts down cleanly (landair_common.shutdown): a non-zero status at the
+            # stop is a fault worth a line, not a silent entry in exit_status.
+            victim = kill[0] if kill else None
+            for name, status in sorted(result.exit_status.items()):
+                if status not in (0, None) and name != victim:
+                    say(f'WARNING: node {name} exited with status {status} when stopped '
+                        f'(see logs/{name}.log)')
             result.orphans = list(orch.orphans_killed)
     result.wall_time_s = time.monotonic() - wall0
     if run.record['enabled']:
