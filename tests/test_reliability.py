@@ -655,3 +655,10 @@ def test_a_bag_does_not_depend_on_load(tmp_path, ros_domain):
         assert abs(counts_a[topic] - counts_b[topic]) <= 1, (topic, counts_a, counts_b)
     assert all(b > a for a, b in zip(clock, clock[1:])), 'the bag /clock went back or repeated'
     assert steps == list(range(len(steps))), 'a PlantState step repeated or is missing'
+
+
+def test_a_value_just_out_of_range_is_reported_as_it_is():
+    # Issue 14.9: 450.0001 was reported as '450 out of range [0, 450]'.
+    from landair_sim.command_check import CommandRejected, _in_range
+    with pytest.raises(CommandRejected, match=r'450\.0001 out of range \[0, 450\]'):
+        _in_range('rotor_speed[0]', 450.0001, 0.0, 450.0)

@@ -34,7 +34,7 @@ def _finite(field, value):
 def _in_range(field, value, lo, hi):
     value = _finite(field, value)
     if value < lo or value > hi:
-        raise CommandRejected(field, f'{value:g} out of range [{lo:g}, {hi:g}]')
+        raise CommandRejected(field, f'{value:.15g} out of range [{lo:g}, {hi:g}]')
     return value
 
 
