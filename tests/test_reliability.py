@@ -662,3 +662,21 @@ def test_a_value_just_out_of_range_is_reported_as_it_is():
     from landair_sim.command_check import CommandRejected, _in_range
     with pytest.raises(CommandRejected, match=r'450\.0001 out of range \[0, 450\]'):
         _in_range('rotor_speed[0]', 450.0001, 0.0, 450.0)
+
+
+def test_a_command_with_a_stale_or_future_stamp_is_rejected_and_still_answers(lockstep_plant):
+    from landair_common.messages import time_msg, time_of
+    proc, probe, pubs = lockstep_plant
+    _answer(probe, pubs, 0)
+    states = probe.received[topics.PLANT_STATE]
+    state = probe.spin_until(lambda: next((s for s in states if s.step == 1), None), 60.0,
+                             'state 1')
+    future = ServoCommand(step=1, run_id=state.run_id, source_id=0x1234, lock_engage=[True] * 4)
+    future.header.stamp = time_msg(time_of(state.header.stamp) + 1.0)
+    pubs['servo'].publish(future)
+    pubs['act'].publish(ActuatorCommand(step=1, header=state.header, run_id=state.run_id,
+                                        source_id=0x1234, brake=1.0))
+    for k in range(2, 12):     # the step was answered (held command): the plant goes on
+        _answer(probe, pubs, k)
+    probe.spin_until(lambda: _diag_values(probe).get('rejected.servo_command.header.stamp')
+                     == '1', 60.0, 'the future stamp on /diagnostics')
