@@ -42,7 +42,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from visualization_msgs.msg import MarkerArray
 
-from landair_common import qos, topics
+from landair_common import loopback, qos, topics
 from landair_common.messages import time_of
 from landair_common.process import ManagedProcess, executable_path
 
@@ -181,6 +181,7 @@ class StackMonitor:
 
     def __init__(self, domain_id, control_hz=250.0, say=None, name='landair_bringup'):
         os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        loopback.apply_default()     # the loopback-bound Fast DDS profile, as in the nodes
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=int(domain_id),
                    signal_handler_options=SignalHandlerOptions.NO)
