@@ -308,6 +308,8 @@ def goal_start_time(index, goal, prev_result, prev_start, dt):
         base = prev_start
     else:
         base = prev_result.end_s
+        if base is None:    # its start was never seen: its start_time stands in for it
+            base = prev_start + prev_result.elapsed_s
     return (round(base / dt) + round(goal.after_s / dt) + 0.5) * dt
 
 
@@ -344,15 +346,26 @@ def run_goals(run, orchestra, client, say=print, start_rest=None):
             start_rest()
         goal_id = [None]
 
-        def started():
+        def seen():
             # The goal's id: the first id seen with a start at or after this goal's start_time.
             for gid, t in sorted(starts.items()):
                 if gid > (results[-1].goal_id if results else 0) and t >= start_time - 1e-9:
                     goal_id[0] = gid
                     return True
-            return client.is_complete(ticket)
+            return False
+
+        def started():
+            return seen() or client.is_complete(ticket)
         budget_wall = run.limits['wall_timeout_s']
         orchestra.spin_until(started, budget_wall, f'goal {i} {goal.type} to start')
+        if goal_id[0] is None:
+            # The result came before the monitor took the Modes that carry the goal's id (seen
+            # on a loaded machine: the executor served the action first). They are queued:
+            # give them a bounded moment instead of losing the goal's start time.
+            try:
+                orchestra.spin_until(seen, 10.0, f'the Mode of goal {i} {goal.type}')
+            except TimeoutError:
+                pass
         start_s = starts.get(goal_id[0]) if goal_id[0] else None
         if start_s is not None and start_s > start_time + dt + 1e-9:
             late.append(i)
