@@ -571,7 +571,8 @@ def _record_lockstep(tmp_path, env, name, slow_every, n_steps=60):
     from rosgraph_msgs.msg import Clock
     bag, stats = tmp_path / f'{name}.mcap', tmp_path / f'{name}.json'
     rec = ManagedProcess('record', [executable_path('landair_sim', 'record'), '-o', str(bag),
-                                    '--stats', str(stats), '--topics', *REC_TOPICS], env=env,
+                                    '--stats', str(stats), '--stats-interval', '0.05',
+                                    '--topics', *REC_TOPICS], env=env,
                          log_path=str(tmp_path / f'{name}-record.log'))
     plant = ManagedProcess('plant', [executable_path('landair_sim', 'plant'), '--ros-args', '-p',
                                      'resend_period:=0.02'], env=env,
@@ -591,6 +592,17 @@ def _record_lockstep(tmp_path, env, name, slow_every, n_steps=60):
                                      for t in REC_TOPICS), 120.0, 'the recorder to subscribe')
         plant.start()
         cache, seen, held = {}, 0, {}
+
+        def recorder_has(topic):
+            try:
+                with open(stats) as f:
+                    return json.load(f)['topics'].get(topic, {}).get('received', 0) > 0
+            except (OSError, ValueError):
+                return False
+        # The plant re-sends state 0 until it is answered: answer once the recorder has it too
+        # (a volatile message sent before the recorder matched the plant is not recorded).
+        probe.spin_until(lambda: recorder_has(topics.PLANT_STATE) and recorder_has(topics.CLOCK),
+                         120.0, 'the recorder to receive the plant')
 
         def answer():
             nonlocal seen
