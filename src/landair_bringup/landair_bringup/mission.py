@@ -103,7 +103,10 @@ class MissionClient:
     def __init__(self, orchestra):
         self.orchestra = orchestra
         self.monitor = orchestra.monitor
-        self.client = ActionClient(self.monitor.node, Mission, topics.MISSION_ACTION)
+        self.client = ActionClient(self.monitor.node, Mission, topics.MISSION_ACTION,
+                                   goal_service_qos_profile=qos.REQUESTS,
+                                   result_service_qos_profile=qos.REQUESTS,
+                                   cancel_service_qos_profile=qos.REQUESTS)
 
     def wait_until_ready(self, timeout):
         """Wait for the action server; TimeoutError / StackError otherwise."""
@@ -305,6 +308,8 @@ def goal_start_time(index, goal, prev_result, prev_start, dt):
         base = prev_start
     else:
         base = prev_result.end_s
+        if base is None:    # its start was never seen: its start_time stands in for it
+            base = prev_start + prev_result.elapsed_s
     return (round(base / dt) + round(goal.after_s / dt) + 0.5) * dt
 
 
@@ -341,15 +346,26 @@ def run_goals(run, orchestra, client, say=print, start_rest=None):
             start_rest()
         goal_id = [None]
 
-        def started():
+        def seen():
             # The goal's id: the first id seen with a start at or after this goal's start_time.
             for gid, t in sorted(starts.items()):
                 if gid > (results[-1].goal_id if results else 0) and t >= start_time - 1e-9:
                     goal_id[0] = gid
                     return True
-            return client.is_complete(ticket)
+            return False
+
+        def started():
+            return seen() or client.is_complete(ticket)
         budget_wall = run.limits['wall_timeout_s']
         orchestra.spin_until(started, budget_wall, f'goal {i} {goal.type} to start')
+        if goal_id[0] is None:
+            # The result came before the monitor took the Modes that carry the goal's id (seen
+            # on a loaded machine: the executor served the action first). They are queued:
+            # give them a bounded moment instead of losing the goal's start time.
+            try:
+                orchestra.spin_until(seen, 10.0, f'the Mode of goal {i} {goal.type}')
+            except TimeoutError:
+                pass
         start_s = starts.get(goal_id[0]) if goal_id[0] else None
         if start_s is not None and start_s > start_time + dt + 1e-9:
             late.append(i)
@@ -461,6 +477,13 @@ def _attempt(run, out_dir, say, with_viz, kill, make_orchestra):
                 result.exit_status = orch.shutdown()
             finally:
                 mon.close()
+            # Every node shuts down cleanly (landair_common.shutdown): a non-zero status at the
+            # stop is a fault worth a line, not a silent entry in exit_status.
+            victim = kill[0] if kill else None
+            for name, status in sorted(result.exit_status.items()):
+                if status not in (0, None) and name != victim:
+                    say(f'WARNING: node {name} exited with status {status} when stopped '
+                        f'(see logs/{name}.log)')
             result.orphans = list(orch.orphans_killed)
     result.wall_time_s = time.monotonic() - wall0
     if run.record['enabled']:
@@ -557,11 +580,13 @@ def _run(run, orch, mon, specs, result, say, kill):
 def _arm_kill(orch, mon, kill):
     """Fault injection: SIGKILL ``kill[0]`` by its PID once simulated time reaches ``kill[1]``."""
     name, at = kill
+    fired = []
 
     def maybe_kill():
         proc = orch.procs.get(name)
-        if proc is not None and proc.running() and mon.sim_time is not None and (
+        if not fired and proc is not None and proc.running() and mon.sim_time is not None and (
                 mon.sim_time >= at):
+            fired.append(mon.sim_time)   # once: the victim stays 'running' until reaped
             proc.signal(signal.SIGKILL)
             if orch.say:
                 orch.say(f'fault injection: SIGKILL to {name} (pid {proc.pid}) at '
