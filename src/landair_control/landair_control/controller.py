@@ -26,24 +26,35 @@ Laws by mode (kind 'fusion' or 'pid'):
 - TRAJECTORY_PLANNING, LANDING, pid: the cascade flies to the touchdown point (setpoint + ride
   height straight up), descending only when nearly above it, at a descent speed reduced near the
   ground (height-scheduled, no ground-effect model, level attitude: no slope alignment).
-- Contact: from the first wheel contact the integrators hold and the collective ramps to zero.
-  fusion (its plan puts all four wheels down together with the attitude of the slope): the LQR
-  with the gain of the wheels in contact goes on, its attitude reference from the plan alone (the
-  horizontal position loops no longer tilt it), the ramp is short (``fusion_contact_ramp_time``):
-  with the thrust along the slope normal nothing balances g sin(angle) down the slope, so the
-  ground must take over at once. pid (level, so on a slope the uphill axle touches first): the
-  position loops stop, the collective ramps over ``pid_contact_ramp_time`` down to
-  ``pid_contact_collective`` of hover and the rate loop lowers the wheels still in the air at
-  ``pid_lowering_rate`` about the wheels that touch (from the contact flags alone: no slope
-  knowledge). On a 30 deg slope the rotors cannot hold that rate to the end (with the
-  collective low enough for the front wheels not to slide, the gravity moment about them
-  exceeds the differential thrust), so the downhill axle still hits rotating at ~1.6 rad/s.
-  pid touchdown therefore needs all four wheels in contact *and* a roll/pitch rate below
-  ``pid_touchdown_rate`` (PX4's land detector rule): until then the rate loop brakes the rotation;
-  cutting the rotors at the first four-wheel contact let the robot rotate on over the downhill
-  axle (12.8 deg past the slope instead of 8.2; with a higher CoM it tipped over).
-  fusion touches down at the first four-wheel contact. At touchdown the rotors go to idle and
-  the brake is applied, latched until the goal or the mode changes.
+- fusion, disturbance observer (``fusion_observer_time``, ``external_force``): on every
+  airborne step without wheel contact the external force is estimated from the accelerometer
+  (state.specific_force) minus the thrust of the measured rotor speeds, low-passed; the
+  landing laws subtract it / m from the acceleration they command. On slopes up to
+  ``fusion_blend_max_slope`` the horizontal feedback fades out over the plan's last
+  2 x ``fusion_attitude_blend`` s (none in the last ``fusion_attitude_blend`` s), so the
+  attitude reaches the plan's touchdown attitude at touchdown.
+- Contact: from the first wheel contact the integrators hold. fusion (its plan puts all four
+  wheels down together with the attitude of the slope): the collective ramps in
+  ``fusion_contact_ramp_time`` down to ``fusion_contact_collective`` m g; the LQR with the gain
+  of the wheels in contact holds the slope's attitude (the goal's slope normal) at the heading
+  the robot has now, its height and yaw errors zeroed (the ground carries the robot and the
+  tires hold its heading); once all four wheels have been down together and at least three
+  are, with the roll/pitch rate below ``fusion_touchdown_rate`` for ``fusion_settle_time``, the
+  collective ramps to zero over ``fusion_release_time``; then touchdown. pid (level, so on a
+  slope the uphill axle touches first): the collective ramps over ``pid_contact_ramp_time``
+  down to ``pid_contact_collective`` of hover, the position loops stop and the rate loop
+  lowers the wheels still in the air at ``pid_lowering_rate`` about the wheels that touch
+  (from the contact flags alone: no slope knowledge). On a 30 deg slope the rotors cannot hold
+  that rate to the end (with the collective low enough for the front wheels not to slide, the
+  gravity moment about them exceeds the differential thrust), so the downhill axle still hits
+  rotating at ~1.6 rad/s. pid touchdown therefore needs all four wheels in contact *and* a
+  roll/pitch rate below ``pid_touchdown_rate`` (PX4's land detector rule): until then the rate
+  loop brakes the rotation; cutting the rotors at the first four-wheel contact let the robot
+  rotate on over the downhill axle (12.8 deg past the slope instead of 8.2). At touchdown the
+  rotors go to idle, latched until the goal or the mode changes.
+- Brake: ``hold_brake`` whenever the wheels are not driven (flight, landing, touchdown,
+  parked; below the lock-up of a loaded wheel on 30 deg, see ControllerConfig); the safe
+  command applies the full brake.
 """
 from dataclasses import dataclass, field
 import math
