@@ -417,14 +417,16 @@ def process_orchestra(run, out_dir, lease, mon, params, params_file, bag, say, w
 
 
 def run_stack(run, out_dir, say=print, with_viz=True, kill=None, make_orchestra=None,
-              attempts=3):
+              attempts=5):
     """Run one RunSpec with the real nodes (separate processes by default). Returns a RunResult.
 
     kill: optional (node name, simulated time s), fault injection: SIGKILL that node by its PID
     once the simulation passes that time (the run must then fail naming it).
     make_orchestra: factory with process_orchestra's signature (compose.py passes its own).
     attempts: a run whose recorder missed the first steps of a topic is started again from
-    scratch, at most this many times in all (see RecordingStartMissed)."""
+    scratch, at most this many times in all (see RecordingStartMissed), after a pause of 2 s per
+    attempt so far (at most 6 s: a slow DDS discovery is usually a busy machine; the pause is
+    wall time only, the run itself is deterministic)."""
     os.makedirs(out_dir, exist_ok=True)
     for attempt in range(1, attempts + 1):
         result = _attempt(run, out_dir, say, with_viz, kill, make_orchestra)
@@ -432,6 +434,7 @@ def run_stack(run, out_dir, say=print, with_viz=True, kill=None, make_orchestra=
                 attempt == attempts):
             break
         say(f'{result.error}; starting the run again (attempt {attempt + 1} of {attempts})')
+        time.sleep(min(2.0 * attempt, 6.0))
         keep = os.path.join(out_dir, f'attempt{attempt}')
         os.makedirs(keep, exist_ok=True)
         for name in os.listdir(out_dir):
