@@ -240,7 +240,8 @@ class ControllerConfig:
         if self.kind not in KINDS:
             raise ControllerConfigError(f"kind must be one of {KINDS}, got {self.kind!r}")
         for name, hi, unit in (('fusion_attitude_blend', 10.0, 's'),
-                               ('fusion_blend_max_slope', math.pi / 2, 'rad')):
+                               ('fusion_blend_max_slope', math.pi / 2, 'rad'),
+                               ('fusion_observer_time', 10.0, 's')):
             v = getattr(self, name)
             if not (math.isfinite(v) and 0.0 <= v <= hi):
                 raise ControllerConfigError(f'{name} must be in [0, {hi:g}] {unit}, got {v!r}')
@@ -258,10 +259,6 @@ class ControllerConfig:
         if not (math.isfinite(self.feedforward_lead) and 0.0 <= self.feedforward_lead <= 0.5):
             raise ControllerConfigError(f'feedforward_lead must be in [0, 0.5] s, got '
                                         f'{self.feedforward_lead!r}')
-        if not (math.isfinite(self.fusion_observer_time)
-                and 0.0 <= self.fusion_observer_time <= 10.0):
-            raise ControllerConfigError(f'fusion_observer_time must be in [0, 10] s, got '
-                                        f'{self.fusion_observer_time!r}')
         if not (math.isfinite(self.idle_rotor_speed) and self.idle_rotor_speed >= 0.0):
             raise ControllerConfigError(f'idle_rotor_speed must be finite and >= 0, got '
                                         f'{self.idle_rotor_speed!r}')
