@@ -23,6 +23,9 @@ controller:
     # LNDMC_ROT_MAX (20 deg/s) for the settle time, then the collective ramps to zero.
     fusion_touchdown_rate: 0.35
     fusion_settle_time: 0.1
+    # Rotors idle only once the CoM is also slower than this (m/s): a robot sliding across the
+    # slope on its tires keeps the LQR on at zero collective against the roll (issue 18).
+    fusion_settle_speed: 0.3
     fusion_release_time: 0.3
     pid_contact_ramp_time: 0.5
     pid_contact_collective: 0.4
@@ -33,8 +36,10 @@ controller:
     feedforward_lead: 0.08
     # Disturbance observer (issue 18): the accelerometer's force minus the thrust of the
     # measured rotor speeds, low-passed with this time constant, taken out of fusion's commanded
-    # acceleration; 0 = off.
-    fusion_observer_time: 0.1
+    # acceleration; 0 = off. 0.3 s, not 0.1: a force that sets in with the plan's run-up
+    # (the largest tilt change of the plan) and a 0.1 s estimate together asked more tilt than
+    # the attitude loop has authority for (rotor at zero thrust, roll past 80 deg; issue 18).
+    fusion_observer_time: 0.3
     # Brake when the wheels are not driven (flight, touchdown, parked), fraction of
     # brake_torque_max: the most the loaded downhill wheel on 30 deg takes without locking
     # (a locked tire slides at ~0.65 of its peak friction, barely the pull of a 30 deg slope).

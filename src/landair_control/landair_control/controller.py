@@ -40,8 +40,10 @@ Laws by mode (kind 'fusion' or 'pid'):
   the robot has now, its height and yaw errors zeroed (the ground carries the robot and the
   tires hold its heading); once all four wheels have been down together and at least three
   are, with the roll/pitch rate below ``fusion_touchdown_rate`` for ``fusion_settle_time``, the
-  collective ramps to zero over ``fusion_release_time``; then touchdown. pid (level, so on a
-  slope the uphill axle touches first): the collective ramps over ``pid_contact_ramp_time``
+  collective ramps to zero over ``fusion_release_time``; then touchdown, once the CoM is also
+  slower than ``fusion_settle_speed`` (until then the LQR stays on at zero collective: a robot
+  sliding on its tires is not yet at rest). pid (level, so on a slope the uphill axle touches
+  first): the collective ramps over ``pid_contact_ramp_time``
   down to ``pid_contact_collective`` of hover, the position loops stop and the rate loop
   lowers the wheels still in the air at ``pid_lowering_rate`` about the wheels that touch
   (from the contact flags alone: no slope knowledge). On a 30 deg slope the rotors cannot hold
@@ -180,11 +182,17 @@ class ControllerConfig:
     fusion_touchdown_rate rad/s and fusion_settle_time s (fusion has settled once all four
     wheels touch and the roll/pitch rate stays below the rate for the settle time: PX4's land
     detector rule); fusion_release_time s (then the collective ramps from the contact level
-    to zero, the LQR still on, before rotors idle); overrun_time s and
-    overrun_fade s (behaviour past the trajectory's end); feedforward_lead s (the acceleration
-    and jerk feedforward are taken this far ahead on the trajectory, for the motor and attitude
-    lag); fusion_observer_time s (time constant of fusion's disturbance-force observer, see
-    ``Controller.external_force``; 0 = off); hold_brake (brake command, fraction of the
+    to zero, the LQR still on, before rotors idle); fusion_settle_speed m/s (the rotors idle,
+    touchdown, only once the CoM is also slower than this: a robot still sliding across the
+    slope on its tires keeps the LQR's differential thrust, at zero collective so that the
+    tires carry the whole weight, against the roll their lateral forces give; idling one at
+    1.9 m/s let it roll over, issue 18; PX4's land detector bounds the velocity too);
+    overrun_time s and overrun_fade s (behaviour past the trajectory's end); feedforward_lead
+    s (the acceleration and jerk feedforward are taken this far ahead on the trajectory, for
+    the motor and attitude lag); fusion_observer_time s (time constant of fusion's
+    disturbance-force observer, see ``Controller.external_force``; 0 = off; 0.3: with 0.1 a
+    force setting in with the plan's run-up asked more tilt than the attitude loop has
+    authority for); hold_brake (brake command, fraction of the
     plant's brake_torque_max, whenever the wheels are not driven: in flight, at touchdown and
     parked; the safe command keeps the full brake). A locked tire slides at ~0.65 of its peak
     friction (the magic formula at slip -1), which on 30 deg barely exceeds the slope's pull
@@ -223,6 +231,7 @@ class ControllerConfig:
     fusion_contact_collective: float = 0.2
     fusion_touchdown_rate: float = 0.35
     fusion_settle_time: float = 0.1
+    fusion_settle_speed: float = 0.3
     fusion_release_time: float = 0.3
     pid_contact_ramp_time: float = 0.5
     pid_contact_collective: float = 0.4
@@ -231,7 +240,7 @@ class ControllerConfig:
     overrun_time: float = 1.0
     overrun_fade: float = 0.3
     feedforward_lead: float = 0.08
-    fusion_observer_time: float = 0.1
+    fusion_observer_time: float = 0.3
     hold_brake: float = 0.75
     fusion_attitude_blend: float = 0.3
     fusion_blend_max_slope: float = 0.28
@@ -249,6 +258,7 @@ class ControllerConfig:
                                 'landing_speed', 'landing_final_speed', 'landing_slow_height',
                                 'landing_align_radius', 'fusion_contact_ramp_time',
                                 'fusion_touchdown_rate', 'fusion_settle_time',
+                                'fusion_settle_speed',
                                 'fusion_release_time', 'pid_contact_ramp_time',
                                 'pid_lowering_rate', 'pid_touchdown_rate', 'overrun_time',
                                 'overrun_fade'))
@@ -597,8 +607,8 @@ class Controller:
                 if self._release_for is None:
                     # Settled: all four wheels have been down together, at least three are
                     # down now (the uphill wheels of a robot on 30 deg carry ~20 N each and
-                    # flicker off the ground while the rotors still lift), and the roll/pitch
-                    # rate is small, for the settle time.
+                    # flicker off the ground while the rotors still lift), the roll/pitch
+                    # rate is small and the robot no longer slides, for the settle time.
                     self._all_down = self._all_down or False not in contact
                     settled = (self._all_down and contact.count(True) >= 3
                                and rate < cfg.fusion_touchdown_rate)
@@ -607,7 +617,13 @@ class Controller:
                         self._release_for = 0.0
                 else:
                     self._release_for += dt
-                    if self._release_for >= cfg.fusion_release_time - 1e-9:
+                    # Released, but the rotors idle only once the robot has stopped: while
+                    # it still slides on its tires the LQR keeps its differential thrust
+                    # against the roll the tires' lateral forces give (at zero collective,
+                    # so the tires carry the whole weight and stop the slide soonest).
+                    still = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
+                             < cfg.fusion_settle_speed * cfg.fusion_settle_speed)
+                    if still and self._release_for >= cfg.fusion_release_time - 1e-9:
                         self._touchdown = now
                         self._set_status('touchdown', 'touchdown (all four wheels, body rate '
                                          'settled, collective released): rotors idle, brake on')

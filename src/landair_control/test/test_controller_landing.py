@@ -128,3 +128,63 @@ def test_hold_brake_when_not_driving_and_full_brake_in_the_safe_command():
 def test_bad_landing_parameters_are_named(field, value):
     with pytest.raises(ControllerConfigError, match=field):
         ControllerConfig(**{field: value})
+
+
+def _standing(velocity):
+    """A level robot standing on all four wheels at ride height, body rates zero, its CoM
+    moving at ``velocity`` (3,) m/s (sliding on its tires)."""
+    view = _view(P, rotor=150.0, contact=(True,) * 4, height=0.35)
+    return StateView(**dict(vars(view), velocity_world=np.array(velocity, dtype=float)))
+
+
+def _hover_reference(height):
+    from landair_control.controller import TrajectoryRef
+    from landair_control.segments import JerkSegments
+    segs = JerkSegments(t_start=[0.0], duration=[0.5], position=[[0.0, 0.0, height]],
+                        velocity=[[0.0, 0.0, 0.0]], acceleration=[[0.0, 0.0, 0.0]],
+                        jerk=[[0.0, 0.0, 0.0]])
+    return TrajectoryRef(segs, start_time=0.0)
+
+
+def test_fusion_keeps_the_lqr_on_while_the_robot_still_slides_on_its_wheels():
+    """All four wheels down and no body rate, but the CoM moving at 1 m/s: the collective is
+    released (the tires then carry the whole weight) but the LQR stays on, no touchdown, for as
+    long as the robot slides; once the speed is below fusion_settle_speed the rotors idle at
+    the next step."""
+    cfg = ControllerConfig(kind='fusion', fusion_settle_speed=0.3)
+    ctrl = Controller(cfg, P)
+    traj = _hover_reference(0.35)
+    sp = Setpoint(position=(0.0, 0.0, 0.0))
+    sliding = _standing((1.0, 0.0, 0.0))
+    steps = round(1.5 / DT)       # 1.5 s sliding, several times settle + release time
+    assert steps * DT > 3 * (cfg.fusion_settle_time + cfg.fusion_release_time)
+    for k in range(1, steps + 1):
+        ctrl.step(k * DT, DT, sliding, Mode.LANDING, sp, traj)
+        assert ctrl.status.law == 'lqr-contact'
+    # Released by now: the collective the LQR is given is zero.
+    assert ctrl._contact_collective(200.0, 0.0) == 0.0
+    stopped = _standing((0.2, 0.0, 0.0))      # below the settle speed
+    cmd = ctrl.step((steps + 1) * DT, DT, stopped, Mode.LANDING, sp, traj)
+    assert ctrl.status.law == 'touchdown'
+    assert cmd.rotor_speed == (0.0,) * 4
+
+
+def test_fusion_releases_a_robot_at_rest_after_settle_and_release_time():
+    cfg = ControllerConfig(kind='fusion')
+    ctrl = Controller(cfg, P)
+    traj = _hover_reference(0.35)
+    sp = Setpoint(position=(0.0, 0.0, 0.0))
+    rest = _standing((0.0, 0.0, 0.0))
+    for k in range(1, 200):
+        ctrl.step(k * DT, DT, rest, Mode.LANDING, sp, traj)
+        if ctrl.status.law == 'touchdown':
+            break
+    # settled for fusion_settle_time, then released over fusion_release_time
+    assert ctrl.status.law == 'touchdown'
+    assert (k - 1) * DT == pytest.approx(cfg.fusion_settle_time + cfg.fusion_release_time,
+                                         abs=2.5 * DT)
+
+
+def test_settle_speed_must_be_positive():
+    with pytest.raises(ControllerConfigError, match='fusion_settle_speed'):
+        ControllerConfig(fusion_settle_speed=0.0)
