@@ -49,6 +49,10 @@ controller:
     # deg), where locked tires stop a touchdown slide faster than the slope pulls in the air.
     fusion_attitude_blend: 0.3
     fusion_blend_max_slope: 0.28
+    # On steeper slopes, over the plan's last 0.3 s the observer's compensation of the force's
+    # cross-slope part fades out, so the robot stops leaning into it and puts its four wheels
+    # down together at the slope's roll (issue 18, third pass); the along-slope part stays.
+    fusion_lean_release: 0.3
     cascade.pos_xy.kp: 2.0  # cascade.pos_xy PID kp
     cascade.pos_xy.ki: 0.0  # cascade.pos_xy PID ki
     cascade.pos_xy.kd: 0.0  # cascade.pos_xy PID kd

@@ -212,7 +212,14 @@ class ControllerConfig:
     a touchdown 0.1 s late arrives sliding at 0.1 g sin(angle); locked tires stop a slide at
     g (0.59 cos(angle) - sin(angle)) (the magic formula at slip -1, mu 0.9), at least the
     slope's own pull g sin(angle) up to tan(angle) = 0.295, 16 deg: 0.28 rad. On steeper slopes
-    the horizontal loops keep the tangential velocity in check until contact)."""
+    the horizontal loops keep the tangential velocity in check until contact);
+    fusion_lean_release s (on those steeper slopes, over the plan's last this long, the
+    observer's compensation of the cross-slope part of the force fades out linearly: leaning
+    into a force across the slope, the robot touched down on one wheel and was pushed across
+    the slope on its lightly loaded tires until all four were down, 2 m/s at 80 N; letting go
+    of the lean puts the four wheels down together at the slope's roll, and the tires take up
+    the sideways drift of the last 0.3 s. The along-slope part is kept: without it the robot
+    arrives sliding down the slope, which locked tires barely stop on 30 deg. 0 = never)."""
 
     kind: str = 'fusion'
     cascade: CascadeConfig = field(default_factory=CascadeConfig)
@@ -244,11 +251,13 @@ class ControllerConfig:
     hold_brake: float = 0.75
     fusion_attitude_blend: float = 0.3
     fusion_blend_max_slope: float = 0.28
+    fusion_lean_release: float = 0.3
 
     def __post_init__(self):
         if self.kind not in KINDS:
             raise ControllerConfigError(f"kind must be one of {KINDS}, got {self.kind!r}")
         for name, hi, unit in (('fusion_attitude_blend', 10.0, 's'),
+                               ('fusion_lean_release', 10.0, 's'),
                                ('fusion_blend_max_slope', math.pi / 2, 'rad'),
                                ('fusion_observer_time', 10.0, 's')):
             v = getattr(self, name)
@@ -642,8 +651,9 @@ class Controller:
         cascade = self.cascade
         v_cmd = cascade.velocity_floats(dt, p, p_ref, v_ref)
         # The disturbance observer's force, taken out of the acceleration commanded.
-        fe, m = self._f_ext, self._mass
-        a_ff = (a_ref[0] - fe[0] / m, a_ref[1] - fe[1] / m, a_ref[2] - fe[2] / m)
+        fx, fy, fz = self._compensated_force(now, setpoint, trajectory)
+        m = self._mass
+        a_ff = (a_ref[0] - fx / m, a_ref[1] - fy / m, a_ref[2] - fz / m)
         a_cmd = cascade.acceleration_floats(dt, v, v_cmd, a_ff)
         blend = cfg.fusion_attitude_blend
         if blend > 0.0 and abs(setpoint.slope_angle) <= cfg.fusion_blend_max_slope:
@@ -661,6 +671,27 @@ class Controller:
             return self._rotors_from_wrench(collective, torque, rotor_h, v, ramp)
         return self._lqr_step(dt, p, rot, v, wl, rotor, rotor_h, h, p_ref, v_ref, a_ref, j_ref,
                               a_cmd, yaw, ramp, in_contact, contact, trajectory, setpoint)
+
+    def _compensated_force(self, now, setpoint, trajectory):
+        """(3,) N, world: the part of the observer's force (``external_force``) the landing
+        laws compensate at ``now`` (s) on ``trajectory``: all of it, except on slopes steeper
+        than fusion_blend_max_slope over the plan's last fusion_lean_release s, where the
+        component across the slope (horizontal, perpendicular to setpoint.slope_heading)
+        fades out linearly to none at the plan's end and after it."""
+        fx, fy, fz = self._f_ext
+        cfg = self.config
+        lean = cfg.fusion_lean_release
+        if lean > 0.0 and abs(setpoint.slope_angle) > cfg.fusion_blend_max_slope:
+            to_go = trajectory.start_time + end_floats(trajectory.segments)[0] - now
+            if to_go < lean:
+                # Let go of the lean into a cross-slope force before touchdown: the roll
+                # reaches the slope's and all four wheels land together (the force then
+                # pushes the robot sideways for this long, which the tires take up); the
+                # along-slope part stays, or the robot would arrive sliding down the slope.
+                ux, uy = -math.sin(setpoint.slope_heading), math.cos(setpoint.slope_heading)
+                across = (1.0 - max(0.0, to_go) / lean) * (fx * ux + fy * uy)
+                fx, fy = fx - across * ux, fy - across * uy
+        return fx, fy, fz
 
     def _contact_collective(self, planned, ramp):
         """N, fusion's collective after the first contact: from the planned one (``planned``,

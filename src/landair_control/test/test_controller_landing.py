@@ -124,7 +124,9 @@ def test_hold_brake_when_not_driving_and_full_brake_in_the_safe_command():
                                           ('fusion_observer_time', math.nan),
                                           ('hold_brake', 1.5), ('hold_brake', -0.1),
                                           ('fusion_attitude_blend', -1.0),
-                                          ('fusion_blend_max_slope', 2.0)])
+                                          ('fusion_blend_max_slope', 2.0),
+                                          ('fusion_lean_release', -0.1),
+                                          ('fusion_lean_release', math.inf)])
 def test_bad_landing_parameters_are_named(field, value):
     with pytest.raises(ControllerConfigError, match=field):
         ControllerConfig(**{field: value})
@@ -188,3 +190,30 @@ def test_fusion_releases_a_robot_at_rest_after_settle_and_release_time():
 def test_settle_speed_must_be_positive():
     with pytest.raises(ControllerConfigError, match='fusion_settle_speed'):
         ControllerConfig(fusion_settle_speed=0.0)
+
+
+@pytest.mark.parametrize('heading_deg', [0.0, 90.0, -135.0])
+def test_lean_release_fades_only_the_cross_slope_part_on_steep_slopes(heading_deg):
+    """The observer's force compensated: all of it until fusion_lean_release before the plan's
+    end; then, on a slope steeper than fusion_blend_max_slope, the component across the slope
+    fades linearly to zero at the end (and stays zero after it), the along-slope and vertical
+    components untouched; on a gentle slope nothing fades."""
+    cfg = ControllerConfig(kind='fusion', fusion_lean_release=0.3)
+    ctrl = Controller(cfg, P)
+    h = math.radians(heading_deg)
+    uphill = np.array([math.cos(h), math.sin(h), 0.0])
+    across = np.array([-math.sin(h), math.cos(h), 0.0])
+    force = 30.0 * uphill + 50.0 * across + np.array([0.0, 0.0, -12.0])
+    ctrl._f_ext = tuple(force.tolist())
+    traj = _hover_reference(1.0)          # ends at t = 0.5 s
+    steep = Setpoint(slope_angle=math.radians(30.0), slope_heading=h)
+    gentle = Setpoint(slope_angle=math.radians(10.0), slope_heading=h)
+    for now, kept in ((0.1, 1.0), (0.2, 1.0), (0.35, 0.5), (0.5, 0.0), (0.8, 0.0)):
+        f = np.array(ctrl._compensated_force(now, steep, traj))
+        assert f @ across == pytest.approx(50.0 * kept, abs=1e-9)
+        assert f @ uphill == pytest.approx(30.0, abs=1e-9)
+        assert f[2] == -12.0
+        assert ctrl._compensated_force(now, gentle, traj) == pytest.approx(tuple(force))
+    off = Controller(ControllerConfig(kind='fusion', fusion_lean_release=0.0), P)
+    off._f_ext = tuple(force.tolist())
+    assert off._compensated_force(0.5, steep, traj) == pytest.approx(tuple(force))
