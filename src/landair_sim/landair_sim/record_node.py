@@ -2,12 +2,15 @@
 
     record [--output PATH] [--folder] [--topics T ...] [--compression zstd|lz4|none]
            [--chunk-size BYTES] [--max-chunk-interval S] [--stats PATH] [--overwrite]
-           [--duration S] [--log-time clock|stamp] [--keep-resends]
+           [--duration S] [--log-time clock|stamp] [--keep-resends] [--include-hidden-topics]
            [--ros-args -p name:=value ...]
 
 Every option is also a ROS parameter of the node ``record`` (same name, underscores). Topics are
 found by discovery every ``discovery_period`` s: by default landair_common.topics.ALL, anything
-under /landair, /clock and /diagnostics; with ``topics`` exactly that list. Each topic gets a raw
+under /landair, /clock and /diagnostics, except hidden topics (a path element starting with
+``_``, such as the mission action's ``/landair/mission/_action/feedback``: rosbag2 leaves them out
+unless ``--include-hidden-topics``, and readers such as mcap-ros2-support refuse their
+action-internal type names); with ``topics`` exactly that list. Each topic gets a raw
 subscription whose QoS matches its publishers (rosbag2's rule: reliable / transient local only if
 every publisher offers it), so latched topics such as /landair/mode are recorded with their last
 sample. The lockstep re-sends (a re-sent topic's message with the step and size of the one before
@@ -73,6 +76,7 @@ class RecordNodeConfig:
     discovery_period: float = 0.2
     duration: float = 0.0
     keep_resends: bool = False
+    include_hidden_topics: bool = False
     recorder: RecorderConfig = RecorderConfig()
 
     def __post_init__(self):
@@ -126,6 +130,10 @@ PARAMETERS = {
     'keep_resends': (False, 'record the lockstep re-sends too (by default a message of a '
                      're-sent topic with the step and size of the one before is dropped, and '
                      '/clock is kept strictly increasing)', {}),
+    'include_hidden_topics': (False, 'also record hidden topics (a path element starting with '
+                              '"_", e.g. the mission action\'s /landair/mission/_action/*), as '
+                              'rosbag2\'s --include-hidden-topics; topics named in "topics" are '
+                              'recorded either way', {}),
 }
 # The topics the lockstep re-sends while the plant waits (state k, and each participant's cached
 # answer to it): their count depended on machine load, so two runs of one seed gave different
@@ -191,7 +199,7 @@ class RecordNode(Node):
             stats_interval=float(p['stats_interval']), queue_depth=p['queue_depth'],
             warn_depth=p['warn_depth'], discovery_period=float(p['discovery_period']),
             duration=float(p['duration']), keep_resends=bool(p['keep_resends']),
-            recorder=recorder)
+            include_hidden_topics=bool(p['include_hidden_topics']), recorder=recorder)
 
     def _value(self, name):
         try:
@@ -202,7 +210,7 @@ class RecordNode(Node):
     def _wanted(self, topic):
         if self.config.topics:
             return topic in self.config.topics
-        return is_stack_topic(topic)
+        return is_stack_topic(topic, self.config.include_hidden_topics)
 
     def discover(self):
         """One discovery pass: subscribe to every wanted topic that now has publishers."""
@@ -390,10 +398,31 @@ class RecordNode(Node):
         return doc
 
 
+def parameters_help():
+    """The parameter and topic part of ``record --help``, generated from PARAMETERS."""
+    rows = [('name', 'type', 'default', 'range', 'description')]
+    for name, (default, description, extra) in PARAMETERS.items():
+        kind = 'str[]' if default is Parameter.Type.STRING_ARRAY else type(default).__name__
+        shown = '(unset)' if default is Parameter.Type.STRING_ARRAY else repr(default)
+        bounds = extra.get('floating_point_range') or extra.get('integer_range')
+        span = f'[{bounds[0].from_value:g}, {bounds[0].to_value:g}]' if bounds else '-'
+        rows.append((name, kind, shown, span, description))
+    widths = [max(len(r[i]) for r in rows) for i in range(4)]
+    lines = ['ROS parameters of node "record" (also --ros-args -p NAME:=VALUE; units in the '
+             'descriptions):']
+    lines += ['  ' + '  '.join(c.ljust(w) for c, w in zip(r, widths)) + '  ' + r[-1]
+              for r in rows]
+    lines += ['', 'topics: subscribes (raw CDR) to every selected topic once it has publishers, '
+              'with the reliability and durability all of them offer (rosbag2\'s rule; '
+              'keep-all unless queue_depth); publishes nothing.']
+    return '\n'.join(lines)
+
+
 def build_parser():
     parser = argparse.ArgumentParser(
         prog='record', description='Record the landair stack\'s topics into an MCAP file '
-        '(ros2 profile, full message definitions, cdr). Options are also ROS parameters.')
+        '(ros2 profile, full message definitions, cdr). Options are also ROS parameters.',
+        epilog=parameters_help(), formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('-o', '--output', help='output file (.mcap) or, with --folder, folder')
     parser.add_argument('--folder', action='store_true', default=None,
                         help='rosbag2-style folder with metadata.yaml')
@@ -411,6 +440,8 @@ def build_parser():
     parser.add_argument('--duration', type=float, metavar='S')
     parser.add_argument('--keep-resends', action='store_true', default=None,
                         help='record the lockstep re-sends too')
+    parser.add_argument('--include-hidden-topics', action='store_true', default=None,
+                        help='also record hidden topics (a path element starting with "_")')
     parser.add_argument('--overwrite', action='store_true', default=None)
     return parser
 

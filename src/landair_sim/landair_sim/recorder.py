@@ -404,8 +404,18 @@ def rosbag2_metadata(relative_file, topics, start_ns, end_ns, custom_data=None):
                           default_flow_style=False)
 
 
-def is_stack_topic(topic):
-    """Default selection: the stack's topics, anything under /landair, /clock, /diagnostics."""
+def is_hidden_topic(topic):
+    """True for a hidden topic: one of its path elements starts with ``_`` (rosbag2's and
+    rclcpp's rule), e.g. the action internals ``/landair/mission/_action/feedback``."""
+    return any(part.startswith('_') for part in topic.split('/'))
+
+
+def is_stack_topic(topic, include_hidden=False):
+    """Default selection: the stack's topics, anything under /landair, /clock, /diagnostics,
+    /tf, /tf_static and /robot_description; hidden topics (is_hidden_topic) only with
+    ``include_hidden`` (rosbag2's ``--include-hidden-topics``)."""
+    if is_hidden_topic(topic) and not include_hidden:
+        return False
     return (topic in stack_topics.ALL or topic.startswith('/landair/')
             or topic in (stack_topics.CLOCK, stack_topics.DIAGNOSTICS))
 

@@ -180,7 +180,12 @@ class ReplayNode(Node):
 def build_parser():
     parser = argparse.ArgumentParser(
         prog='replay', description='Play a landair MCAP recording back onto its ROS topics, '
-        'with /clock from the recorded log times.')
+        'with /clock from the recorded log times.',
+        epilog='topics: publishes every recorded topic of BAG (or those of --topics) as the '
+        'recorded CDR bytes, with the recorded publishers\' reliability and durability '
+        '(latched topics transient local, depth 1; others keep-last --queue-depth), and '
+        '/clock (rosgraph_msgs/msg/Clock, reliable, volatile) from the log times unless '
+        '--no-clock. No ROS parameters.')
     parser.add_argument('bag', help='MCAP file or rosbag2-style folder')
     parser.add_argument('--rate', type=float, default=1.0, help='speed factor (0, 1000]')
     parser.add_argument('--loop', action='store_true', help='play again and again')

@@ -31,8 +31,8 @@ from landair_sim.msgdefs import DefinitionSource
 from landair_sim.recorder import (MESSAGE_RECORD_OVERHEAD, PART_SUFFIX, STATS_METADATA,
                                   CdrLayout, LogClock, McapRecorder, OutputExistsError,
                                   RecorderConfig, RecorderConfigError, TopicStats, adapt_qos,
-                                  clock_cdr, clock_ns, is_stack_topic, qos_dict, qos_yaml,
-                                  resolve_output)
+                                  clock_cdr, clock_ns, is_hidden_topic, is_stack_topic,
+                                  qos_dict, qos_yaml, resolve_output)
 
 DEFS = DefinitionSource()
 
@@ -236,6 +236,18 @@ def test_default_topic_selection():
     assert is_stack_topic('/clock') and is_stack_topic('/diagnostics')
     assert is_stack_topic('/landair/anything') and is_stack_topic('/landair/mode')
     assert not is_stack_topic('/rosout') and not is_stack_topic('/parameter_events')
+
+
+def test_hidden_topics_only_when_asked_for():
+    """rosbag2's rule: a path element starting with '_' hides a topic (the action internals
+    whose type names mcap-ros2-support refuses) unless include_hidden_topics."""
+    for hidden in ('/landair/mission/_action/feedback', '/landair/mission/_action/status',
+                   '/landair/_private', '/_hidden/x'):
+        assert is_hidden_topic(hidden)
+        assert not is_stack_topic(hidden)
+        assert is_stack_topic(hidden, include_hidden=True) == hidden.startswith('/landair/')
+    for visible in ('/landair/mode', '/landair/mission_x/a_b', '/clock'):
+        assert not is_hidden_topic(visible) and is_stack_topic(visible)
 
 
 def test_folder_output_reads_with_rosbags_and_its_hash_check(tmp_path):
