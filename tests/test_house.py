@@ -5,7 +5,9 @@ under src/ (modules and their tests alike), so a new import that breaks them fai
 - landair_common imports only landair_msgs of them (plumbing, no model, no node logic);
 - landair_sim, landair_fsm and landair_control stand side by side: none imports another, and
   they share only landair_model, landair_common and landair_msgs;
-- only landair_bringup (the orchestration) imports them together.
+- only landair_bringup (the orchestration) imports them together;
+- tf2_msgs (src/tf2_msgs: TFMessage where the environment lacks it) is an interface package
+  with no Python of its own.
 """
 import ast
 import os
@@ -15,6 +17,7 @@ import pytest
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..'))
 ALLOWED = {
     'landair_msgs': set(),
+    'tf2_msgs': set(),
     'landair_model': set(),
     'landair_common': {'landair_msgs'},
     'landair_sim': {'landair_msgs', 'landair_model', 'landair_common'},
