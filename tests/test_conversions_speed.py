@@ -22,8 +22,8 @@ import struct
 import numpy as np
 import pytest
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import (Point, Pose, PoseWithCovariance, Quaternion, Twist,
-                               TwistWithCovariance, Vector3)
+from geometry_msgs.msg import (Point, Pose, PoseWithCovariance, Quaternion, Transform,
+                               TransformStamped, Twist, TwistWithCovariance, Vector3)
 from landair_msgs.msg import PlantState, ServoFeedback
 from nav_msgs.msg import Odometry
 from rclpy.serialization import serialize_message
@@ -31,16 +31,21 @@ from rosidl_parser.definition import (AbstractSequence, AbstractString, Array, B
                                       NamespacedType)
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
-from std_msgs.msg import Header
+from std_msgs.msg import Header, String
+from tf2_msgs.msg import TFMessage
 
 from landair_sim import conversions as conv
 from landair_model.params import PlantParams
 from landair_model.commands import ActuatorInput, Disturbance, ServoInput
 from landair_sim.plant import Plant, PlantOutput
+from landair_sim.robot_model import WheelAngles, robot_model
 from landair_model.terrain import Terrain, TerrainParams
 
 BUILT = (PlantState, ServoFeedback, Odometry, Imu, JointState, Clock, Time, Header, Pose, Twist,
-         Point, Vector3, Quaternion, PoseWithCovariance, TwistWithCovariance)
+         Point, Vector3, Quaternion, PoseWithCovariance, TwistWithCovariance, TFMessage,
+         TransformStamped, Transform, String)
+MODEL = robot_model(PlantParams())
+WHEELS = (0.25, -1.5, 1e3, 0.0)      # wheel spin angles, rad
 
 
 # --- the reference: the constructor-based conversions (verbatim, before the fast path) --------
@@ -124,12 +129,13 @@ def ref_imu_msg(out, stamp=None):
     return msg
 
 
-def ref_joint_state_msg(out, stamp=None):
+def ref_joint_state_msg(out, stamp=None, wheel_angles=None):
     msg = JointState()
     msg.header.stamp = stamp or ref_time_msg(out.t)
     msg.name = list(conv.JOINT_NAMES)
     msg.position = ([float(a) for a in out.arm_fold_angle] + [float(p) for p in out.lock_pin]
-                    + [0.0] * 4 + [float(s) for s in out.front_wheel_steer])
+                    + [float(a) for a in (wheel_angles or [0.0] * 4)]
+                    + [float(s) for s in out.front_wheel_steer])
     msg.velocity = ([float(r) for r in out.arm_fold_rate] + [0.0] * 4
                     + [float(w) for w in out.wheel_speed] + [0.0, 0.0])
     msg.effort = ([float(e) for e in out.arm_servo_torque] + [0.0] * 10)
@@ -149,9 +155,55 @@ def ref_servo_feedback_msg(out, stamp=None):
     return msg
 
 
+def _ref_transform(stamp, parent, child, xyz, quat):
+    t = TransformStamped()
+    t.header.stamp = stamp
+    t.header.frame_id = parent
+    t.child_frame_id = child
+    t.transform.translation = Vector3(x=float(xyz[0]), y=float(xyz[1]), z=float(xyz[2]))
+    t.transform.rotation = Quaternion(x=float(quat[0]), y=float(quat[1]), z=float(quat[2]),
+                                      w=float(quat[3]))
+    return t
+
+
+def ref_tf_msg(out, stamp=None):
+    """/tf with the constructors: odom -> base_link, then the model's moving joints."""
+    stamp = stamp or ref_time_msg(out.t)
+    pos = dict(zip(conv.FOLD_JOINTS, (float(a) for a in out.arm_fold_angle)))
+    pos.update(zip(conv.WHEEL_JOINTS, WHEELS))
+    pos.update(zip(conv.STEER_JOINTS, (float(a) for a in out.front_wheel_steer)))
+    return TFMessage(transforms=[_ref_transform(stamp, 'odom', 'base_link', out.position,
+                                                out.quaternion)]
+                     + [_ref_transform(stamp, *t) for t in MODEL.transforms(pos)])
+
+
+def fast_tf_msg(out, stamp=None):
+    return conv.tf_msg(out, MODEL, WHEELS, stamp)
+
+
+def fast_joint_state_with_wheels(out, stamp=None):
+    return conv.joint_state_msg(out, stamp, WHEELS)
+
+
+def ref_joint_state_with_wheels(out, stamp=None):
+    return ref_joint_state_msg(out, stamp, WHEELS)
+
+
 PAIRS = [(conv.plant_state_msg, ref_plant_state_msg), (conv.odometry_msg, ref_odometry_msg),
          (conv.imu_msg, ref_imu_msg), (conv.joint_state_msg, ref_joint_state_msg),
-         (conv.servo_feedback_msg, ref_servo_feedback_msg)]
+         (conv.servo_feedback_msg, ref_servo_feedback_msg),
+         (fast_joint_state_with_wheels, ref_joint_state_with_wheels), (fast_tf_msg, ref_tf_msg)]
+
+
+def test_static_messages_match_constructors():
+    stamp = ref_time_msg(0.0)
+    static = conv.tf_static_msg(MODEL, stamp)
+    ref = TFMessage(transforms=[_ref_transform(stamp, *t) for t in MODEL.transforms(
+        {}, fixed=True)])
+    assert same_cdr(serialize_message(static), serialize_message(ref), TFMessage)
+    _same(static, ref, 'tf_static')
+    desc = conv.robot_description_msg(MODEL)
+    assert serialize_message(desc) == serialize_message(String(data=MODEL.urdf()))
 
 
 # --- outputs -----------------------------------------------------------------------------------
@@ -351,7 +403,9 @@ def test_messages_match_constructors(outputs, fast, ref):
                 f'output {i}, stamp {stamp}'
             _same(a, b, f'output {i}: {type(a).__name__}')
             if stamp is not None:
-                assert a.header.stamp is stamp
+                headers = [t.header for t in a.transforms] if hasattr(a, 'transforms') else [
+                    a.header]
+                assert all(h.stamp is stamp for h in headers)
             source = [getattr(out, f.name) for f in dataclasses.fields(PlantOutput)]
             for arr in _arrays(a):
                 assert not any(isinstance(s, np.ndarray) and np.shares_memory(arr, s)
@@ -402,14 +456,27 @@ def test_write_bag_payloads_match_constructor_built_messages(tmp_path):
     result = run_pure(run, say=lambda _: None)
     first = next(k for k, r in enumerate(result.records) if r.trajectory is not None)
     result = dataclasses.replace(result, records=result.records[:first + 500])   # (time)
-    expected = []
+    model = robot_model(PlantParams())
+    zero = ref_time_msg(0.0)
+    expected = [(topics.ROBOT_DESCRIPTION, 0, String(data=model.urdf())),
+                (topics.TF_STATIC, 0, TFMessage(transforms=[
+                    _ref_transform(zero, *t) for t in model.transforms({}, fixed=True)]))]
+    wheels = WheelAngles()
     for r in result.records:
         out, stamp = r.output, r.state.header.stamp
         ns = stamp.sec * 10 ** 9 + stamp.nanosec
+        angles = wheels.update(out.step, out.t, out.wheel_speed)
+        pos = dict(zip(conv.FOLD_JOINTS, (float(a) for a in out.arm_fold_angle)))
+        pos.update(zip(conv.WHEEL_JOINTS, angles))
+        pos.update(zip(conv.STEER_JOINTS, (float(a) for a in out.front_wheel_steer)))
+        tf = TFMessage(transforms=[_ref_transform(stamp, 'odom', 'base_link', out.position,
+                                                  out.quaternion)]
+                       + [_ref_transform(stamp, *t) for t in model.transforms(pos)])
         step = [(topics.CLOCK, Clock(clock=stamp)),
                 (topics.SERVO_FEEDBACK, ref_servo_feedback_msg(out, stamp)),
                 (topics.ODOM, ref_odometry_msg(out, stamp)), (topics.IMU, ref_imu_msg(out, stamp)),
-                (topics.JOINT_STATES, ref_joint_state_msg(out, stamp)),
+                (topics.JOINT_STATES, ref_joint_state_msg(out, stamp, angles)),
+                (topics.TF, tf),
                 (topics.PLANT_STATE, ref_plant_state_msg(out, stamp)),
                 (topics.MODE, r.mode), (topics.SERVO_COMMAND, r.servo),
                 (topics.TRAJECTORY, r.trajectory), (topics.PLANNER_STATUS, r.status),

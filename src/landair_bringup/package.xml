@@ -14,6 +14,7 @@
   <exec_depend>landair_sim</exec_depend>
   <exec_depend>landair_fsm</exec_depend>
   <exec_depend>landair_control</exec_depend>
+  <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

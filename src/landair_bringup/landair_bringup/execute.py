@@ -64,7 +64,8 @@ def execute_run(run, out_dir, backend='processes', say=print, with_viz=True, kil
     else:
         from landair_bringup.pure_loop import run_pure
         result = run_pure(run, say=say)
-        result.bag = write_bag(result, os.path.join(out_dir, f'{run.run_id}.mcap'))
+        result.bag = write_bag(result, os.path.join(out_dir, f'{run.run_id}.mcap'),
+                               _plant_params(run))
         result.out_dir = out_dir
     data, m = None, None
     if result.bag and os.path.exists(result.bag):
@@ -79,17 +80,26 @@ def execute_run(run, out_dir, backend='processes', say=print, with_viz=True, kil
     return row, data, result
 
 
+def _plant_params(run):
+    """The PlantParams the plant node of ``run`` would load (its plant_config, or built-in)."""
+    from landair_model.params import load_plant_params
+    return load_plant_params(run.node_params('plant').get('plant_config') or None)
+
+
 # Topic, message of a StepRecord, in the order the nodes publish them within one step, after
-# the step's /clock (write_bag writes that one from the stamp).
-def _record_messages(rec):
+# the step's /clock (write_bag writes that one from the stamp). model, wheel_angles: the plant
+# node's RobotModel and WheelAngles (fed every step, as the node feeds them).
+def _record_messages(rec, model, wheel_angles):
     from landair_sim import conversions as sconv
     from landair_common import topics
     out = rec.output
     stamp = rec.state.header.stamp
+    wheels = wheel_angles.update(out.step, out.t, out.wheel_speed)
     yield topics.SERVO_FEEDBACK, sconv.servo_feedback_msg(out, stamp)
     yield topics.ODOM, sconv.odometry_msg(out, stamp)
     yield topics.IMU, sconv.imu_msg(out, stamp)
-    yield topics.JOINT_STATES, sconv.joint_state_msg(out, stamp)
+    yield topics.JOINT_STATES, sconv.joint_state_msg(out, stamp, wheels)
+    yield topics.TF, sconv.tf_msg(out, model, wheels, stamp)
     yield topics.PLANT_STATE, rec.state
     yield topics.MODE, rec.mode
     yield topics.SERVO_COMMAND, rec.servo
@@ -99,21 +109,26 @@ def _record_messages(rec):
     yield topics.ACTUATOR_COMMAND, rec.command
 
 
-def write_bag(result, path):
+def write_bag(result, path, plant_params=None):
     """Write a pure run's messages into an MCAP file with the recorder's writer: the same file
     layout as a recorded run (complete definitions, CDR from landair_bringup.cdr.MessageEncoder,
     compiled from the channel's own schema text: the bytes rclpy's serializer writes except the
     alignment padding, zero here, and rclpy's trailing bytes; for /clock the same bytes from
     recorder.clock_cdr; log time = the step's simulation time, the recorder's stats document).
     (rclpy's serializer was ~40 % of the time of writing a bag; the encoder is several times
-    faster.)
+    faster.) The plant node's latched /robot_description and /tf_static come first, at log time
+    0, from the RobotModel of ``plant_params`` (a landair_model PlantParams; None: the built-in
+    parameters), then per step /clock and the step's messages (with /tf).
     Returns the path."""
     from landair_bringup.cdr import MessageEncoder
     from landair_bringup.orchestra import TOPIC_TYPES
     from landair_common import topics
+    from landair_model.params import load_plant_params
+    from landair_sim import conversions as sconv
     from landair_sim.msgdefs import DefinitionSource
     from landair_sim.recorder import (McapRecorder, RecorderConfig, clock_cdr, qos_dict,
                                       qos_yaml, resolve_output)
+    from landair_sim.robot_model import WheelAngles, robot_model
     rec = McapRecorder(resolve_output(path, overwrite=True), RecorderConfig())
     defs = DefinitionSource()
     channels = {}
@@ -125,6 +140,14 @@ def write_bag(result, path):
         channels[topic] = ch.id, ch.layout.step_of, MessageEncoder(text, name, slots=True).encode
     clock_id, clock_step_of, _ = channels[topics.CLOCK]
     write, count_received = rec.write, rec.count_received
+    model = robot_model(plant_params or load_plant_params(None))
+    wheel_angles = WheelAngles()
+    for topic, msg in ((topics.ROBOT_DESCRIPTION, sconv.robot_description_msg(model)),
+                       (topics.TF_STATIC, sconv.tf_static_msg(model, sconv.time_msg(0.0)))):
+        cid, step_of, encode = channels[topic]
+        data = encode(msg)
+        count_received(cid, step_of(data))
+        write(cid, data, 0, 0)
     for r in result.records:
         ns = r.state.header.stamp.sec * 1_000_000_000 + r.state.header.stamp.nanosec
         # /clock: clock_cdr packs the bytes rclpy serializes Clock(clock=stamp) to (no padding;
@@ -132,7 +155,7 @@ def write_bag(result, path):
         data = clock_cdr(ns)
         count_received(clock_id, clock_step_of(data))
         write(clock_id, data, ns, ns)
-        for topic, msg in _record_messages(r):
+        for topic, msg in _record_messages(r, model, wheel_angles):
             cid, step_of, encode = channels[topic]
             data = encode(msg)
             count_received(cid, step_of(data))

@@ -496,7 +496,8 @@ def _attempt(run, out_dir, say, with_viz, kill, make_orchestra):
 
 # The plant's topics: the recorder is primed with them (the plant starts last, see _run).
 PLANT_TOPICS = (topics.CLOCK, topics.PLANT_STATE, topics.ODOM, topics.IMU, topics.JOINT_STATES,
-                topics.SERVO_FEEDBACK, topics.DIAGNOSTICS)
+                topics.SERVO_FEEDBACK, topics.DIAGNOSTICS, topics.TF, topics.TF_STATIC,
+                topics.ROBOT_DESCRIPTION)
 # Topics the recorder must have subscribed to (having discovered their publishers) before the
 # plant starts: the other lockstep participants' and the viz node's.
 PARTICIPANT_TOPICS = (topics.MODE, topics.SERVO_COMMAND, topics.PLANNER_STATUS, topics.TRAJECTORY,

@@ -40,6 +40,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import String
+from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import MarkerArray
 
 from landair_common import loopback, qos, topics
@@ -61,6 +63,9 @@ TOPIC_TYPES = {
     topics.PLANNER_STATUS: (PlannerStatus, qos.COMMAND),
     topics.DIAGNOSTICS: (DiagnosticArray, qos.EVENTS),
     topics.MARKERS: (MarkerArray, qos.STATE),
+    topics.TF: (TFMessage, qos.TF),
+    topics.TF_STATIC: (TFMessage, qos.STATIC),
+    topics.ROBOT_DESCRIPTION: (String, qos.STATIC),
 }
 RECORDER = 'record'
 # The monitor reads every Mode message (goal start times are taken from them): transient local

@@ -5,16 +5,23 @@ the parameter files checked (landair_common.params_files), rclpy.init, build the
 until a signal or an external shutdown (landair_common.shutdown: one clean path for every
 node, bounded by a deadline), then destroy the node and shut rclpy down.
 
+``-h`` / ``--help`` (before any ``--ros-args``) prints the node's help (``help``: a callable
+returning the text, landair_common.interface.help_text of the node's own tables) and exits 0
+without initializing rclpy.
+
 Exit status 2 with one line for a bad configuration: a missing, unreadable or non-YAML
 ``--params-file``, a file without this node's key or with a key that names no node of the
 stack, an argument rclpy.init refuses, or one of ``config_errors`` raised by the constructor
 (logged as fatal, naming the parameter). 0 after a signal or an external shutdown.
 """
+import sys
+
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 
 from landair_common import loopback
+from landair_common.interface import wants_help
 from landair_common.params_files import ParamsFileError, check_params_files
 from landair_common.params_ros import ConfigError
 from landair_common.shutdown import ShutdownGuard, exit_message
@@ -30,12 +37,16 @@ def _init(args, name):
 
 
 def run_node(factory, name, args=None, config_errors=(ConfigError,), spin=None,
-             on_error=None):
+             on_error=None, help=None):
     """Run the node ``factory()`` builds; return the exit status (0, or 2 on bad config).
 
+    help: None or a callable returning the ``--help`` text (printed, exit 0, nothing started).
     spin: None (the guard's loop) or ``spin(node, guard)``, which must return once
     ``guard.requested``; on_error: ``on_error(node, exc)`` for an exception a callback raised
     while running (default: it ends the node with a traceback)."""
+    if help is not None and wants_help(sys.argv if args is None else args):
+        sys.stdout.write(help())
+        return 0
     guard = ShutdownGuard(name).install()
     try:
         loopback.apply_default()

@@ -12,6 +12,11 @@
   keys them by step or revision, so the newest is the one in force.
 - ``CLOCK``: /clock, reliable keep-last, as rclpy's time source subscribes to it; depth 100 for
   the same reason (the recorder's log time is the latest /clock).
+- ``TF``: /tf, tf2's dynamic broadcaster QoS (reliable, volatile, keep-last 100).
+- ``STATIC``: /tf_static and /robot_description, as tf2's static broadcaster and
+  robot_state_publisher offer them: reliable, transient local, keep-last 1 (published once; a
+  late subscriber, the recorder or Foxglove, gets it).
+- ``SIM_TIME``: what rclpy's time source subscribes to /clock with (best effort, depth 1).
 - ``EVENTS``: diagnostics and sporadic events, reliable, a small history.
 - ``REQUESTS``: the mission action's goal, cancel and result services: reliable keep-all.
   rclpy's default (keep-last 10) silently dropped the requests of a burst beyond ten goals
@@ -30,6 +35,13 @@ STATE = _keep_last(50)
 COMMAND = _keep_last(50)
 LATCHED = _keep_last(100, DurabilityPolicy.TRANSIENT_LOCAL)
 CLOCK = _keep_last(100)
+TF = _keep_last(100)
+# rclpy's TimeSource subscribes to /clock with this profile (use_sim_time); not the stack's choice,
+# listed so a node's --help shows what it really uses.
+SIM_TIME = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                      reliability=ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.VOLATILE)
+STATIC = _keep_last(1, DurabilityPolicy.TRANSIENT_LOCAL)
 EVENTS = _keep_last(20)
 REQUESTS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)

@@ -15,7 +15,11 @@ PLANNER_STATUS = '/landair/planner_status'
 DIAGNOSTICS = '/diagnostics'
 MARKERS = '/landair/markers'
 MISSION_ACTION = '/landair/mission'
+TF = '/tf'
+TF_STATIC = '/tf_static'
+ROBOT_DESCRIPTION = '/robot_description'
 
 # Every topic the stack publishes, recorded by default.
 ALL = (CLOCK, ODOM, JOINT_STATES, IMU, DISTURBANCE, PLANT_STATE, SERVO_FEEDBACK,
-       ACTUATOR_COMMAND, SERVO_COMMAND, MODE, TRAJECTORY, PLANNER_STATUS, DIAGNOSTICS, MARKERS)
+       ACTUATOR_COMMAND, SERVO_COMMAND, MODE, TRAJECTORY, PLANNER_STATUS, DIAGNOSTICS, MARKERS,
+       TF, TF_STATIC, ROBOT_DESCRIPTION)

@@ -22,6 +22,7 @@ bad field.
 import dataclasses
 
 from landair_common import qos, topics
+from landair_common.interface import Topic, help_text, sim_time_topics
 from landair_common.lockstep import StepJoin
 from landair_common.node_main import run_node
 from landair_common.params_ros import ConfigError, declare
@@ -119,8 +120,28 @@ class ControllerNode(StackNode):
         self.answer(step, msg, self.pub_cmd)
 
 
+# Every endpoint of the node (tests/test_node_help.py checks the node creates exactly these).
+TOPICS = (
+    Topic('publishes', topics.ACTUATOR_COMMAND, ActuatorCommand, qos.COMMAND,
+          'rotor speeds, drive, steering, brake, step k (answers the lockstep)'),
+    Topic('subscribes', topics.PLANT_STATE, PlantState, qos.STATE, 'plant state k'),
+    Topic('subscribes', topics.MODE, ModeMsg, qos.LATCHED, 'FSM mode k'),
+    Topic('subscribes', topics.PLANNER_STATUS, PlannerStatus, qos.COMMAND,
+          'planner revision in force at step k'),
+    Topic('subscribes', topics.TRAJECTORY, Trajectory, qos.LATCHED, 'the plans'),
+    *sim_time_topics(),
+)
+
+
+def node_help():
+    """The ``controller --help`` text, from ALL_PARAMS, lqr.heights and TOPICS."""
+    return help_text('controller', __doc__, ALL_PARAMS, TOPICS, extra_params=(
+        ('lqr.heights', list(LqrConfig().heights),
+         'CoM heights above ground of the LQR gain schedule, m'),))
+
+
 def main(args=None):
-    return run_node(ControllerNode, 'controller', args)
+    return run_node(ControllerNode, 'controller', args, help=node_help)
 
 
 if __name__ == '__main__':

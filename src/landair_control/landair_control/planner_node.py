@@ -19,6 +19,7 @@ controller's safe fallback).
 import dataclasses
 
 from landair_common import qos, topics
+from landair_common.interface import Topic, help_text, sim_time_topics
 from landair_common.lockstep import StepJoin
 from landair_common.node_main import run_node
 from landair_common.params_ros import ConfigError, declare
@@ -108,8 +109,26 @@ class PlannerNode(StackNode):
         self.answer(step, answer.status, self.pub_status)
 
 
+# Every endpoint of the node (tests/test_node_help.py checks the node creates exactly these).
+TOPICS = (
+    Topic('publishes', topics.TRAJECTORY, Trajectory, qos.LATCHED,
+          'the jerk-limited plan in force (one revision per plan or replan)'),
+    Topic('publishes', topics.PLANNER_STATUS, PlannerStatus, qos.COMMAND,
+          'the revision in force, step k (answers the lockstep)'),
+    Topic('subscribes', topics.PLANT_STATE, PlantState, qos.STATE, 'plant state k'),
+    Topic('subscribes', topics.MODE, ModeMsg, qos.LATCHED, 'FSM mode k and its goal'),
+    *sim_time_topics(),
+)
+
+
+def node_help():
+    """The ``planner --help`` text, from PARAMS, the list parameters and TOPICS."""
+    return help_text('planner', __doc__, PARAMS, TOPICS,
+                     extra_params=LIST_PARAMS + MODE_PARAMS)
+
+
 def main(args=None):
-    return run_node(PlannerNode, 'planner', args)
+    return run_node(PlannerNode, 'planner', args, help=node_help)
 
 
 if __name__ == '__main__':

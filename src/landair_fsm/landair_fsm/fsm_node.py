@@ -52,6 +52,7 @@ from landair_fsm.machine import ModeMachine
 from landair_common.lockstep import RunFollower, incarnation
 from landair_common.node_main import run_node
 from landair_common import qos, topics
+from landair_common.interface import Topic, help_text, sim_time_topics
 from landair_common.messages import time_msg, time_of
 from landair_common.params_ros import ConfigError, Param, declare
 from landair_common.stack_node import StackNode
@@ -332,8 +333,30 @@ class FsmNode(StackNode):
         self.pub_diag.publish(msg)
 
 
+# Every endpoint of the node (tests/test_node_help.py checks the node creates exactly these).
+TOPICS = (
+    Topic('publishes', topics.MODE, ModeMsg, qos.LATCHED, 'mode k, goal id, transform phase'),
+    Topic('publishes', topics.SERVO_COMMAND, ServoCommand, qos.COMMAND,
+          'fold targets and lock pins, step k (answers the lockstep)'),
+    Topic('publishes', topics.DIAGNOSTICS, DiagnosticArray, qos.EVENTS,
+          'stream loss, saturated servos, goals'),
+    Topic('subscribes', topics.PLANT_STATE, PlantState, qos.STATE, 'plant state k (one tick)'),
+    Topic('subscribes', topics.SERVO_FEEDBACK, ServoFeedback, qos.STATE,
+          'servo and pin feedback (servo_feedback_source)'),
+    Topic('action server', topics.MISSION_ACTION, Mission, qos.REQUESTS,
+          'mission goals DRIVE_TO, TAKEOFF, FLY_TO, HOVER, LAND (goal, cancel and result '
+          'services keep-all)'),
+    *sim_time_topics()[:1],
+)
+
+
+def node_help():
+    """The ``fsm --help`` text, from PARAMS and TOPICS."""
+    return help_text('fsm', __doc__, PARAMS, TOPICS)
+
+
 def main(args=None):
-    return run_node(FsmNode, 'fsm', args)
+    return run_node(FsmNode, 'fsm', args, help=node_help)
 
 
 if __name__ == '__main__':

@@ -7,13 +7,15 @@ import math
 from array import array
 
 import numpy as np
-from geometry_msgs.msg import (Point, Pose, PoseWithCovariance, Quaternion, Twist,
-                               TwistWithCovariance, Vector3)
+from geometry_msgs.msg import (Point, Pose, PoseWithCovariance, Quaternion, Transform,
+                               TransformStamped, Twist, TwistWithCovariance, Vector3)
 from landair_common.messages import header_msg, new_message, time_msg, time_of  # noqa: F401
 from landair_msgs.msg import PlantState, ServoFeedback
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import String
+from tf2_msgs.msg import TFMessage
 
 ARMS = ('fl', 'fr', 'rl', 'rr')
 FOLD_JOINTS = tuple(f'arm_{a}_fold' for a in ARMS)
@@ -130,21 +132,72 @@ def imu_msg(out, stamp=None):
 _ZEROS4, _ZEROS2, _ZEROS10 = [0.0] * 4, [0.0] * 2, [0.0] * 10
 
 
-def joint_state_msg(out, stamp=None):
+def joint_state_msg(out, stamp=None, wheel_angles=None):
     """PlantOutput -> sensor_msgs/JointState with the joint names of SPEC section 6.
 
     Positions: fold angles rad (0 = unfolded), lock pins as normalized travel (1 = engaged),
-    wheel spin angles are not integrated by the plant, so wheels report velocity only
-    (position 0) and steering joints report their Ackermann angles.
+    wheel spin angles rad (``wheel_angles`` (4,), integrated from the wheel speeds by
+    landair_sim.robot_model.WheelAngles; 0 when None) and the steering joints' Ackermann angles.
     """
     msg = new_message(JointState)
     msg._header = header_msg(stamp or time_msg(out.t), '')
     msg._name = list(JOINT_NAMES)
-    msg._position = array('d', out.arm_fold_angle.tolist() + out.lock_pin.tolist() + _ZEROS4
+    wheels = _ZEROS4 if wheel_angles is None else [float(a) for a in wheel_angles]
+    msg._position = array('d', out.arm_fold_angle.tolist() + out.lock_pin.tolist() + wheels
                           + out.front_wheel_steer.tolist())
     msg._velocity = array('d', out.arm_fold_rate.tolist() + _ZEROS4 + out.wheel_speed.tolist()
                           + _ZEROS2)
     msg._effort = array('d', out.arm_servo_torque.tolist() + _ZEROS10)
+    return msg
+
+
+def joint_positions(out, wheel_angles):
+    """{joint name: rad} of a PlantOutput for RobotModel.transforms: fold angles, wheel spin
+    angles (4,) rad, front steering angles."""
+    pos = dict(zip(FOLD_JOINTS, out.arm_fold_angle.tolist()))
+    pos.update(zip(WHEEL_JOINTS, (float(a) for a in wheel_angles)))
+    pos.update(zip(STEER_JOINTS, out.front_wheel_steer.tolist()))
+    return pos
+
+
+def _transform_stamped(stamp, parent, child, xyz, quat):
+    msg = new_message(TransformStamped)
+    msg._header = header_msg(stamp, parent)
+    msg._child_frame_id = child
+    tf = msg._transform = new_message(Transform)
+    v = tf._translation = new_message(Vector3)
+    v._x, v._y, v._z = (float(c) for c in xyz)
+    q = tf._rotation = new_message(Quaternion)
+    q._x, q._y, q._z, q._w = (float(c) for c in quat)
+    return msg
+
+
+def tf_msg(out, model, wheel_angles, stamp=None):
+    """PlantOutput -> tf2_msgs/TFMessage for /tf: odom -> base_link (the PlantState pose) and one
+    transform per moving joint of ``model`` (landair_sim.robot_model.RobotModel), parent ->
+    child, as robot_state_publisher would publish from the joint states (wheel_angles (4,) rad:
+    the wheel spin positions)."""
+    stamp = stamp or time_msg(out.t)
+    msg = new_message(TFMessage)
+    items = [_transform_stamped(stamp, WORLD_FRAME, BODY_FRAME, out.position.tolist(),
+                                out.quaternion.tolist())]
+    items += [_transform_stamped(stamp, *t)
+              for t in model.transforms(joint_positions(out, wheel_angles))]
+    msg._transforms = items
+    return msg
+
+
+def tf_static_msg(model, stamp):
+    """tf2_msgs/TFMessage for /tf_static: the fixed joints of ``model``, stamped ``stamp``."""
+    msg = new_message(TFMessage)
+    msg._transforms = [_transform_stamped(stamp, *t) for t in model.transforms({}, fixed=True)]
+    return msg
+
+
+def robot_description_msg(model):
+    """std_msgs/String with ``model``'s URDF, for /robot_description."""
+    msg = new_message(String)
+    msg._data = model.urdf()
     return msg
 
 

@@ -40,9 +40,13 @@ from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import String
+from tf2_msgs.msg import TFMessage
 
 from landair_common import qos, topics
+from landair_common.interface import Topic, help_text
 from landair_sim import conversions, terrain_params
+from landair_sim.robot_model import WheelAngles, robot_model
 from landair_sim.command_check import CommandRejected, check_disturbance
 from landair_sim.held_inputs import HeldInputs
 from landair_common.lockstep import LockstepError, StepGate, incarnation
@@ -74,7 +78,7 @@ PARAMS = (
           'lockstep: wall seconds without any command before the plant exits (0 = never)', 0.0,
           1e6),
     Param('duration', 0.0, 'simulated seconds to run, then hold (0 = no limit)', 0.0, 1e6),
-    Param('publish_every', 1, 'publish odom, imu and joint states every N steps', 1, 1000),
+    Param('publish_every', 1, 'publish odom, imu, joint states and /tf every N steps', 1, 1000),
     Param('diagnostics_period', 1.0, 'simulated seconds between diagnostics', 0.01, 3600.0),
     *terrain_params.SHAPE,
     *terrain_params.FRICTION,
@@ -92,6 +96,36 @@ PARAMS = (
           1e4),
     Param('max_disturbance_torque', 200.0, 'largest accepted disturbance torque, N m', 0.0, 1e4),
 )
+
+# Every endpoint of the node (tests/test_node_help.py checks the node creates exactly these).
+TOPICS = (
+    Topic('publishes', topics.CLOCK, ClockMsg, qos.CLOCK, 'simulation time t_k, every step'),
+    Topic('publishes', topics.PLANT_STATE, PlantState, qos.STATE,
+          'full plant state k (the lockstep protocol), every step and every re-send'),
+    Topic('publishes', topics.ODOM, Odometry, qos.STATE, 'CoM pose in odom, body twist'),
+    Topic('publishes', topics.IMU, Imu, qos.STATE, 'ideal IMU at the CoM, frame base_link'),
+    Topic('publishes', topics.JOINT_STATES, JointState, qos.STATE,
+          'fold angles, lock pins, integrated wheel angles, steering'),
+    Topic('publishes', topics.SERVO_FEEDBACK, ServoFeedback, qos.STATE, 'servo and pin state'),
+    Topic('publishes', topics.DIAGNOSTICS, DiagnosticArray, qos.EVENTS,
+          'rejected commands, sources followed, faults'),
+    Topic('publishes', topics.TF, TFMessage, qos.TF,
+          'odom -> base_link and the moving joints of the URDF'),
+    Topic('publishes', topics.TF_STATIC, TFMessage, qos.STATIC, 'the fixed joints, once'),
+    Topic('publishes', topics.ROBOT_DESCRIPTION, String, qos.STATIC,
+          'URDF generated from the plant parameters, once'),
+    Topic('subscribes', topics.ACTUATOR_COMMAND, ActuatorCommand, qos.COMMAND,
+          'rotor speeds, drive, steering, brake (answers step k)'),
+    Topic('subscribes', topics.SERVO_COMMAND, ServoCommand, qos.COMMAND,
+          'fold targets and lock pins (answers step k)'),
+    Topic('subscribes', topics.DISTURBANCE, WrenchStamped, qos.COMMAND,
+          'external wrench at the CoM (frame odom or base_link)'),
+)
+
+
+def node_help():
+    """The ``plant --help`` text, from PARAMS and TOPICS."""
+    return help_text('plant', __doc__, PARAMS, TOPICS)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -178,6 +212,11 @@ class PlantNode(StackNode):
         self.gate = StepGate(cfg.lockstep_inputs.split(','))
         self.next_diagnostics = 0.0
         self.done = False
+        # What a viewer needs (robot_state_publisher's outputs, from the same joint positions):
+        # the URDF and the fixed joints once, latched; /tf with the joint states. Nothing of it
+        # is read back into the physics.
+        self.model = robot_model(self.params)
+        self.wheel_angles = WheelAngles()
 
         self.pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, qos.CLOCK)
         self.pub_state = self.create_publisher(PlantState, topics.PLANT_STATE, qos.STATE)
@@ -186,6 +225,13 @@ class PlantNode(StackNode):
         self.pub_joints = self.create_publisher(JointState, topics.JOINT_STATES, qos.STATE)
         self.pub_servo = self.create_publisher(ServoFeedback, topics.SERVO_FEEDBACK, qos.STATE)
         self.pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.EVENTS)
+        self.pub_tf = self.create_publisher(TFMessage, topics.TF, qos.TF)
+        self.pub_tf_static = self.create_publisher(TFMessage, topics.TF_STATIC, qos.STATIC)
+        self.pub_description = self.create_publisher(String, topics.ROBOT_DESCRIPTION,
+                                                     qos.STATIC)
+        self.pub_description.publish(conversions.robot_description_msg(self.model))
+        self.pub_tf_static.publish(conversions.tf_static_msg(self.model,
+                                                             conversions.time_msg(0.0)))
         # Command inputs: where a user's own controller plugs in, a QoS mismatch is warned about
         # (StackNode creates everything else without event handlers).
         for msg_type, topic, callback in (
@@ -363,11 +409,13 @@ class PlantNode(StackNode):
         stamp = conversions.time_msg(out.t)
         self.pub_clock.publish(ClockMsg(clock=stamp))
         if not only_state:
+            wheels = self.wheel_angles.update(out.step, out.t, out.wheel_speed)
             self.pub_servo.publish(conversions.servo_feedback_msg(out, stamp))
             if out.step % self.cfg.publish_every == 0:
                 self.pub_odom.publish(conversions.odometry_msg(out, stamp))
                 self.pub_imu.publish(conversions.imu_msg(out, stamp))
-                self.pub_joints.publish(conversions.joint_state_msg(out, stamp))
+                self.pub_joints.publish(conversions.joint_state_msg(out, stamp, wheels))
+                self.pub_tf.publish(conversions.tf_msg(out, self.model, wheels, stamp))
         self.pub_state.publish(conversions.plant_state_msg(out, stamp, self.run_id))
         if out.t >= self.next_diagnostics:
             self.next_diagnostics = out.t + self.cfg.diagnostics_period
@@ -407,7 +455,7 @@ def main(args=None):
     # convert call argument'): bad input, the plant keeps stepping. Shutdown noise (a publish
     # on a context going away) never gets here: landair_common.shutdown ends the loop first.
     return run_node(PlantNode, 'plant', args, config_errors=(ConfigError, ParameterError),
-                    on_error=_take_failed)
+                    on_error=_take_failed, help=node_help)
 
 
 def _take_failed(node, exc):

@@ -23,6 +23,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from landair_msgs.msg import PlantState
 from landair_common.node_main import run_node
 from landair_common import qos, topics
+from landair_common.interface import Topic, help_text, sim_time_topics
 from landair_sim import markers, terrain_params
 from landair_sim.conversions import WORLD_FRAME
 from landair_model.params import ParameterError, load_plant_params
@@ -49,6 +50,19 @@ PARAMS = (
     Param('pin_engaged_min', 1.0, 'lock-pin travel counted as engaged (rotor colour)', 0.0,
           1.0),
 )
+
+# Every endpoint of the node (tests/test_node_help.py checks the node creates exactly these).
+TOPICS = (
+    Topic('publishes', topics.MARKERS, MarkerArray, qos.STATE,
+          'robot (13 markers) and terrain mesh, frame odom'),
+    Topic('subscribes', topics.PLANT_STATE, PlantState, qos.STATE, 'the state to draw'),
+    *sim_time_topics()[:1],
+)
+
+
+def node_help():
+    """The ``viz --help`` text, from PARAMS and TOPICS."""
+    return help_text(NODE_NAME, __doc__, PARAMS, TOPICS)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -165,7 +179,8 @@ class VizNode(StackNode):
 
 
 def main(args=None):
-    return run_node(VizNode, NODE_NAME, args, config_errors=(ConfigError, ParameterError))
+    return run_node(VizNode, NODE_NAME, args, config_errors=(ConfigError, ParameterError),
+                    help=node_help)
 
 
 if __name__ == '__main__':
