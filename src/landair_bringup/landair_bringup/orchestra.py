@@ -44,6 +44,7 @@ from std_msgs.msg import String
 from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import MarkerArray
 
+from landair_bringup import progress
 from landair_common import loopback, qos, topics
 from landair_common.messages import time_of
 from landair_common.process import ManagedProcess, executable_path
@@ -308,10 +309,8 @@ class StackMonitor:
             t = time_of(msg.header.stamp)
             self.modes_seen.append((t, msg.name))
             if self.say:
-                why = f' ({msg.last_transition_reason})' if msg.last_transition_reason else ''
-                fault = f' FAULT: {msg.fault}' if msg.fault else ''
-                self.say(f'[{t:8.2f} s sim | RTF {self.real_time_factor():4.2f}] mode '
-                         f'{msg.name}{why}{fault}')
+                self.say(progress.mode_line(t, self.real_time_factor(), msg.name,
+                                            msg.last_transition_reason, msg.fault))
 
     def status_line(self, every=5.0):
         """Print sim time and real-time factor every ``every`` wall seconds."""
@@ -319,7 +318,7 @@ class StackMonitor:
         if self.say and self.sim_time is not None and now >= self._next_status:
             self._next_status = now + every
             mode = self.mode.name if self.mode is not None else '?'
-            self.say(f'[{self.sim_time:8.2f} s sim | RTF {self.real_time_factor():4.2f}] {mode}')
+            self.say(f'{progress.stamp(self.sim_time, self.real_time_factor())} {mode}')
 
     def spin_once(self, timeout=0.01):
         self.executor.spin_once(timeout_sec=timeout)

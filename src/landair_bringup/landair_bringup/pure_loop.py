@@ -35,6 +35,7 @@ import gc
 import math
 import time
 
+from landair_bringup.progress import mode_line
 from landair_common.params_ros import ConfigError
 from landair_control import conversions as ctrl_conv
 from landair_control.controller_step import ControllerStep, controller_of
@@ -282,7 +283,9 @@ def _run_pure(run, say, keep_records):
         t = sconv.time_of(state_msg.header.stamp)
         fsm_out, mode_msg, servo_msg = stack.fsm_step(state_msg)
         if fsm_out.mode != last_mode:
-            say(f'[{t:8.2f} s sim] mode {fsm_out.mode.name} ({fsm_out.last_transition_reason})')
+            wall = time.monotonic() - wall0
+            say(mode_line(t, t / wall if t > 0.0 and wall > 0.0 else float('nan'),
+                          fsm_out.mode.name, fsm_out.last_transition_reason))
             last_mode = fsm_out.mode
         if fsm_out.goal_id and fsm_out.goal_id not in seen_ids:
             # A new goal id: the oldest sent goal that has not started yet has started now.

@@ -97,9 +97,11 @@ def main(argv=None):
           f'output {out_dir}', flush=True)
     rows, bags = [], {}
     interrupted = False
+    from landair_bringup.progress import RunsProgress
+    bar = RunsProgress(len(runs))
     for run in runs:
         def say(text, prefix=f'[{run.controller}] '):
-            print(prefix + text, flush=True)
+            bar.write(prefix + text)
         say(f'--- {run.run_id}')
         try:
             row, data, result = execute_run(run, os.path.join(out_dir, run.run_id),
@@ -109,6 +111,7 @@ def main(argv=None):
             interrupted = True
             break
         rows.append(row)
+        bar.run_done(f'{run.run_id}: {row["outcome"]}')
         if data is not None:
             bags[run.run_id] = data
         if result.outcome.value == 'interrupted':
@@ -116,6 +119,7 @@ def main(argv=None):
             break
         if not row['success']:
             say(f'FAILED: {row.get("error") or "; ".join(row.get("problems") or [])}')
+    bar.close()
     if rows:
         from landair_bringup.scenario import terrain_of
         terrains = {r.slope_deg: terrain_of(dict(scenario.terrain, slope_deg=r.slope_deg),
