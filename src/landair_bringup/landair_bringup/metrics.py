@@ -112,7 +112,8 @@ class BagData:
     t (N,) s; step (N,); position (N, 3) m; quaternion (N, 4) x y z w; velocity_world (N, 3)
     m/s; angular_velocity (N, 3) rad/s body; arm_fold_angle, lock_pin, suspension_stroke,
     tire_normal_force (N, 4); wheel_contact (N, 4) bool; rotor_z (N, 4) m; terrain_normal (N, 3);
-    height_above_ground (N,) m; disturbance_force (N, 3) N.
+    height_above_ground (N,) m; disturbance_force (N, 3) N; rotor_speed (N, 4) rad/s;
+    rotor_thrust (N, 4) N; rotor_world (N, 4, 3) m (hub positions in odom).
     modes: list of (t, step, mode, name, fault, last_transition); trajectories: list of dicts;
     joints: (t (M,), names tuple, position (M, J)); steps: {topic: sorted list of steps};
     counts: {topic: messages in the file}; stats: recorder document or None.
@@ -139,6 +140,9 @@ class BagData:
     steps: dict
     counts: dict
     stats: dict
+    rotor_speed: np.ndarray = None
+    rotor_thrust: np.ndarray = None
+    rotor_world: np.ndarray = None
 
     @property
     def pitch(self):
@@ -269,6 +273,9 @@ def read_bag(path):
         terrain_normal=arr('terrain_normal'),
         height_above_ground=arr('height_above_ground'),
         disturbance_force=arr('disturbance_force'),
+        rotor_speed=arr('rotor_speed'),
+        rotor_thrust=arr('rotor_thrust'),
+        rotor_world=np.array([r[rotor] for r in rows], dtype=float).reshape(len(rows), 4, 3),
         modes=modes, trajectories=trajectories,
         joints=(np.array([r[0] for r in joint_rows]), joint_names or (),
                 np.array([r[1] for r in joint_rows], dtype=float)),

@@ -3,10 +3,14 @@
 ``summary_row(run, result, metrics)`` makes one summary object per run; ``aggregate(rows)``
 groups them (scenario, controller, slope, disturbance level, arms) into mean and standard
 deviation per metric; ``write_report(out_dir, rows, bags, ...)`` writes summary.json, report.md
-and the PNG plots next to them. Plots: side view of the trajectories over the terrain and a 3-D
-view; pitch, velocity along the terrain normal and suspension stroke against time since planning
-for every controller on one axis; landing-offset scatter per disturbance level; motor vertical
-displacement folded vs unfolded.
+and the PNG plots next to them, each with a caption in report.md (PLOT_CAPTIONS). Plots: side
+view of the trajectories over the terrain and a 3-D view with equal axes; pitch, velocity along
+the terrain normal and suspension stroke against time since planning for every controller on one
+axis; landing-offset scatter per disturbance level; motor vertical displacement folded vs
+unfolded (each DRIVE phase fitted on its own). Per run shown (the first seed of each controller
+per group): the mode timeline with the transform steps (fold angle and lock-pin travel per arm),
+rotor speeds and collective thrust, the planned trajectories (every revision: the replans) against
+the flown one, and, for runs that drive, SPEC 5.3's angle changes at the centre and at each motor.
 """
 import datetime
 import json
@@ -44,6 +48,48 @@ AGGREGATE_METRICS = ('landing_time_s', 'landing_offset_m', 'max_pitch_osc_deg',
                      'motor_vertical_disp_mm')
 GROUP_KEYS = ('scenario', 'controller', 'slope_deg', 'disturbance_n', 'arms')
 COLOURS = {'fusion': 'tab:blue', 'pid': 'tab:orange'}
+ARM_NAMES = ('FL', 'FR', 'RL', 'RR')
+MODE_LABELS = bagmetrics.MODE_NAMES
+DRIVE_MODE = MODE_LABELS.index('DRIVE')
+TRANSFORM_MODE = MODE_LABELS.index('TRANSFORM')
+# What each kind of plot shows: its caption in report.md (keyed by the file name's suffix).
+PLOT_CAPTIONS = {
+    'trajectory': 'Centre-of-mass path of each controller: side view (x-z) over the terrain '
+                  'profile at the paths\' median y, and a 3-D view with equal scales on all '
+                  'three axes.',
+    'landing': 'Pitch, velocity along the landing plane\'s normal and the largest suspension '
+               'stroke of the four corners against the time since TRAJECTORY_PLANNING began; '
+               'dotted: touchdown (all four wheels down).',
+    'landing_offset_scatter': 'Landing offset (distance between the actual and the planned '
+                              'touchdown point) of every run per disturbance magnitude; lines: '
+                              'the mean per level.',
+    'motor_displacement': 'Left: mean vertical displacement of the four motors while driving '
+                          '(metric motor_vertical_disp_mm), folded vs unfolded, per slope (only '
+                          'the arm configurations that were run). Right: mean motor height '
+                          'about its straight-line trend against the time in DRIVE, each DRIVE '
+                          'phase fitted and drawn on its own (its first drive_skip_s seconds '
+                          'left out, as in the metric).',
+    'modes': 'Mode timeline (top) with the transform steps: fold angle (middle, 0 = unfolded) '
+             'and lock-pin travel (bottom, 1 = engaged, 0 = retracted) of each arm against '
+             'simulation time; shaded: TRANSFORM (unlock, fold, lock).',
+    'rotors': 'Rotor speeds of the four motors (top) and collective thrust, the sum of the '
+              'four rotor thrusts, with the robot\'s weight for reference (bottom), against '
+              'simulation time; shaded: TRANSFORM.',
+    'plan': 'Planned against flown: every trajectory revision the planner published (thin '
+            'lines, sampled from its jerk segments; later revisions are replans) and the '
+            'flown CoM path (thick), side view (x-z) and top view (x-y), with each revision\'s '
+            'planned touchdown point (x).',
+    'angles': 'SPEC 5.3, angle changes while driving, each DRIVE phase on its own: at the '
+              'centre, body pitch and roll about their phase mean (top); at each motor, the '
+              'elevation angle of the line from the centre of mass to the motor hub about its '
+              'phase mean (bottom).',
+}
+
+
+def caption_of(path):
+    """The PLOT_CAPTIONS entry for a plot file (its name's last '-' part, or the whole stem)."""
+    stem = os.path.splitext(os.path.basename(path))[0]
+    return PLOT_CAPTIONS.get(stem) or PLOT_CAPTIONS.get(stem.rsplit('-', 1)[-1], '')
 
 
 def _clean(value):
@@ -216,11 +262,23 @@ def plot_trajectories(path, runs, terrain_fn=None):
     ax3.set_xlabel('x [m]')
     ax3.set_ylabel('y [m]')
     ax3.set_zlabel('z [m]')
-    ax3.set_title('CoM trajectory, 3-D')
+    ax3.set_title('CoM trajectory, 3-D (equal axes)')
+    if runs:
+        _equal_3d(ax3, np.concatenate([d.position for _, _, d in runs]))
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def _equal_3d(ax, points):
+    """Equal scales on the three axes of a 3-D plot: a cube around points (N, 3) m."""
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    centre, half = (lo + hi) / 2.0, max(float((hi - lo).max()) / 2.0, 0.5)
+    ax.set_xlim(centre[0] - half, centre[0] + half)
+    ax.set_ylim(centre[1] - half, centre[1] + half)
+    ax.set_zlim(centre[2] - half, centre[2] + half)
+    ax.set_box_aspect((1.0, 1.0, 1.0))
 
 
 def plot_landing(path, runs, rows):
@@ -285,17 +343,22 @@ def plot_motor_displacement(path, rows, runs=()):
     """Bar chart of motor_vertical_disp_mm, folded vs unfolded per slope; if ``runs`` (label,
     arms, BagData) are given, a second panel with the mean motor height deviation over time."""
     drive_rows = [r for r in rows if math.isfinite(_num(r.get('motor_vertical_disp_mm')))]
+    skip = bagmetrics.MetricsConfig().drive_skip_s
     fig, axes = plt.subplots(1, 2 if runs else 1, figsize=(12 if runs else 6, 4),
                              squeeze=False)
     ax = axes[0][0]
     slopes = sorted({r['slope_deg'] for r in drive_rows})
-    for j, arms in enumerate(('folded', 'unfolded')):
+    # Only the arm configurations that were run get a bar and a legend entry.
+    configs = [a for a in ('folded', 'unfolded') if any(r['arms'] == a for r in drive_rows)]
+    width = 0.76 / max(len(configs), 1)
+    for j, arms in enumerate(configs):
         vals = []
         for s in slopes:
             got = [_num(r['motor_vertical_disp_mm']) for r in drive_rows
                    if r['slope_deg'] == s and r['arms'] == arms]
             vals.append(float(np.mean(got)) if got else np.nan)
-        ax.bar(np.arange(len(slopes)) + (j - 0.5) * 0.38, vals, 0.36, label=f'arms {arms}')
+        ax.bar(np.arange(len(slopes)) + (j - (len(configs) - 1) / 2) * width, vals,
+               width * 0.95, label=f'arms {arms}')
     ax.set_xticks(np.arange(len(slopes)), [f'{s:g} deg' for s in slopes])
     ax.set_ylabel('mean motor vertical displacement [mm]')
     ax.set_title('Driving vibration, folded vs unfolded')
@@ -304,20 +367,213 @@ def plot_motor_displacement(path, rows, runs=()):
     if runs:
         ax2 = axes[0][1]
         for label, arms, d in runs:
-            drive = d.mode_at(d.t) == 2
-            if drive.sum() < 10:
-                continue
-            t, z = d.t[drive], d.rotor_z[drive]
-            dev = z - np.polyval(np.polyfit(t - t[0], z.mean(axis=1), 1), t - t[0])[:, None]
-            ax2.plot(t - t[0], 1000.0 * dev.mean(axis=1), label=label, lw=0.8)
-        ax2.set_xlabel('time in DRIVE [s]')
+            phases = drive_deviations(d, skip)
+            for k, (t, dev) in enumerate(phases):
+                name = label if len(phases) == 1 else f'{label}, DRIVE phase {k + 1}'
+                ax2.plot(t - t[0], 1000.0 * dev, label=name, lw=0.8)
+        ax2.set_xlabel('time since the DRIVE phase began [s]')
         ax2.set_ylabel('mean motor height about trend [mm]')
         ax2.grid(True, alpha=0.3)
-        ax2.legend(fontsize=8)
+        if ax2.get_lines():
+            ax2.legend(fontsize=8)
+        else:
+            ax2.text(0.5, 0.5, f'no DRIVE phase longer than {skip:g} s', ha='center',
+                     transform=ax2.transAxes)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def drive_phases(data, min_samples=10):
+    """[(i0, i1)] index ranges of the consecutive DRIVE-mode state samples of ``data`` (a
+    BagData), each at least ``min_samples`` long, in time order: one per driving phase."""
+    drive = data.mode_at(data.t) == DRIVE_MODE
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], drive.astype(np.int8), [0]])))
+    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2]) if b - a >= min_samples]
+
+
+def drive_deviations(data, skip_s=0.0):
+    """[(t (K,) s, deviation (K,) m)] per DRIVE phase (drive_phases): the mean height of the four
+    motor hubs about its own least-squares straight line in time, fitted on that phase alone
+    (its first ``skip_s`` seconds left out, as the metric does); phases with fewer than 10
+    samples left are left out."""
+    out = []
+    for i0, i1 in drive_phases(data):
+        keep = data.t[i0:i1] >= data.t[i0] + skip_s
+        if keep.sum() < 10:
+            continue
+        t, z = data.t[i0:i1][keep], data.rotor_z[i0:i1][keep].mean(axis=1)
+        out.append((t, z - np.polyval(np.polyfit(t - t[0], z, 1), t - t[0])))
+    return out
+
+
+def _mode_spans(data, mode):
+    """[(t0, t1)] s of the intervals in ``mode``."""
+    inside = data.mode_at(data.t) == mode
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], inside.astype(np.int8), [0]])))
+    last = len(data.t) - 1
+    return [(data.t[a], data.t[min(b, last)]) for a, b in zip(edges[::2], edges[1::2])]
+
+
+def _shade(axes, spans):
+    for a in axes:
+        for t0, t1 in spans:
+            a.axvspan(t0, t1, color='tab:purple', alpha=0.12, lw=0)
+
+
+def plot_mode_timeline(path, label, data):
+    """Mode against time, with the fold angle (deg) and lock-pin travel of each arm."""
+    fig, axes = plt.subplots(3, 1, figsize=(11, 8), sharex=True,
+                             gridspec_kw={'height_ratios': [1.2, 1, 1]})
+    mode = data.mode_at(data.t)
+    axes[0].step(data.t, mode, where='post', color='k', lw=1.2)
+    axes[0].set_yticks(range(len(MODE_LABELS)), MODE_LABELS, fontsize=7)
+    axes[0].set_ylim(-0.5, len(MODE_LABELS) - 0.5)
+    axes[0].set_title(f'{label}: modes and transform steps')
+    for i, arm in enumerate(ARM_NAMES):
+        axes[1].plot(data.t, np.degrees(data.arm_fold_angle[:, i]), label=arm, lw=1)
+        axes[2].plot(data.t, data.lock_pin[:, i], label=arm, lw=1)
+    axes[1].set_ylabel('fold angle [deg]')
+    axes[2].set_ylabel('lock-pin travel [1]')
+    axes[2].set_ylim(-0.05, 1.05)
+    axes[2].set_xlabel('simulation time [s]')
+    _shade(axes, _mode_spans(data, TRANSFORM_MODE))
+    for a in axes:
+        a.grid(True, alpha=0.3)
+    axes[1].legend(fontsize=8, ncol=4)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_rotors(path, label, data, weight_n=None):
+    """Rotor speeds (rad/s) and collective thrust (N) against time; weight_n: drawn for
+    reference."""
+    fig, axes = plt.subplots(2, 1, figsize=(11, 6), sharex=True)
+    for i, arm in enumerate(ARM_NAMES):
+        axes[0].plot(data.t, data.rotor_speed[:, i], label=arm, lw=0.8)
+    axes[1].plot(data.t, data.rotor_thrust.sum(axis=1), color='k', lw=1,
+                 label='collective thrust')
+    if weight_n:
+        axes[1].axhline(weight_n, color='tab:red', ls='--', lw=1, label='weight')
+    axes[0].set_ylabel('rotor speed [rad/s]')
+    axes[1].set_ylabel('thrust [N]')
+    axes[1].set_xlabel('simulation time [s]')
+    axes[0].set_title(f'{label}: rotors')
+    _shade(axes, _mode_spans(data, TRANSFORM_MODE))
+    for a in axes:
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=8, ncol=4)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def planned_paths(bag_path, samples_per_s=50.0):
+    """[(revision, points (K, 3) m, touchdown (3,) m or None)] of every /landair/trajectory in a
+    bag, sampled from its jerk segments (p0 + v0 t + a0 t^2/2 + j t^3/6), decoded with the
+    independent mcap-ros2-support reader."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    out = []
+    with open(bag_path, 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _, _, _, msg in reader.iter_decoded_messages(topics=['/landair/trajectory']):
+            pts = []
+            for seg in msg.segments:
+                p0, v0, a0, j = (np.array([v.x, v.y, v.z]) for v in (
+                    seg.position, seg.velocity, seg.acceleration, seg.jerk))
+                tau = np.linspace(0.0, seg.duration, max(2, int(seg.duration * samples_per_s)))
+                pts.append(p0 + np.outer(tau, v0) + np.outer(tau ** 2 / 2, a0)
+                           + np.outer(tau ** 3 / 6, j))
+            if pts:
+                tp = msg.touchdown_point
+                touchdown = np.array([tp.x, tp.y, tp.z])
+                out.append((int(msg.revision), np.concatenate(pts),
+                            touchdown if np.any(touchdown) else None))
+    return out
+
+
+def plot_plan(path, label, data, plans):
+    """Flown CoM path against every planned revision (planned_paths), side and top view."""
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5))
+    for k, (rev, pts, touchdown) in enumerate(plans):
+        colour = plt.cm.viridis(k / max(len(plans) - 1, 1))
+        for ax, (i, j) in zip(axes, ((0, 2), (0, 1))):
+            ax.plot(pts[:, i], pts[:, j], color=colour, lw=0.8, label=f'plan revision {rev}'
+                    if ax is axes[0] and (k < 6 or k == len(plans) - 1) else None)
+            if touchdown is not None:
+                ax.plot(touchdown[i], touchdown[j], 'x', color=colour, ms=7)
+    for ax, (i, j), name in zip(axes, ((0, 2), (0, 1)), ('side view (x-z)', 'top view (x-y)')):
+        ax.plot(data.position[:, i], data.position[:, j], color='k', lw=1.6, alpha=0.7,
+                label='flown' if ax is axes[0] else None)
+        ax.set_xlabel('x [m]')
+        ax.set_ylabel(('x', 'y', 'z')[j] + ' [m]')
+        ax.set_title(f'{label}: {name}')
+        ax.set_aspect('equal', adjustable='datalim')
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def motor_elevations(data):
+    """(N, 4) rad: elevation angle of the line from the centre of mass to each motor hub
+    (asin of its height difference over its length), SPEC 5.3's angle at each motor."""
+    rel = data.rotor_world - data.position[:, None, :]
+    return np.arcsin(np.clip(rel[..., 2] / np.linalg.norm(rel, axis=2), -1.0, 1.0))
+
+
+def plot_drive_angles(path, label, data):
+    """Centre pitch and roll and each motor's elevation angle about their phase means (deg)
+    against time in each DRIVE phase (drive_phases); None without a DRIVE phase."""
+    phases = drive_phases(data)
+    if not phases:
+        return None
+    fig, axes = plt.subplots(2, len(phases), figsize=(6 * len(phases), 6), sharex='col',
+                             squeeze=False)
+    elev = motor_elevations(data)
+    for k, (i0, i1) in enumerate(phases):
+        t = data.t[i0:i1] - data.t[i0]
+        top, bottom = axes[0][k], axes[1][k]
+        for name, series in (('pitch', data.pitch), ('roll', data.roll)):
+            x = np.degrees(series[i0:i1])
+            top.plot(t, x - x.mean(), lw=0.8, label=f'centre {name}')
+        for i, arm in enumerate(ARM_NAMES):
+            x = np.degrees(elev[i0:i1, i])
+            bottom.plot(t, x - x.mean(), lw=0.8, label=f'motor {arm}')
+        top.set_title(f'{label}: DRIVE phase {k + 1} ({data.t[i0]:.1f}-{data.t[i1 - 1]:.1f} s)')
+        top.set_ylabel('angle change at the centre [deg]')
+        bottom.set_ylabel('angle change at each motor [deg]')
+        bottom.set_xlabel('time since the phase began [s]')
+        for a in (top, bottom):
+            a.grid(True, alpha=0.3)
+            a.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def run_plots(out_dir, row, data, weight_n=None):
+    """The per-run plots of one shown run (mode timeline, rotors, plan, drive angles); returns
+    the paths written."""
+    stem = os.path.join(out_dir, row['run_id'])
+    label = f"{row['controller']} (seed {row['seed']})"
+    paths = [plot_mode_timeline(f'{stem}-modes.png', label, data),
+             plot_rotors(f'{stem}-rotors.png', label, data, weight_n)]
+    plans = planned_paths(data.path) if data.trajectories else []
+    if plans:
+        paths.append(plot_plan(f'{stem}-plan.png', label, data, plans))
+    angles = plot_drive_angles(f'{stem}-angles.png', label, data)
+    if angles:
+        paths.append(angles)
+    return paths
 
 
 # -- the report -----------------------------------------------------------------------------
@@ -338,9 +594,15 @@ def write_summary(out_dir, rows, extra=None):
     return path
 
 
-def write_report(out_dir, title, rows, bags=None, terrain_fns=None, command='', notes=()):
+def write_report(out_dir, title, rows, bags=None, terrain_fns=None, command='', notes=(),
+                 weight_n=None):
     """Write summary.json, report.md and plots. bags: {run_id: BagData} (for the time-series
-    plots; runs without one are in the tables only); terrain_fns: {slope_deg: h(x, y)}."""
+    plots; runs without one are in the tables only); terrain_fns: {slope_deg: h(x, y)};
+    weight_n: N, the robot's weight on the thrust plots (None: the built-in parameters')."""
+    if weight_n is None:
+        from landair_model.params import load_plant_params
+        p = load_plant_params(None)
+        weight_n = p.mass * p.gravity
     bags = bags or {}
     terrain_fns = terrain_fns or {}
     os.makedirs(out_dir, exist_ok=True)
@@ -363,6 +625,8 @@ def write_report(out_dir, title, rows, bags=None, terrain_fns=None, command='', 
         if any(math.isfinite(_num(m.get('landing_time_s'))) for m in members):
             plots.append(plot_landing(os.path.join(out_dir, f'{stem}-landing.png'), runs,
                                       members))
+        for m in members:
+            plots += run_plots(out_dir, m, bags[m['run_id']], weight_n)
     dist_rows = [r for r in rows if r.get('landing_offset_m') is not None]
     if len({r['disturbance_n'] for r in dist_rows}) > 1:
         plots.append(plot_offset_scatter(os.path.join(out_dir, 'landing_offset_scatter.png'),
@@ -392,7 +656,8 @@ def write_report(out_dir, title, rows, bags=None, terrain_fns=None, command='', 
               aggregate_table(groups), '']
     lines += ['## Plots', '']
     for p in plots:
-        lines += [f'![{os.path.basename(p)}]({os.path.basename(p)})', '']
+        name = os.path.basename(p)
+        lines += [f'![{name}]({name})', '', f'*{name}*: {caption_of(p)}', '']
     lines += ['## Metric definitions', '',
               'Computed from each run\'s MCAP file alone by `landair_bringup.metrics` '
               '(mcap, and landair_bringup.cdr decoding with the definitions stored in the '
