@@ -6,7 +6,9 @@ For each run (default: a fixed set covering both controllers, 10 and 30 deg land
 disturbed landing, driving folded and unfolded and the full mission) the pure loop
 (landair_bringup.pure_loop.run_pure) runs with its records kept, and every message a lockstep
 run would publish (landair_bringup.execute._record_messages: servo feedback, odometry, imu,
-joint states, plant state, mode, servo command, trajectory, planner status, actuator command) is
+joint states, plant state, mode, servo command, trajectory, planner status, actuator command;
+without the view derived from the state since issue 15, /tf and the integrated wheel angles, so
+digests stay comparable with the commits before it) is
 written field by field in a canonical text (every float as float.hex, so bit exact; CDR bytes
 would not do: rclpy's serializer leaves its alignment padding uninitialised, so two serializations
 of one message can differ) into one SHA-256 per run, with the run's outcome, step count and

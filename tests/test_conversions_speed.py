@@ -38,7 +38,7 @@ from landair_sim import conversions as conv
 from landair_model.params import PlantParams
 from landair_model.commands import ActuatorInput, Disturbance, ServoInput
 from landair_sim.plant import Plant, PlantOutput
-from landair_sim.robot_model import WheelAngles, robot_model
+from landair_sim.robot_model import TF_EVERY, WheelAngles, robot_model
 from landair_model.terrain import Terrain, TerrainParams
 
 BUILT = (PlantState, ServoFeedback, Odometry, Imu, JointState, Clock, Time, Header, Pose, Twist,
@@ -476,7 +476,7 @@ def test_write_bag_payloads_match_constructor_built_messages(tmp_path):
                 (topics.SERVO_FEEDBACK, ref_servo_feedback_msg(out, stamp)),
                 (topics.ODOM, ref_odometry_msg(out, stamp)), (topics.IMU, ref_imu_msg(out, stamp)),
                 (topics.JOINT_STATES, ref_joint_state_msg(out, stamp, angles)),
-                (topics.TF, tf),
+                (topics.TF, tf if out.step % TF_EVERY == 0 else None),
                 (topics.PLANT_STATE, ref_plant_state_msg(out, stamp)),
                 (topics.MODE, r.mode), (topics.SERVO_COMMAND, r.servo),
                 (topics.TRAJECTORY, r.trajectory), (topics.PLANNER_STATUS, r.status),

@@ -78,7 +78,15 @@ def test_tf_static_and_the_robot_description(bag):
     frames = {(t.header.frame_id, t.child_frame_id) for t in static.transforms}
     assert ('base_link', 'chassis_link') in frames
     tf = msgs['/tf']
-    assert len(tf) == len(msgs['/landair/joint_states'])
+    # /tf with the joint states of every tf_every-th step (the plant's default, 5)
+    from landair_sim.robot_model import TF_EVERY
+    joint_ns = [j.header.stamp.sec * 10 ** 9 + j.header.stamp.nanosec
+                for j in msgs['/landair/joint_states']]
+    tf_ns = [m.transforms[0].header.stamp.sec * 10 ** 9 + m.transforms[0].header.stamp.nanosec
+             for m in tf]
+    step_ns = 4_000_000    # 250 Hz control
+    assert tf_ns == [ns for ns in joint_ns if (ns // step_ns) % TF_EVERY == 0]
+    assert len(tf_ns) > 1000
     for msg in tf:
         pairs = [(t.header.frame_id, t.child_frame_id) for t in msg.transforms]
         assert pairs[0] == ('odom', 'base_link')

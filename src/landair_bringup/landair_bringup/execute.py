@@ -65,7 +65,7 @@ def execute_run(run, out_dir, backend='processes', say=print, with_viz=True, kil
         from landair_bringup.pure_loop import run_pure
         result = run_pure(run, say=say)
         result.bag = write_bag(result, os.path.join(out_dir, f'{run.run_id}.mcap'),
-                               _plant_params(run))
+                               _plant_params(run), run.node_params('plant').get('tf_every'))
         result.out_dir = out_dir
     data, m = None, None
     if result.bag and os.path.exists(result.bag):
@@ -88,18 +88,22 @@ def _plant_params(run):
 
 # Topic, message of a StepRecord, in the order the nodes publish them within one step, after
 # the step's /clock (write_bag writes that one from the stamp). model, wheel_angles: the plant
-# node's RobotModel and WheelAngles (fed every step, as the node feeds them).
-def _record_messages(rec, model, wheel_angles):
+# node's RobotModel and WheelAngles (fed every step, as the node feeds them); None, None: without
+# the view derived from the state (no /tf, wheel positions 0), the messages of the commits before
+# issue 15 (bench/pure_digest.py stays comparable with them).
+def _record_messages(rec, model=None, wheel_angles=None, tf_every=1):
     from landair_sim import conversions as sconv
     from landair_common import topics
     out = rec.output
     stamp = rec.state.header.stamp
-    wheels = wheel_angles.update(out.step, out.t, out.wheel_speed)
+    wheels = None if wheel_angles is None else wheel_angles.update(out.step, out.t,
+                                                                   out.wheel_speed)
     yield topics.SERVO_FEEDBACK, sconv.servo_feedback_msg(out, stamp)
     yield topics.ODOM, sconv.odometry_msg(out, stamp)
     yield topics.IMU, sconv.imu_msg(out, stamp)
     yield topics.JOINT_STATES, sconv.joint_state_msg(out, stamp, wheels)
-    yield topics.TF, sconv.tf_msg(out, model, wheels, stamp)
+    if model is not None and out.step % tf_every == 0:
+        yield topics.TF, sconv.tf_msg(out, model, wheels, stamp)
     yield topics.PLANT_STATE, rec.state
     yield topics.MODE, rec.mode
     yield topics.SERVO_COMMAND, rec.servo
@@ -109,7 +113,7 @@ def _record_messages(rec, model, wheel_angles):
     yield topics.ACTUATOR_COMMAND, rec.command
 
 
-def write_bag(result, path, plant_params=None):
+def write_bag(result, path, plant_params=None, tf_every=None):
     """Write a pure run's messages into an MCAP file with the recorder's writer: the same file
     layout as a recorded run (complete definitions, CDR from landair_bringup.cdr.MessageEncoder,
     compiled from the channel's own schema text: the bytes rclpy's serializer writes except the
@@ -118,7 +122,8 @@ def write_bag(result, path, plant_params=None):
     (rclpy's serializer was ~40 % of the time of writing a bag; the encoder is several times
     faster.) The plant node's latched /robot_description and /tf_static come first, at log time
     0, from the RobotModel of ``plant_params`` (a landair_model PlantParams; None: the built-in
-    parameters), then per step /clock and the step's messages (with /tf).
+    parameters), then per step /clock and the step's messages (/tf on the steps that are
+    multiples of ``tf_every``, the plant node's parameter; None: its default).
     Returns the path."""
     from landair_bringup.cdr import MessageEncoder
     from landair_bringup.orchestra import TOPIC_TYPES
@@ -128,7 +133,8 @@ def write_bag(result, path, plant_params=None):
     from landair_sim.msgdefs import DefinitionSource
     from landair_sim.recorder import (McapRecorder, RecorderConfig, clock_cdr, qos_dict,
                                       qos_yaml, resolve_output)
-    from landair_sim.robot_model import WheelAngles, robot_model
+    from landair_sim.robot_model import TF_EVERY, WheelAngles, robot_model
+    tf_every = tf_every or TF_EVERY
     rec = McapRecorder(resolve_output(path, overwrite=True), RecorderConfig())
     defs = DefinitionSource()
     channels = {}
@@ -155,7 +161,7 @@ def write_bag(result, path, plant_params=None):
         data = clock_cdr(ns)
         count_received(clock_id, clock_step_of(data))
         write(clock_id, data, ns, ns)
-        for topic, msg in _record_messages(r, model, wheel_angles):
+        for topic, msg in _record_messages(r, model, wheel_angles, tf_every):
             cid, step_of, encode = channels[topic]
             data = encode(msg)
             count_received(cid, step_of(data))

@@ -60,7 +60,7 @@ PLANT_KEYS = {'physics_rate_hz', 'control_rate_hz', 'seed', 'slope_deg', 'slope_
               'slope_start', 'roughness_class', 'friction_flat', 'friction_slope', 'initial_x',
               'initial_y', 'initial_yaw', 'initial_arms', 'disturbance_force',
               'disturbance_start', 'disturbance_duration', 'disturbance_until_touchdown',
-              'stepping', 'plant_config'}
+              'stepping', 'plant_config', 'tf_every'}
 # The fsm node's own parameters the loop needs (mirror of landair_fsm.fsm_node.NODE_PARAMS,
 # used only when that module cannot be imported; fsm_node_defaults() prefers the node's table,
 # and tests/test_pure_loop.py checks the two agree).

@@ -46,7 +46,7 @@ from tf2_msgs.msg import TFMessage
 from landair_common import qos, topics
 from landair_common.interface import Topic, help_text
 from landair_sim import conversions, terrain_params
-from landair_sim.robot_model import WheelAngles, robot_model
+from landair_sim.robot_model import TF_EVERY, WheelAngles, robot_model
 from landair_sim.command_check import CommandRejected, check_disturbance
 from landair_sim.held_inputs import HeldInputs
 from landair_common.lockstep import LockstepError, StepGate, incarnation
@@ -78,7 +78,8 @@ PARAMS = (
           'lockstep: wall seconds without any command before the plant exits (0 = never)', 0.0,
           1e6),
     Param('duration', 0.0, 'simulated seconds to run, then hold (0 = no limit)', 0.0, 1e6),
-    Param('publish_every', 1, 'publish odom, imu, joint states and /tf every N steps', 1, 1000),
+    Param('publish_every', 1, 'publish odom, imu and joint states every N steps', 1, 1000),
+    Param('tf_every', TF_EVERY, 'publish /tf on the steps that are multiples of N', 1, 1000),
     Param('diagnostics_period', 1.0, 'simulated seconds between diagnostics', 0.01, 3600.0),
     *terrain_params.SHAPE,
     *terrain_params.FRICTION,
@@ -110,7 +111,7 @@ TOPICS = (
     Topic('publishes', topics.DIAGNOSTICS, DiagnosticArray, qos.EVENTS,
           'rejected commands, sources followed, faults'),
     Topic('publishes', topics.TF, TFMessage, qos.TF,
-          'odom -> base_link and the moving joints of the URDF'),
+          'odom -> base_link and the moving joints of the URDF, every tf_every steps'),
     Topic('publishes', topics.TF_STATIC, TFMessage, qos.STATIC, 'the fixed joints, once'),
     Topic('publishes', topics.ROBOT_DESCRIPTION, String, qos.STATIC,
           'URDF generated from the plant parameters, once'),
@@ -143,6 +144,7 @@ class PlantNodeConfig:
     answer_timeout: float
     duration: float
     publish_every: int
+    tf_every: int
     diagnostics_period: float
     seed: int
     slope_deg: float
@@ -415,6 +417,7 @@ class PlantNode(StackNode):
                 self.pub_odom.publish(conversions.odometry_msg(out, stamp))
                 self.pub_imu.publish(conversions.imu_msg(out, stamp))
                 self.pub_joints.publish(conversions.joint_state_msg(out, stamp, wheels))
+            if out.step % self.cfg.tf_every == 0:
                 self.pub_tf.publish(conversions.tf_msg(out, self.model, wheels, stamp))
         self.pub_state.publish(conversions.plant_state_msg(out, stamp, self.run_id))
         if out.t >= self.next_diagnostics:

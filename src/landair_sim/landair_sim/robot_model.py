@@ -37,6 +37,9 @@ import xml.etree.ElementTree as ET
 from landair_model import geometry
 
 ARMS = ('fl', 'fr', 'rl', 'rr')
+# /tf every this many control steps by default (50 Hz at 250 Hz): a 15-transform TFMessage costs
+# about 1.6 ms to build and serialize in rclpy, 40 % of a lockstep step if sent every step.
+TF_EVERY = 5
 ROBOT_NAME = 'landair'
 BASE_LINK = 'base_link'
 CHASSIS_LINK = 'chassis_link'
