@@ -4,6 +4,12 @@ Wiring only: parameters -> one frozen config -> the core Plant -> publishers, su
 timers. Physics lives in landair_sim.plant; message building in landair_sim.conversions; command
 validation in landair_sim.command_check; the lockstep bookkeeping in landair_common.lockstep.
 
+What a viewer needs, as robot_state_publisher would give it: the URDF generated from the plant
+parameters (landair_sim.robot_model) latched on /robot_description, its fixed joints latched on
+/tf_static, and on /tf (every ``tf_every`` steps) odom -> base_link and the moving joints from the
+joint states, whose wheel positions are the integrated wheel angles. None of it is read back into
+the physics: the lockstep results are the same bit for bit (tests/test_pure_loop.py).
+
 Stepping modes (parameter ``stepping``):
 - ``lockstep``: the plant publishes state k (and /clock = t_k), then integrates [t_k, t_k+1) only
   when the actuator command and the servo command tagged step k have arrived (the inputs listed
