@@ -240,9 +240,11 @@ def decode_action_with_mcap_ros2(path, topic):
 
 def test_round_trip_of_every_stack_type(ros, tmp_path, ros_domain):
     out, stats = tmp_path / 'rt.mcap', tmp_path / 'stats.json'
+    # --include-hidden-topics: the stream list has the mission action's hidden feedback topic,
+    # which the default selection leaves out (as rosbag2 does); here its type must round-trip.
     proc = ManagedProcess('record', [executable_path('landair_sim', 'record'), '--output',
                                      str(out), '--stats', str(stats), '--stats-interval', '0.1',
-                                     '--log-time', 'stamp'],
+                                     '--log-time', 'stamp', '--include-hidden-topics'],
                           env=ros_domain.env(), cwd=str(tmp_path),
                           log_path=str(tmp_path / 'record.log'))
     try:
