@@ -40,8 +40,11 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import String
+from tf2_msgs.msg import TFMessage
 from visualization_msgs.msg import MarkerArray
 
+from landair_bringup import progress
 from landair_common import loopback, qos, topics
 from landair_common.messages import time_of
 from landair_common.process import ManagedProcess, executable_path
@@ -61,6 +64,9 @@ TOPIC_TYPES = {
     topics.PLANNER_STATUS: (PlannerStatus, qos.COMMAND),
     topics.DIAGNOSTICS: (DiagnosticArray, qos.EVENTS),
     topics.MARKERS: (MarkerArray, qos.STATE),
+    topics.TF: (TFMessage, qos.TF),
+    topics.TF_STATIC: (TFMessage, qos.STATIC),
+    topics.ROBOT_DESCRIPTION: (String, qos.STATIC),
 }
 RECORDER = 'record'
 # The monitor reads every Mode message (goal start times are taken from them): transient local
@@ -303,10 +309,8 @@ class StackMonitor:
             t = time_of(msg.header.stamp)
             self.modes_seen.append((t, msg.name))
             if self.say:
-                why = f' ({msg.last_transition_reason})' if msg.last_transition_reason else ''
-                fault = f' FAULT: {msg.fault}' if msg.fault else ''
-                self.say(f'[{t:8.2f} s sim | RTF {self.real_time_factor():4.2f}] mode '
-                         f'{msg.name}{why}{fault}')
+                self.say(progress.mode_line(t, self.real_time_factor(), msg.name,
+                                            msg.last_transition_reason, msg.fault))
 
     def status_line(self, every=5.0):
         """Print sim time and real-time factor every ``every`` wall seconds."""
@@ -314,7 +318,7 @@ class StackMonitor:
         if self.say and self.sim_time is not None and now >= self._next_status:
             self._next_status = now + every
             mode = self.mode.name if self.mode is not None else '?'
-            self.say(f'[{self.sim_time:8.2f} s sim | RTF {self.real_time_factor():4.2f}] {mode}')
+            self.say(f'{progress.stamp(self.sim_time, self.real_time_factor())} {mode}')
 
     def spin_once(self, timeout=0.01):
         self.executor.spin_once(timeout_sec=timeout)

@@ -35,6 +35,7 @@ import gc
 import math
 import time
 
+from landair_bringup.progress import mode_line
 from landair_common.params_ros import ConfigError
 from landair_control import conversions as ctrl_conv
 from landair_control.controller_step import ControllerStep, controller_of
@@ -59,7 +60,7 @@ PLANT_KEYS = {'physics_rate_hz', 'control_rate_hz', 'seed', 'slope_deg', 'slope_
               'slope_start', 'roughness_class', 'friction_flat', 'friction_slope', 'initial_x',
               'initial_y', 'initial_yaw', 'initial_arms', 'disturbance_force',
               'disturbance_start', 'disturbance_duration', 'disturbance_until_touchdown',
-              'stepping', 'plant_config'}
+              'stepping', 'plant_config', 'tf_every'}
 # The fsm node's own parameters the loop needs (mirror of landair_fsm.fsm_node.NODE_PARAMS,
 # used only when that module cannot be imported; fsm_node_defaults() prefers the node's table,
 # and tests/test_pure_loop.py checks the two agree).
@@ -282,7 +283,9 @@ def _run_pure(run, say, keep_records):
         t = sconv.time_of(state_msg.header.stamp)
         fsm_out, mode_msg, servo_msg = stack.fsm_step(state_msg)
         if fsm_out.mode != last_mode:
-            say(f'[{t:8.2f} s sim] mode {fsm_out.mode.name} ({fsm_out.last_transition_reason})')
+            wall = time.monotonic() - wall0
+            say(mode_line(t, t / wall if t > 0.0 and wall > 0.0 else float('nan'),
+                          fsm_out.mode.name, fsm_out.last_transition_reason))
             last_mode = fsm_out.mode
         if fsm_out.goal_id and fsm_out.goal_id not in seen_ids:
             # A new goal id: the oldest sent goal that has not started yet has started now.
