@@ -132,7 +132,7 @@ def test_a_serving_worker_killed_mid_run_fails_that_run_only(tmp_path):
     lines = [line for line in stdout.splitlines() if line.startswith('[')]
     assert len(lines) == 4
     assert sum('no result (status -9)' in line for line in lines) == 1, lines
-    assert sum(line.endswith(': ok') for line in lines) == 3, lines
+    assert sum(line.split(' | ')[0].endswith(': ok') for line in lines) == 3, lines
     assert not _processes_mentioning(out)
     (root,) = [os.path.join(out, d) for d in os.listdir(out)]
     killed = [line.split(']')[1].split(':')[0].strip() for line in lines if 'no result' in line]
