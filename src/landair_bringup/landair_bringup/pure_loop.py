@@ -246,97 +246,165 @@ def run_pure(run, say=print, keep_records=True):
 
 
 def _run_pure(run, say, keep_records):
-    from landair_bringup.mission import GoalOutcome, GoalResult
-    from landair_bringup.orchestra import RunOutcome
-    wall0 = time.monotonic()
-    stack = PureStack(run)
-    dt = stack.dt
-    result = PureResult(run.run_id, RunOutcome.SUCCEEDED)
-    goals = list(run.goals)
-    max_sim = run.limits['max_sim_time_s']
-    tail = run.limits['tail_s']
-    start_times = {}               # goal index -> start_time it was sent with
-    started = {}                   # goal index -> simulation time it started
-    seen_ids = set()
-    ended = set()
-    end_at = None                  # stop time once the last goal has ended
+    episode = PureEpisode(run, say, keep_records)
+    while episode.pending is not None:
+        episode.advance()
+    return episode.result
 
-    def submit(i, start_time):
-        start_times[i] = start_time
+
+@dataclasses.dataclass
+class PendingStep:
+    """Control step k of a PureEpisode, computed up to the plant: the state k message, the FSM's
+    TickOutput and Mode k, ServoCommand k and the controller's ActuatorCommand k (the command
+    the plant gets unless ``PureEpisode.advance`` is given another one)."""
+    t: float
+    output: object
+    state: object
+    fsm: object
+    mode: object
+    servo: object
+    command: object
+
+
+class PureEpisode:
+    """One RunSpec in the pure loop, one control step at a time (what run_pure runs to the end).
+
+    After construction and after every ``advance``, ``pending`` is the PendingStep the plant is
+    to integrate next, or None once the run has ended (``result`` then complete but for
+    wall_time_s, set at the end). ``last`` is the PendingStep of the last state computed (the
+    final one once the run has ended). ``advance(command=None)`` passes ``command`` (an
+    ActuatorCommand-like message; None: the controller's own ``pending.command``) through the
+    plant node's checks, integrates one control period and computes the next step. The run's
+    mission, goal timing and end conditions are run_pure's; with ``advance()`` only, every
+    message and number is run_pure's, bit for bit."""
+
+    def __init__(self, run, say=print, keep_records=True):
+        self.wall0 = time.monotonic()
+        self.stack = PureStack(run)
+        self.result = PureResult(run.run_id, None)
+        self.last = None
+        self._steps = self._loop(run, say, keep_records)
+        self.pending = next(self._steps, None)
+        self._finish_if_ended()
+
+    def advance(self, command=None):
+        """Integrate one control period with ``command`` (None: the controller's); returns the
+        next PendingStep, or None when the run has ended. ValueError when it already has."""
+        if self.pending is None:
+            raise ValueError('the pure run has ended; nothing to advance')
         try:
-            stack.machine.submit_goal(i, _fsm_goal(goals[i], start_time))
-        except GoalRefused as exc:
-            result.goals.append(GoalResult(i, goals[i].type, GoalOutcome.REFUSED, str(exc), '',
-                                           (), 0.0, start_time))
-            result.outcome = RunOutcome.GOAL_FAILED
-            result.error = f'goal {i} {goals[i].type} REFUSED: {exc}'
-            return False
-        say(f'goal {i} {goals[i].type} sent, start_time {start_time:.3f} s')
-        return True
+            self.pending = self._steps.send(command)
+        except StopIteration:
+            self.pending = None
+        self._finish_if_ended()
+        return self.pending
 
-    running = submit(0, _start_time(0, goals[0], 0.0, dt))
-    out = stack.plant.output()
-    last_mode = None
-    while running:
-        state_msg = sconv.plant_state_msg(out)
-        t = sconv.time_of(state_msg.header.stamp)
-        fsm_out, mode_msg, servo_msg = stack.fsm_step(state_msg)
-        if fsm_out.mode != last_mode:
-            say(f'[{t:8.2f} s sim] mode {fsm_out.mode.name} ({fsm_out.last_transition_reason})')
-            last_mode = fsm_out.mode
-        if fsm_out.goal_id and fsm_out.goal_id not in seen_ids:
-            # A new goal id: the oldest sent goal that has not started yet has started now.
-            seen_ids.add(fsm_out.goal_id)
-            i = min(k for k in start_times if k not in started)
-            started[i] = t
-            if t > start_times[i] + dt + 1e-9:
-                result.late_starts.append(i)
-            if goals[i].type == 'HOVER' and goals[i].hover_time == 0.0 and i + 1 < len(goals):
-                running = submit(i + 1, _start_time(i + 1, goals[i + 1], t, dt))
-        views = stack.views(state_msg, mode_msg)
-        status, traj = stack.planner_step(state_msg, mode_msg, views)
-        cmd = stack.controller_step(state_msg, mode_msg, status, views)
-        if keep_records:
-            result.records.append(StepRecord(out, state_msg, mode_msg, servo_msg, status, cmd,
-                                             traj))
-        for ev in fsm_out.events:
-            i = ev.key
-            ended.add(i)
-            res = GoalResult(i, goals[i].type, GoalOutcome(int(ev.outcome)), ev.reason,
-                             ev.final_mode.name, tuple(ev.final_position), float(ev.elapsed),
-                             start_times.get(i, 0.0), started.get(i), ev.goal_id)
-            result.goals.append(res)
-            say(f'goal {i} {goals[i].type}: {res.outcome.name} ({res.reason}) after '
-                f'{res.elapsed_s:.2f} s')
-            replaced = ev.outcome == FsmOutcome.ABORTED and 'replaced' in ev.reason
-            if ev.outcome != FsmOutcome.SUCCEEDED and not replaced:
+    def _finish_if_ended(self):
+        if self.pending is None:
+            self.result.sim_time_s = self.stack.plant.time
+            self.result.wall_time_s = time.monotonic() - self.wall0
+
+    def _loop(self, run, say, keep_records):
+        """Generator: yields each PendingStep, receives the command to apply (None: the
+        controller's), returns when the run ends (the loop of run_pure)."""
+        from landair_bringup.mission import GoalOutcome, GoalResult
+        from landair_bringup.orchestra import RunOutcome
+        stack = self.stack
+        dt = stack.dt
+        result = self.result
+        result.outcome = RunOutcome.SUCCEEDED
+        goals = list(run.goals)
+        max_sim = run.limits['max_sim_time_s']
+        tail = run.limits['tail_s']
+        start_times = {}               # goal index -> start_time it was sent with
+        started = {}                   # goal index -> simulation time it started
+        seen_ids = set()
+        ended = set()
+        end_at = None                  # stop time once the last goal has ended
+
+        def submit(i, start_time):
+            start_times[i] = start_time
+            try:
+                stack.machine.submit_goal(i, _fsm_goal(goals[i], start_time))
+            except GoalRefused as exc:
+                result.goals.append(GoalResult(i, goals[i].type, GoalOutcome.REFUSED, str(exc),
+                                               '', (), 0.0, start_time))
                 result.outcome = RunOutcome.GOAL_FAILED
-                result.error = f'goal {i} {goals[i].type} {res.outcome.name}: {res.reason}'
-                running = False
-            elif replaced:
-                continue
-            elif i + 1 < len(goals):
-                if i + 1 not in start_times:
-                    running = submit(i + 1, _start_time(
-                        i + 1, goals[i + 1], res.start_s + res.elapsed_s, dt))
-            else:
-                end_at = res.start_s + res.elapsed_s + tail
-        if not running:
-            break
-        current = [i for i in started if i not in ended]
-        if current and t > started[current[0]] + goals[current[0]].timeout_s:
-            i = current[0]
-            result.outcome = RunOutcome.GOAL_FAILED
-            result.error = (f'goal {i} {goals[i].type} took longer than its timeout '
-                            f'{goals[i].timeout_s:g} s of simulation time')
-            break
-        if t > max_sim:
-            result.outcome = RunOutcome.GOAL_FAILED
-            result.error = f'simulation time passed max_sim_time_s {max_sim:g} s'
-            break
-        if end_at is not None and t >= end_at - 1e-9:
-            break
-        out = stack.plant_step(cmd, servo_msg)
-    result.sim_time_s = stack.plant.time
-    result.wall_time_s = time.monotonic() - wall0
-    return result
+                result.error = f'goal {i} {goals[i].type} REFUSED: {exc}'
+                return False
+            say(f'goal {i} {goals[i].type} sent, start_time {start_time:.3f} s')
+            return True
+
+        running = submit(0, _start_time(0, goals[0], 0.0, dt))
+        out = stack.plant.output()
+        last_mode = None
+        while running:
+            state_msg = sconv.plant_state_msg(out)
+            t = sconv.time_of(state_msg.header.stamp)
+            fsm_out, mode_msg, servo_msg = stack.fsm_step(state_msg)
+            if fsm_out.mode != last_mode:
+                say(f'[{t:8.2f} s sim] mode {fsm_out.mode.name} '
+                    f'({fsm_out.last_transition_reason})')
+                last_mode = fsm_out.mode
+            if fsm_out.goal_id and fsm_out.goal_id not in seen_ids:
+                # A new goal id: the oldest sent goal that has not started yet has started now.
+                seen_ids.add(fsm_out.goal_id)
+                i = min(k for k in start_times if k not in started)
+                started[i] = t
+                if t > start_times[i] + dt + 1e-9:
+                    result.late_starts.append(i)
+                if (goals[i].type == 'HOVER' and goals[i].hover_time == 0.0
+                        and i + 1 < len(goals)):
+                    running = submit(i + 1, _start_time(i + 1, goals[i + 1], t, dt))
+            views = stack.views(state_msg, mode_msg)
+            status, traj = stack.planner_step(state_msg, mode_msg, views)
+            cmd = stack.controller_step(state_msg, mode_msg, status, views)
+            step = self.last = PendingStep(t, out, state_msg, fsm_out, mode_msg, servo_msg, cmd)
+            if keep_records:
+                result.records.append(StepRecord(out, state_msg, mode_msg, servo_msg, status, cmd,
+                                                 traj))
+            for ev in fsm_out.events:
+                i = ev.key
+                ended.add(i)
+                res = GoalResult(i, goals[i].type, GoalOutcome(int(ev.outcome)), ev.reason,
+                                 ev.final_mode.name, tuple(ev.final_position),
+                                 float(ev.elapsed), start_times.get(i, 0.0), started.get(i),
+                                 ev.goal_id)
+                result.goals.append(res)
+                say(f'goal {i} {goals[i].type}: {res.outcome.name} ({res.reason}) after '
+                    f'{res.elapsed_s:.2f} s')
+                replaced = ev.outcome == FsmOutcome.ABORTED and 'replaced' in ev.reason
+                if ev.outcome != FsmOutcome.SUCCEEDED and not replaced:
+                    result.outcome = RunOutcome.GOAL_FAILED
+                    result.error = (f'goal {i} {goals[i].type} {res.outcome.name}: '
+                                    f'{res.reason}')
+                    running = False
+                elif replaced:
+                    continue
+                elif i + 1 < len(goals):
+                    if i + 1 not in start_times:
+                        running = submit(i + 1, _start_time(
+                            i + 1, goals[i + 1], res.start_s + res.elapsed_s, dt))
+                else:
+                    end_at = res.start_s + res.elapsed_s + tail
+            if not running:
+                break
+            current = [i for i in started if i not in ended]
+            if current and t > started[current[0]] + goals[current[0]].timeout_s:
+                i = current[0]
+                result.outcome = RunOutcome.GOAL_FAILED
+                result.error = (f'goal {i} {goals[i].type} took longer than its timeout '
+                                f'{goals[i].timeout_s:g} s of simulation time')
+                break
+            if t > max_sim:
+                result.outcome = RunOutcome.GOAL_FAILED
+                result.error = f'simulation time passed max_sim_time_s {max_sim:g} s'
+                break
+            if end_at is not None and t >= end_at - 1e-9:
+                break
+            applied = yield step
+            if applied is not None:
+                cmd = applied
+                if keep_records:
+                    result.records[-1].command = applied
+            out = stack.plant_step(cmd, servo_msg)
