@@ -1,0 +1,216 @@
+"""The experiments runner on Dask distributed (issue 16): a small sweep through
+``--scheduler local`` gives the same metrics run for run as the local pool, a sweep on a running
+cluster whose worker is killed (by its PID, from the cluster) mid-sweep still completes, and bad
+or unreachable scheduler addresses are refused before anything is written.
+
+The sweep is a short slope landing (take off to 1.5 m, hover, land on a 10 deg slope, both
+controllers), written to a YAML file in the test's folder. Every process a test starts ends
+with it: experiments.py runs through landair_common.process (parent-death signal), and the
+cluster a test starts itself is closed in a ``finally`` (its nannies and workers are
+distributed's child processes, which exit when their parent's pipe closes).
+"""
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import pytest
+
+from landair_common.lifeline import child_popen_kwargs
+from landair_common.process import run as run_child
+from landair_common.process import wait_until
+from landair_common.testing import DomainLease
+
+SCRIPT = ['-m', 'landair_bringup.experiments']
+# Fields of a row that depend on the machine or the folder, not on the run.
+NOT_METRICS = ('bag', 'wall_time_s', 'real_time_factor')
+SHORT = """\
+name: short_landing
+description: Short slope landing (tests/test_dask_sweep.py).
+kind: landing
+controllers: [fusion, pid]
+seed: 0
+terrain:
+  slope_deg: 10.0
+  slope_start_m: 1.0
+initial:
+  arms: unfolded
+mission:
+  - goal: TAKEOFF
+    altitude: 1.5
+  - goal: HOVER
+    hover_time: 0.2
+  - goal: LAND
+    label: land
+    target: [1.5, 0.0]
+    after_s: 0.2
+    timeout_s: 20.0
+limits:
+  max_sim_time_s: 30.0
+  tail_s: 0.5
+"""
+
+
+def _scenario(tmp_path, slopes=None):
+    text = SHORT + (f'sweep:\n  slope_deg: {list(slopes)}\n' if slopes else '')
+    path = tmp_path / 'short_landing.yaml'
+    path.write_text(text, encoding='utf-8')
+    return str(path)
+
+
+def _run(args, timeout):
+    with DomainLease() as lease:
+        return run_child([sys.executable, *SCRIPT, *args], env=lease.env(), capture_output=True,
+                         text=True, timeout=timeout)
+
+
+def _summary(out):
+    (root,) = [os.path.join(out, d) for d in os.listdir(out)]
+    with open(os.path.join(root, 'summary.json'), encoding='utf-8') as f:
+        return root, {r['run_id']: r for r in json.load(f)['runs']}
+
+
+def _alive(pid):
+    try:
+        with open(f'/proc/{pid}/stat', encoding='utf-8') as f:
+            return f.read().split(')')[-1].split()[0] != 'Z'
+    except OSError:
+        return False
+
+
+def test_a_local_cluster_sweep_gives_the_local_pools_metrics_run_for_run(tmp_path):
+    scenario = _scenario(tmp_path)
+    pool_out, dask_out = str(tmp_path / 'pool'), str(tmp_path / 'dask')
+    pool = _run(['--scenarios', scenario, '--workers', '2', '--out', pool_out], timeout=600)
+    assert pool.returncode == 0, pool.stdout[-3000:] + pool.stderr[-3000:]
+    dask = _run(['--scenarios', scenario, '--scheduler', 'local', '--workers', '2',
+                 '--out', dask_out], timeout=600)
+    assert dask.returncode == 0, dask.stdout[-3000:] + dask.stderr[-3000:]
+    head = dask.stdout.splitlines()[0]
+    assert 'on a LocalCluster at tcp://127.0.0.1:' in head and '2 worker(s)' in head, head
+    lines = [line for line in dask.stdout.splitlines() if line.startswith('[')]
+    assert len(lines) == 2 and all(' | ' in line and 'ETA' in line for line in lines), lines
+    _, pool_rows = _summary(pool_out)
+    root, dask_rows = _summary(dask_out)
+    assert sorted(dask_rows) == sorted(pool_rows) == [
+        'short_landing-fusion-slope10-s0', 'short_landing-pid-slope10-s0']
+    for run_id, row in pool_rows.items():
+        assert row['success'] is True, (run_id, row.get('error'))
+        other = dask_rows[run_id]
+        for key, value in row.items():
+            if key not in NOT_METRICS:
+                assert other[key] == value, (run_id, key, value, other[key])
+        assert other['landing_time_s'] > 0.0
+        # The bag is in the run's folder of this sweep (the workers wrote it there).
+        assert os.path.dirname(other['bag']) == os.path.join(root, 'short_landing', run_id)
+        assert os.path.getsize(other['bag']) > 10_000
+    with open(os.path.join(root, 'report.md'), encoding='utf-8') as f:
+        assert '2 of 2 runs succeeded' in f.read()
+    # The cluster's worker processes (their PIDs are on the first line) are gone.
+    pids = [int(p) for p in head.split('(pid ')[1].split(')')[0].split(', ')]
+    assert len(pids) == 2
+    wait_until(lambda: not any(_alive(p) for p in pids), 30.0, 'the Dask workers to exit')
+
+
+@pytest.fixture
+def cluster(tmp_path):
+    """A LocalCluster of this test process (2 worker processes, 1 thread each, 127.0.0.1 only,
+    no dashboard, a leased ROS domain, its workers' temporary folders in tmp_path), closed at
+    the end of the test whatever happens."""
+    import logging
+
+    from distributed import Client, LocalCluster
+    lease = DomainLease()
+    tmp = tmp_path / 'worker-tmp'
+    tmp.mkdir()
+    env = {'ROS_DOMAIN_ID': str(lease.domain_id), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+           'TMPDIR': str(tmp)}
+    cl = client = None
+    try:
+        cl = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host='127.0.0.1',
+                          dashboard_address=None, worker_dashboard_address=None,
+                          silence_logs=logging.ERROR, env=env)
+        client = Client(cl)
+        yield cl, client, lease
+    finally:
+        if client is not None:
+            client.close()
+        if cl is not None:
+            cl.close()
+        lease.release()
+
+
+def test_a_sweep_survives_a_worker_killed_mid_run(tmp_path, cluster):
+    cl, client, lease = cluster
+    scenario = _scenario(tmp_path, slopes=(8.0, 10.0))
+    out = str(tmp_path / 'killed')
+    proc = subprocess.Popen([sys.executable, *SCRIPT, '--scenarios', scenario, '--scheduler',
+                             cl.scheduler_address, '--out', out],
+                            env=lease.env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, **child_popen_kwargs())
+    try:
+        def busy_worker():
+            for addr, keys in client.processing().items():
+                if any(str(k).startswith('landair-') for k in keys):
+                    return addr
+            return None
+        addr = wait_until(busy_worker, 180.0, 'a worker running a run of the sweep', 0.05)
+        pid = client.run(os.getpid, workers=[addr])[addr]
+        time.sleep(0.5)                    # inside its run (a run takes seconds)
+        os.kill(pid, signal.SIGKILL)
+        stdout, _ = proc.communicate(timeout=600)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, stdout[-3000:]
+    assert not _alive(pid)
+    lines = [line for line in stdout.splitlines() if line.startswith('[')]
+    assert len(lines) == 4, stdout[-3000:]
+    assert all(line.split(' | ')[0].endswith(': ok') for line in lines), lines
+    root, rows = _summary(out)
+    assert len(rows) == 4 and all(r['success'] for r in rows.values())
+    for run_id, row in rows.items():
+        # The files came back in the task results and were written to this sweep's folder.
+        assert os.path.dirname(row['bag']) == os.path.join(root, 'short_landing', run_id)
+        assert os.path.getsize(row['bag']) > 10_000
+    # The nanny replaced the killed worker: the cluster has 2 workers again.
+    wait_until(lambda: len(client.scheduler_info()['workers']) == 2, 60.0,
+               'the killed worker to be replaced')
+
+
+def _free_port():
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.parametrize('args,named', [
+    (['--scheduler', 'tcp://127.0.0.1'], 'the port is missing'),
+    (['--scheduler', 'http://127.0.0.1:8786'], "the scheme must be tcp, got 'http'"),
+    (['--scheduler', 'tcp://127.0.0.1:99999'], 'the port must be an integer in 1..65535'),
+    (['--scheduler', 'tcp://:8786'], 'the host is missing'),
+    (['--scheduler', 'tcp://127.0.0.1:8786', '--workers', '2'], '--workers applies to'),
+    (['--scheduler', 'local', '--shared-out'], '--shared-out needs --scheduler tcp://'),
+    (['--scheduler', 'local', '--retries', '-1'], '--retries must be >= 0'),
+])
+def test_bad_scheduler_options_are_refused_before_anything_is_written(tmp_path, args, named):
+    out = str(tmp_path / 'never')
+    proc = _run(['--scenarios', 'slope_landing_10', *args, '--out', out], timeout=120)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert named in proc.stderr and 'Traceback' not in proc.stderr, proc.stderr
+    assert not os.path.exists(out)
+
+
+def test_an_unreachable_scheduler_is_refused_before_anything_is_written(tmp_path):
+    out = str(tmp_path / 'never')
+    address = f'tcp://127.0.0.1:{_free_port()}'      # nothing listens there
+    proc = _run(['--scenarios', 'slope_landing_10', '--scheduler', address,
+                 '--connect-timeout', '2', '--out', out], timeout=120)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert f'--scheduler {address}: cannot reach the scheduler within 2 s' in proc.stderr
+    assert 'Traceback' not in proc.stderr, proc.stderr
+    assert not os.path.exists(out)
