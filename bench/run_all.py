@@ -7,10 +7,15 @@ record, plant, fsm, planner, controller; 250 Hz control, 1 kHz physics), compose
 in one process), pure (the pure-core loop), control (planner replan and controller step
 latencies), recorder (recorder throughput), scaling (the stack with 1, 2 and 4 parallel runs and
 at 500 Hz / 1 kHz / 2 kHz physics), sweep (``make experiments`` with its default options:
-SPEC 5.1-5.3 on the pure backend, one worker per core) and sweep_workers (a 28-run pure
-subset with 1, 2 and 4 workers; not in the default set: ``--only sweep_workers``). The
+SPEC 5.1-5.3 on the pure backend, one worker per core), gym (the Gymnasium environment: one
+env, SyncVectorEnv and AsyncVectorEnv steps/s, bench_gym.py), sweep_workers (a 28-run pure
+subset with 1, 2 and 4 workers) and dask_sweep (a 16-run pure subset through
+``--scheduler local`` with 1 and 2 Dask workers, and through the local pool with 1 and 2 workers
+in the same invocation); the last two are not in the default set
+(``--only sweep_workers dask_sweep``). The
 issue-17 figures are also stored under stable top-level keys (``stable_keys``:
-stack_lockstep_rtf, stack_separate_rtf, pure_loop_rtf, sweep_wall_s). Each benchmark runs as
+stack_lockstep_rtf, stack_separate_rtf, pure_loop_rtf, sweep_wall_s), and the issue-16 ones
+(gym_vector_steps_per_s, dask_sweep_wall_s_1w, dask_sweep_wall_s_2w). Each benchmark runs as
 its own subprocess (its own leased ROS domain, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST),
 writing JSON to a temporary file, with a wall-clock bound after which it is stopped by PID.
 Every figure is stored with the machine it ran on (platform, cores, load average before and
@@ -30,8 +35,10 @@ from landair_common.process import ManagedProcess
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 DEFAULT = ('plant_core', 'plant_node', 'stack', 'compose', 'pure', 'control', 'recorder',
-           'scaling', 'sweep')
-ALL = DEFAULT + ('sweep_workers',)
+           'scaling', 'sweep', 'gym')
+ALL = DEFAULT + ('sweep_workers', 'dask_sweep')
+# The Dask benchmark's subset: disturbance_sweep with one seed, both controllers (16 runs).
+DASK_SUBSET = ['--pure', '--scenarios', 'disturbance_sweep', '--seeds', '1']
 
 
 def machine():
@@ -174,6 +181,19 @@ def run_one(name, quick, workdir):
         # ``make experiments`` with its default options: SPEC 5.1-5.3 (132 runs), pure
         # backend, one worker per core
         return run_sweep(['--seeds', '1'] if quick else [], None, workdir, 'sweep')
+    if name == 'gym':
+        return run_json(name, py('bench_gym.py', '--steps', 500 if quick else 2000), 600,
+                        workdir)
+    if name == 'dask_sweep':
+        # The same subset through --scheduler local (a LocalCluster on 127.0.0.1) and through
+        # the local pool, 1 and 2 workers each, alternating (pool 1, dask 1, pool 2, dask 2).
+        args = DASK_SUBSET if not quick else ['--pure', '--scenarios', 'slope_landing_10']
+        out = {}
+        for w in (1, 2):
+            out[f'pool_{w}w'] = run_sweep(args, w, workdir, f'pool_w{w}')
+            out[f'dask_{w}w'] = run_sweep(args + ['--scheduler', 'local'], w, workdir,
+                                          f'dask_w{w}')
+        return out
     if name == 'sweep_workers':
         # The same 28-run subset (disturbance_sweep, 2 seeds) with 1, 2 and 4 workers.
         args = ['--pure', '--scenarios', 'disturbance_sweep', '--seeds', '1' if quick else '2']
@@ -186,11 +206,26 @@ def stable_keys(results):
     stack_lockstep_rtf, the default ``make run`` layout in lockstep (today the separate
     processes: the same measurement as stack_separate_rtf, bench/stack.py); pure_loop_rtf, the
     pure-core loop on slope_landing_10 in a fresh process (pure_loop_rtf_warm: a later run in
-    the same process); sweep_wall_s, ``make experiments`` with its default options."""
+    the same process); sweep_wall_s, ``make experiments`` with its default options. Issue 16:
+    gym_vector_steps_per_s (SyncVectorEnv, one env per core; gym_async_vector_steps_per_s the
+    AsyncVectorEnv), dask_sweep_wall_s_1w / _2w (the 16-run subset through --scheduler local
+    with 1 / 2 workers) and pool_sweep_wall_s_1w / _2w (the same subset, local pool, same
+    invocation); a wall time is null unless its sweep exited 0."""
     stack = results.get('stack', {})
     pure = results.get('pure', {})
     sweep = results.get('sweep', {})
+    dask = results.get('dask_sweep', {})
+
+    def ok_wall(doc):
+        return None if not doc or doc.get('exit_status') != 0 else doc.get('wall_s')
     return {'stack_lockstep_rtf': stack.get('rtf'), 'stack_separate_rtf': stack.get('rtf'),
+            'gym_vector_steps_per_s': results.get('gym', {}).get('gym_vector_steps_per_s'),
+            'gym_async_vector_steps_per_s':
+                results.get('gym', {}).get('gym_async_vector_steps_per_s'),
+            'dask_sweep_wall_s_1w': ok_wall(dask.get('dask_1w')),
+            'dask_sweep_wall_s_2w': ok_wall(dask.get('dask_2w')),
+            'pool_sweep_wall_s_1w': ok_wall(dask.get('pool_1w')),
+            'pool_sweep_wall_s_2w': ok_wall(dask.get('pool_2w')),
             'pure_loop_rtf': pure.get('rtf'), 'pure_loop_rtf_warm': pure.get('rtf_warm'),
             'sweep_wall_s': None if sweep.get('exit_status') not in (0, None) else
             sweep.get('wall_s'), 'sweep_runs': sweep.get('runs')}
@@ -248,6 +283,17 @@ def table(results):
                      f"{_fmt(sw.get('wall_s'), '.0f')} / {_fmt(sw.get('wall_s_per_run'))}"))
         if sw.get('report'):
             rows.append(('sweep report', sw['report']))
+    g = results.get('gym', {})
+    for kind in ('single', 'sync', 'async'):
+        v = g.get(kind)
+        if isinstance(v, dict):
+            rows.append((f"gym SlopeLanding-v0 {kind} ({v['envs']} env), env steps/s",
+                         _fmt(v.get('steps_per_s'), '.0f')))
+    for k, v in results.get('dask_sweep', {}).items():
+        if isinstance(v, dict) and 'wall_s' in v:
+            rows.append((f"{'Dask LocalCluster' if k.startswith('dask') else 'local pool'} "
+                         f"sweep ({v.get('runs')} runs), {v.get('workers')} workers, wall s",
+                         _fmt(v.get('wall_s'), '.0f')))
     for w, v in results.get('sweep_workers', {}).items():
         if isinstance(v, dict) and 'wall_s' in v:
             rows.append((f"sweep subset ({v.get('runs')} runs), pure, {w} workers, wall s",
