@@ -25,6 +25,8 @@ from landair_common.process import wait_until
 from landair_common.testing import DomainLease
 
 SCRIPT = ['-m', 'landair_bringup.experiments']
+# The scheduler's HTTP server (health, metrics; no dashboard) on a free loopback port.
+HTTP_LOOPBACK = {'dashboard': False, 'dashboard_address': '127.0.0.1:0'}
 # Fields of a row that depend on the machine or the folder, not on the run.
 NOT_METRICS = ('bag', 'wall_time_s', 'real_time_factor')
 SHORT = """\
@@ -132,7 +134,7 @@ def cluster(tmp_path):
     try:
         cl = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host='127.0.0.1',
                           dashboard_address=None, worker_dashboard_address=None,
-                          silence_logs=logging.ERROR, env=env)
+                          silence_logs=logging.ERROR, env=env, scheduler_kwargs=HTTP_LOOPBACK)
         client = Client(cl)
         yield cl, client, lease
     finally:
@@ -214,3 +216,124 @@ def test_an_unreachable_scheduler_is_refused_before_anything_is_written(tmp_path
     assert f'--scheduler {address}: cannot reach the scheduler within 2 s' in proc.stderr
     assert 'Traceback' not in proc.stderr, proc.stderr
     assert not os.path.exists(out)
+
+
+def test_ctrl_c_cancels_the_outstanding_tasks_and_ends_the_local_cluster(tmp_path):
+    # One worker, six runs: SIGINT (by the PID of experiments.py) once the first run's row is
+    # written; the sweep stops with 130, reports the runs done, and its cluster is gone.
+    scenario = _scenario(tmp_path, slopes=(6.0, 8.0, 10.0))
+    out = tmp_path / 'interrupted'
+    with DomainLease() as lease:
+        proc = subprocess.Popen([sys.executable, *SCRIPT, '--scenarios', scenario,
+                                 '--scheduler', 'local', '--workers', '1', '--out', str(out)],
+                                env=lease.env(), stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, text=True, **child_popen_kwargs())
+        try:
+            wait_until(lambda: list(out.glob('*/short_landing/*/row.json')), 300.0,
+                       'the first run of the sweep', 0.1)
+            os.kill(proc.pid, signal.SIGINT)
+            stdout, _ = proc.communicate(timeout=180)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    assert proc.returncode == 130, stdout[-3000:]
+    lines = [line for line in stdout.splitlines() if line.startswith('[')]
+    assert 1 <= len(lines) < 6, stdout[-3000:]
+    _, rows = _summary(str(out))
+    assert 1 <= len(rows) < 6
+    head = stdout.splitlines()[0]
+    pids = [int(p) for p in head.split('(pid ')[1].split(')')[0].split(', ')]
+    wait_until(lambda: not any(_alive(p) for p in pids), 30.0, 'the Dask worker to exit')
+
+
+def test_a_scheduler_without_workers_is_refused_before_anything_is_written(tmp_path):
+    import logging
+
+    from distributed import LocalCluster
+    out = str(tmp_path / 'never')
+    cl = LocalCluster(n_workers=0, host='127.0.0.1', dashboard_address=None,
+                      silence_logs=logging.ERROR, scheduler_kwargs=HTTP_LOOPBACK)
+    try:
+        proc = _run(['--scenarios', 'slope_landing_10', '--scheduler', cl.scheduler_address,
+                     '--connect-timeout', '2', '--out', out], timeout=120)
+    finally:
+        cl.close()
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert 'the scheduler has no worker' in proc.stderr, proc.stderr
+    assert not os.path.exists(out)
+
+
+def test_progress_is_plain_lines_in_a_log_and_a_tqdm_bar_on_a_terminal():
+    import fcntl
+    import io
+    import pty
+    import struct
+    import termios
+
+    from landair_bringup.experiments import Progress
+    log = io.StringIO()
+    p = Progress(2, stream=log)
+    assert p.eta_s() is None
+    p.run_done('a', 'ok')
+    eta = p.eta_s()
+    p.run_done('b', 'mission failed: x')
+    p.close()
+    lines = log.getvalue().splitlines()
+    assert len(lines) == 2 and eta is not None and eta >= 0.0
+    assert lines[0].startswith('[1/2] a: ok | 0:00:0') and ', ETA 0:00:0' in lines[0]
+    assert lines[1].startswith('[2/2] b: mission failed: x | ')
+    assert lines[1].endswith('ETA 0:00:00')
+    master, slave = pty.openpty()
+    try:
+        fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack('HHHH', 30, 100, 0, 0))
+        with os.fdopen(os.dup(slave), 'w', buffering=1) as tty:
+            p = Progress(2, stream=tty)
+            p.run_done('a', 'ok')
+            p.run_done('b', 'ok')
+            p.close()
+        text = os.read(master, 65536).decode()
+    finally:
+        os.close(master)
+        os.close(slave)
+    assert '[1/2] a: ok | ' in text and '[2/2] b: ok | ' in text
+    assert '2/2 [' in text and 'run/s]' in text          # tqdm's bar
+
+
+def test_the_local_cluster_listens_on_loopback_only_and_its_processes_end_with_it():
+    import ipaddress
+
+    import psutil
+    from distributed import Client
+
+    from landair_bringup.experiments import _local_cluster
+    cl, lease = _local_cluster(2, 1)
+    try:
+        with Client(cl) as client:
+            workers = sorted(client.run(os.getpid).values())
+            env = client.run(lambda: {k: os.environ.get(k) for k in
+                                      ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')})
+        me = psutil.Process()
+        procs = [me] + me.children(recursive=True)
+        assert set(workers) <= {p.pid for p in procs}
+        listening = [(p.pid, c.laddr) for p in procs for c in p.net_connections(kind='inet')
+                     if c.status == psutil.CONN_LISTEN]
+        # scheduler (and its HTTP server), 2 nannies, 2 workers; nothing on another interface
+        assert len(listening) >= 5, listening
+        assert all(ipaddress.ip_address(a.ip).is_loopback for _, a in listening), listening
+        # The scheduler's HTTP server (health and metrics, no dashboard) is on loopback too.
+        assert cl.scheduler.http_server is None or cl.dashboard_link.startswith(
+            'http://127.0.0.1:')
+        assert not any(a.port == 8787 for _, a in listening), listening
+        for value in env.values():
+            assert value == {'ROS_DOMAIN_ID': str(lease.domain_id),
+                             'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+        # The worker processes, children of this one (the nannies are objects in this process;
+        # multiprocessing's resource tracker, another child, lives as long as this process).
+        cluster_procs = [psutil.Process(w) for w in workers]
+        assert all(p.ppid() == me.pid for p in cluster_procs)
+    finally:
+        cl.close()
+        lease.release()
+    gone, alive = psutil.wait_procs(cluster_procs, timeout=30.0)
+    assert not alive, alive

@@ -423,7 +423,11 @@ def main(argv=None):
     stamp = datetime.datetime.now().strftime('%Y%m%d-%H%M%S')
     root = os.path.abspath(os.path.join(opts.out, f'{stamp}-experiments'))
     if opts.scheduler is not None:
-        return dask_sweep(opts, selected, total, workers, root)
+        try:
+            return dask_sweep(opts, selected, total, workers, root)
+        except KeyboardInterrupt:     # while the cluster started or the tasks were sent
+            print('experiments.py: interrupted', file=sys.stderr)
+            return 130
     os.makedirs(root, exist_ok=True)
     print(f'experiments.py: {total} runs in {len(selected)} scenario(s), {workers} worker(s), '
           f'backend {opts.backend}, output {root}', flush=True)
@@ -557,7 +561,8 @@ def local_sweep(opts, selected, total, workers, root):
 
 def _local_cluster(workers, retries):
     """(LocalCluster, DomainLease): ``workers`` worker processes with one thread each, the
-    scheduler, nannies and workers listening on 127.0.0.1 only, no dashboard, every worker in
+    scheduler (its HTTP server too), nannies and workers listening on 127.0.0.1 only, no
+    dashboard, every worker in
     the leased ROS domain with loopback-only discovery; a worker lost mid-run costs the run
     one of ``retries`` (the scheduler's allowed-failures). The processes end with this one
     (distributed's child processes exit when their parent's pipe closes)."""
@@ -571,10 +576,13 @@ def _local_cluster(workers, retries):
            if k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
     try:
         with dask.config.set({'distributed.scheduler.allowed-failures': retries}):
+            # The scheduler's HTTP server (health and metrics routes; no dashboard) on a free
+            # loopback port: 8787 may be another cluster's.
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                    host='127.0.0.1', dashboard_address=None,
                                    worker_dashboard_address=None, silence_logs=logging.ERROR,
-                                   env=env)
+                                   env=env, scheduler_kwargs={'dashboard': False,
+                                                              'dashboard_address': '127.0.0.1:0'})
     except BaseException:
         lease.release()
         raise
@@ -598,6 +606,13 @@ def dask_sweep(opts, selected, total, workers, root):
                 print(f'experiments.py: refused: --scheduler {opts.scheduler}: cannot reach the '
                       f'scheduler within {opts.connect_timeout:g} s ({exc})', file=sys.stderr)
                 return 2
+        try:
+            client.wait_for_workers(1, timeout=opts.connect_timeout)
+        except TimeoutError:
+            print(f'experiments.py: refused: --scheduler {opts.scheduler}: the scheduler has no '
+                  f'worker (none joined within {opts.connect_timeout:g} s; start them with '
+                  '"dask worker ADDRESS")', file=sys.stderr)
+            return 2
         pids = client.run(os.getpid)
         os.makedirs(root, exist_ok=True)
         where = ('a LocalCluster' if cluster is not None else 'the Dask scheduler') + \
