@@ -15,6 +15,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
@@ -219,8 +220,8 @@ def test_an_unreachable_scheduler_is_refused_before_anything_is_written(tmp_path
 
 
 def test_ctrl_c_cancels_the_outstanding_tasks_and_ends_the_local_cluster(tmp_path):
-    # One worker, six runs: SIGINT (by the PID of experiments.py) once the first run's row is
-    # written; the sweep stops with 130, reports the runs done, and its cluster is gone.
+    # One worker, six runs: SIGINT (by the PID of experiments.py) once the first run is
+    # reported; the sweep stops with 130, reports the runs done, and its cluster is gone.
     scenario = _scenario(tmp_path, slopes=(6.0, 8.0, 10.0))
     out = tmp_path / 'interrupted'
     with DomainLease() as lease:
@@ -228,15 +229,20 @@ def test_ctrl_c_cancels_the_outstanding_tasks_and_ends_the_local_cluster(tmp_pat
                                  '--scheduler', 'local', '--workers', '1', '--out', str(out)],
                                 env=lease.env(), stdout=subprocess.PIPE,
                                 stderr=subprocess.STDOUT, text=True, **child_popen_kwargs())
+        seen = []
+        reader = threading.Thread(target=lambda: seen.extend(proc.stdout), daemon=True)
+        reader.start()
         try:
-            wait_until(lambda: list(out.glob('*/short_landing/*/row.json')), 300.0,
-                       'the first run of the sweep', 0.1)
+            wait_until(lambda: any(line.startswith('[1/6]') for line in seen), 300.0,
+                       'the first run of the sweep reported', 0.1)
             os.kill(proc.pid, signal.SIGINT)
-            stdout, _ = proc.communicate(timeout=180)
+            proc.wait(timeout=180)
+            reader.join(timeout=30.0)
         finally:
             if proc.poll() is None:
                 proc.kill()
                 proc.wait()
+        stdout = ''.join(seen)
     assert proc.returncode == 130, stdout[-3000:]
     lines = [line for line in stdout.splitlines() if line.startswith('[')]
     assert 1 <= len(lines) < 6, stdout[-3000:]
@@ -337,3 +343,29 @@ def test_the_local_cluster_listens_on_loopback_only_and_its_processes_end_with_i
         lease.release()
     gone, alive = psutil.wait_procs(cluster_procs, timeout=30.0)
     assert not alive, alive
+
+
+def test_a_ros_stack_run_on_a_dask_worker_gives_the_pure_runs_metrics(tmp_path):
+    # --ros on --scheduler local: the task leases a ROS domain (loopback only) and runs the
+    # one-run worker process, which runs the stack in lockstep; a lockstep run reproduces the
+    # pure loop bit for bit (tests/test_pure_loop.py), so its metrics are the pure run's.
+    scenario = _scenario(tmp_path)
+    pure_out, ros_out = str(tmp_path / 'pure'), str(tmp_path / 'ros')
+    pure = _run(['--scenarios', scenario, '--controllers', 'fusion', '--workers', '1',
+                 '--out', pure_out], timeout=600)
+    assert pure.returncode == 0, pure.stdout[-3000:] + pure.stderr[-3000:]
+    ros = _run(['--scenarios', scenario, '--controllers', 'fusion', '--ros', '--scheduler',
+                'local', '--workers', '1', '--out', ros_out], timeout=900)
+    assert ros.returncode == 0, ros.stdout[-3000:] + ros.stderr[-3000:]
+    _, pure_rows = _summary(pure_out)
+    root, ros_rows = _summary(ros_out)
+    (run_id,) = pure_rows
+    assert sorted(ros_rows) == [run_id]
+    for key in ('success', 'landing_time_s', 'landing_offset_m', 'touchdown_vz_mps',
+                'max_pitch_osc_deg', 'max_suspension_stroke_m', 'mode_sequence'):
+        assert ros_rows[run_id][key] == pure_rows[run_id][key], key
+    run_dir = os.path.join(root, 'short_landing', run_id)
+    with open(os.path.join(run_dir, 'worker.log'), encoding='utf-8') as f:
+        log = f.read()
+    assert 'Traceback' not in log
+    assert os.path.isdir(os.path.join(run_dir, 'logs'))      # the stack's node logs
