@@ -365,7 +365,13 @@ def test_a_ros_stack_run_on_a_dask_worker_gives_the_pure_runs_metrics(tmp_path):
                 'max_pitch_osc_deg', 'max_suspension_stroke_m', 'mode_sequence'):
         assert ros_rows[run_id][key] == pure_rows[run_id][key], key
     run_dir = os.path.join(root, 'short_landing', run_id)
-    with open(os.path.join(run_dir, 'worker.log'), encoding='utf-8') as f:
-        log = f.read()
-    assert 'Traceback' not in log
-    assert os.path.isdir(os.path.join(run_dir, 'logs'))      # the stack's node logs
+    # The one-run worker's log and the stack's node logs; a run whose recorder missed the
+    # first steps is restarted by run_stack, which moves the earlier attempt's files (the
+    # worker's log among them) into attempt<N>/.
+    logs = [os.path.join(dp, 'worker.log') for dp, _, names in os.walk(run_dir)
+            if 'worker.log' in names]
+    assert logs, os.listdir(run_dir)
+    for path in logs:
+        with open(path, encoding='utf-8') as f:
+            assert 'Traceback' not in f.read(), path
+    assert os.path.isdir(os.path.join(run_dir, 'logs'))
