@@ -89,7 +89,8 @@ class ControllerInputError(ValueError):
 class Setpoint:
     """Active setpoint (landair_msgs/Mode fields): position (3,) m odom (for LAND the touchdown
     point on the terrain), yaw rad, speed m/s (0 = default), slope_angle rad, slope_heading rad,
-    goal_id (0 = none)."""
+    goal_id (0 = none), rotors_held_idle (the FSM holds the rotors idle after an in-flight arm
+    fault, Mode.rotors_held_idle)."""
 
     position: tuple = (0.0, 0.0, 0.0)
     yaw: float = 0.0
@@ -97,6 +98,7 @@ class Setpoint:
     slope_angle: float = 0.0
     slope_heading: float = 0.0
     goal_id: int = 0
+    rotors_held_idle: bool = False
 
     def __post_init__(self):
         pos = tuple(float(v) for v in self.position)
@@ -492,6 +494,11 @@ class Controller:
         if not arms_ok:
             self._f_ext = _ZERO3
             self._set_status('idle', f'{mode.name}: arms not unfolded and locked: rotors idle')
+            return self._idle()
+        if setpoint.rotors_held_idle:
+            self._f_ext = _ZERO3
+            self._set_status('idle', f'{mode.name}: the FSM holds the rotors idle after an arm '
+                             'fault (until a new goal)')
             return self._idle()
         rot = flatness.quat_to_matrix(ql)
         if self._fusion and cfg.fusion_observer_time > 0.0 and True not in contact:

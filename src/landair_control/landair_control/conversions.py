@@ -51,7 +51,8 @@ def setpoint_from_mode(msg):
     p = msg.target_position
     return Setpoint(position=(p.x, p.y, p.z), yaw=float(msg.target_yaw),
                     speed=float(msg.target_speed), slope_angle=float(msg.slope_angle),
-                    slope_heading=float(msg.slope_heading), goal_id=int(msg.goal_id))
+                    slope_heading=float(msg.slope_heading), goal_id=int(msg.goal_id),
+                    rotors_held_idle=bool(msg.rotors_held_idle))
 
 
 def _vec(a):

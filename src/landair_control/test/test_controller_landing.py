@@ -217,3 +217,16 @@ def test_lean_release_fades_only_the_cross_slope_part_on_steep_slopes(heading_de
     off = Controller(ControllerConfig(kind='fusion', fusion_lean_release=0.0), P)
     off._f_ext = tuple(force.tolist())
     assert off._compensated_force(0.5, steep, traj) == pytest.approx(tuple(force))
+
+
+def test_rotors_idle_while_the_fsm_holds_them_after_an_arm_fault():
+    """Mode.rotors_held_idle (issue 14): hovering with the arms unfolded and locked, the
+    controller idles the rotors while the FSM holds them, and flies again once it does not."""
+    ctrl = Controller(ControllerConfig(kind='fusion'), P)
+    view = _view(P)
+    held = ctrl.step(DT, DT, view, Mode.HOVERING,
+                     Setpoint(position=(0.0, 0.0, 3.0), rotors_held_idle=True))
+    assert held.rotor_speed == (0.0,) * 4 and ctrl.status.law == 'idle'
+    assert 'holds the rotors idle' in ctrl.status.reason
+    flying = ctrl.step(2 * DT, DT, view, Mode.HOVERING, Setpoint(position=(0.0, 0.0, 3.0)))
+    assert min(flying.rotor_speed) > 0.0

@@ -77,6 +77,7 @@ def mode_msg(out, step, stamp):
     msg._target_speed = sp.speed
     msg._slope_angle = sp.slope_angle
     msg._slope_heading = sp.slope_heading
+    msg._rotors_held_idle = bool(out.rotors_held_idle)
     return msg
 
 

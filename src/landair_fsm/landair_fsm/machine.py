@@ -22,9 +22,11 @@ Design decisions (see also the package README):
 - Safety rules, enforced from feedback every tick: pins are only ever commanded out in
   TRANSFORM while the land detector says LANDED and all four wheels touch; an airborne mode is
   entered only with all arms unfolded and locked; ``rotors_enabled`` = airborne mode and arms
-  UNFOLDED (the controller's own gate); ``drive_enabled`` = DRIVE and every pin engaged, and
-  DRIVE is left with a fault as soon as a pin is not; no TAKEOFF while a transform is
-  unfinished.
+  UNFOLDED (the controller's own gate), and not after an in-flight arm fault: that latches
+  ``rotors_held_idle`` (published in Mode, the controller obeys it) until a new goal is accepted,
+  even once the arms read locked again (issue 14); ``drive_enabled`` = DRIVE and every pin
+  engaged, and DRIVE is left with a fault as soon as a pin is not; no TAKEOFF while a
+  transform is unfinished.
 """
 import dataclasses
 import math
@@ -239,6 +241,7 @@ class TickOutput:
     transitions: tuple          # Transition objects of this tick
     events: tuple               # GoalEvent objects of this tick
     feedback: GoalFeedback = None
+    rotors_held_idle: bool = False   # Mode.rotors_held_idle
 
     @property
     def name(self):
@@ -315,6 +318,7 @@ class ModeMachine:
         self._transitions = []
         self._moved = False
         self._last_goal_ended = False
+        self._rotor_lockout = False   # an in-flight arm fault idled the rotors: until a new goal
 
     # -- goals (called between ticks) ---------------------------------------------------------
     def submit_goal(self, key, goal):
@@ -551,6 +555,7 @@ class ModeMachine:
         self.goal_id += 1
         self._finish(GoalOutcome.ABORTED, f'replaced by goal {self.goal_id}')
         self.fault = ''
+        self._rotor_lockout = False
         t = goal.goal_type
         self._active = _Active(key=key, goal_id=self.goal_id, goal=goal, started=self._now,
                                setpoint=self._goal_setpoint(goal),
@@ -721,8 +726,12 @@ class ModeMachine:
         """Safety rules checked from feedback every tick, whatever the mode logic did."""
         arms, detail = self._arms
         if self.mode in AIRBORNE_MODES and arms != ArmConfiguration.UNFOLDED:
+            # Latched: the rotors stay idle even once the arms read locked again (the robot may
+            # be lying on the ground by then); only a new goal, the user's decision, clears it.
+            self._rotor_lockout = True
             self._set_fault(f'{self.mode.name}: arms not unfolded and locked ({arms.name}'
-                            f'{", " + detail if detail else ""}); rotors held at idle')
+                            f'{", " + detail if detail else ""}); rotors held at idle until a '
+                            'new goal')
         if self.mode == Mode.DRIVE and not self._all_locked():
             text = f'DRIVE: {detail or arms.name}; stopped, driving needs every pin engaged'
             self.fault = text
@@ -767,7 +776,9 @@ class ModeMachine:
             last_transition_reason=self.last_transition_reason, fault=self.fault,
             goal_id=self.goal_id, setpoint=self._setpoint,
             fold_target=tuple(map(float, command.fold_target)), lock_engage=locks,
-            rotors_enabled=self.mode in AIRBORNE_MODES and arms == ArmConfiguration.UNFOLDED,
+            rotors_enabled=(self.mode in AIRBORNE_MODES and arms == ArmConfiguration.UNFOLDED
+                            and not self._rotor_lockout),
+            rotors_held_idle=self._rotor_lockout,
             drive_enabled=self.mode == Mode.DRIVE and self._all_locked(),
             land_stage=self._land.stage, goal_status=status,
             transitions=tuple(self._transitions), events=tuple(self._events), feedback=feedback)

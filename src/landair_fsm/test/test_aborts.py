@@ -102,6 +102,27 @@ def test_pin_lost_in_flight_never_unlocks_and_idles_the_rotors():
     assert out.fault.startswith('HOVERING: arms not unfolded and locked (MOVING, pin FL')
 
 
+def test_rotors_stay_idle_after_an_in_flight_arm_fault_until_a_new_goal():
+    """Issue 14: a pin that drops out in flight idles the rotors; when it reads engaged again
+    the FSM does not enable them on its own (no goal asked for it, and the robot may be lying
+    on the ground by then), publishes rotors_held_idle and says so in the fault; a new goal
+    clears all three."""
+    rig = make_rig(folded=False, height=5.0, initial_mode='HOVERING')
+    rig.run_until(lambda o: True, 0.2, 'hover')
+    t_fault = rig.now
+    rig.servo.pin[0] = 0.6
+    rig.step()
+    rig.servo.pin[0] = 1.0
+    later = rig.run_until(lambda o: True, 1.0, 'relocked')
+    assert later.arm_configuration == ArmConfiguration.UNFOLDED
+    assert later.mode == Mode.HOVERING and not later.rotors_enabled and later.rotors_held_idle
+    assert later.fault.endswith('rotors held at idle until a new goal')
+    assert not any(o.rotors_enabled for t, o, _ in rig.history if t > t_fault)
+    rig.machine.submit_goal(7, Goal(GoalType.HOVER, hover_time=1.0))
+    out = rig.step()
+    assert out.fault == '' and out.rotors_enabled and not out.rotors_held_idle
+
+
 def test_takeoff_that_never_climbs_times_out_into_landing():
     rig = make_rig(folded=False, takeoff_timeout=2.0)
     rig.robot.step = lambda out, dt: None   # rotors spin but the robot stays on the ground

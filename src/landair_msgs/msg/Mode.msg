@@ -33,3 +33,6 @@ float64 target_yaw                     # rad
 float64 target_speed                   # m/s, cruise speed towards the target (0 = default)
 float64 slope_angle                    # rad, slope of the landing site (LANDING goals)
 float64 slope_heading                  # rad, yaw of the slope's steepest ascent direction
+bool rotors_held_idle                  # true after an in-flight arm fault, until the next accepted
+                                       # goal: the controller keeps the rotors idle even once the
+                                       # arms read unfolded and locked again (false otherwise)
