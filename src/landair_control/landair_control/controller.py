@@ -623,8 +623,8 @@ class Controller:
                 if self._release_for is None:
                     # Settled: all four wheels have been down together, at least three are
                     # down now (the uphill wheels of a robot on 30 deg carry ~20 N each and
-                    # flicker off the ground while the rotors still lift), the roll/pitch
-                    # rate is small and the robot no longer slides, for the settle time.
+                    # flicker off the ground while the rotors still lift), and the roll/pitch
+                    # rate is small, for the settle time.
                     self._all_down = self._all_down or False not in contact
                     settled = (self._all_down and contact.count(True) >= 3
                                and rate < cfg.fusion_touchdown_rate)
