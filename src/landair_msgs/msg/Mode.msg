@@ -25,6 +25,9 @@ uint8 previous_mode                    # state before the last transition
 string last_transition                 # e.g. "HOVERING -> TRAJECTORY_PLANNING"
 string last_transition_reason          # why the last transition happened
 string fault                           # "" when healthy, else which arm and step failed and why
+bool rotors_held_idle                  # true after an in-flight arm fault, until the next accepted
+                                       # goal: the controller keeps the rotors idle even once the
+                                       # arms read unfolded and locked again (false otherwise)
 uint32 goal_id                         # increments with every accepted mission goal (0 = none)
 
 # Active setpoint for the controller and planner (odom frame).
@@ -33,6 +36,3 @@ float64 target_yaw                     # rad
 float64 target_speed                   # m/s, cruise speed towards the target (0 = default)
 float64 slope_angle                    # rad, slope of the landing site (LANDING goals)
 float64 slope_heading                  # rad, yaw of the slope's steepest ascent direction
-bool rotors_held_idle                  # true after an in-flight arm fault, until the next accepted
-                                       # goal: the controller keeps the rotors idle even once the
-                                       # arms read unfolded and locked again (false otherwise)
