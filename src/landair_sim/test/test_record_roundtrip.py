@@ -192,6 +192,11 @@ def publish_all(node, proc, stats_path, rng):
             if topic == topics.MODE and k == PER_TOPIC - 1:
                 continue            # PER_TOPIC mode samples in total, the early one included
             msg = stamped(fill(cls(), rng), 100 + k)
+            if hasattr(msg, 'step'):
+                # Distinct steps: the recorder drops a lockstep re-send (the same step and
+                # size as the message before on its topic), and a random uint64 is its lowest
+                # or highest value a third of the time each.
+                msg.step = 1000 + k
             pubs[topic].publish(msg)
             sent[topic].append(msg)
         wait_until(mode_written, 30.0, 'the recorder to write the mode', interval=0.02)
