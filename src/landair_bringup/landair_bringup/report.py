@@ -210,6 +210,14 @@ def aggregate_table(groups):
 
 
 # -- plots ----------------------------------------------------------------------------------
+def _save(fig, path):
+    """Lay out, write (PNG, 110 dpi) and close one figure; returns path."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def _landing_series(data, row):
     """(tau, pitch deg, v_n m/s, max stroke m) from t_plan on, or None."""
     t_plan = _num(row.get('t_plan_s'))
@@ -265,10 +273,7 @@ def plot_trajectories(path, runs, terrain_fn=None):
     ax3.set_title('CoM trajectory, 3-D (equal axes)')
     if runs:
         _equal_3d(ax3, np.concatenate([d.position for _, _, d in runs]))
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def _equal_3d(ax, points):
@@ -306,10 +311,7 @@ def plot_landing(path, runs, rows):
     for a in axes:
         a.grid(True, alpha=0.3)
     axes[0].legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_offset_scatter(path, rows):
@@ -333,10 +335,7 @@ def plot_offset_scatter(path, rows):
         ax.set_ylabel('landing offset [m]')
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_motor_displacement(path, rows, runs=()):
@@ -379,10 +378,7 @@ def plot_motor_displacement(path, rows, runs=()):
         else:
             ax2.text(0.5, 0.5, f'no DRIVE phase longer than {skip:g} s', ha='center',
                      transform=ax2.transAxes)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def drive_phases(data, min_samples=10):
@@ -442,10 +438,7 @@ def plot_mode_timeline(path, label, data):
     for a in axes:
         a.grid(True, alpha=0.3)
     axes[1].legend(fontsize=8, ncol=4)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_rotors(path, label, data, weight_n=None):
@@ -466,10 +459,7 @@ def plot_rotors(path, label, data, weight_n=None):
     for a in axes:
         a.grid(True, alpha=0.3)
         a.legend(fontsize=8, ncol=4)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def planned_paths(bag_path, samples_per_s=50.0):
@@ -516,10 +506,7 @@ def plot_plan(path, label, data, plans):
         ax.set_aspect('equal', adjustable='datalim')
         ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def motor_elevations(data):
@@ -554,10 +541,7 @@ def plot_drive_angles(path, label, data):
         for a in (top, bottom):
             a.grid(True, alpha=0.3)
             a.legend(fontsize=7, ncol=2)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def run_plots(out_dir, row, data, weight_n=None):
