@@ -10,9 +10,13 @@ Backends:
 ``execute_run(run, out_dir, backend)`` returns ``(row, data, result)``: the summary row
 (report.summary_row), the BagData read back from the bag (None without one) and the backend's
 result object (mission.RunResult or pure_loop.PureResult).
+
+``execute_together(runs, out_dirs, namespaces)`` runs several runs at the same time in one ROS
+domain, each robot in its own namespace (processes backend): two robots sharing a domain.
 """
 import math
 import os
+import threading
 
 from landair_bringup import metrics as bagmetrics
 from landair_bringup.report import summary_row
@@ -50,14 +54,19 @@ def resolve_disturbance(run, say=print):
     return run.with_node_params('plant', disturbance_start=max(0.0, start))
 
 
-def execute_run(run, out_dir, backend='processes', say=print, with_viz=True, kill=None):
+def execute_run(run, out_dir, backend='processes', say=print, with_viz=True, kill=None,
+                **placement):
+    """(row, data, result) of one run (module docstring). placement: ``namespace``, ``lease``
+    and ``stop`` of mission.run_stack (processes backend only)."""
     if backend not in BACKENDS:
         raise ValueError(f'backend {backend!r} is not one of {", ".join(BACKENDS)}')
+    if placement and backend != 'processes':
+        raise ValueError(f'{", ".join(sorted(placement))}: only with the processes backend')
     os.makedirs(out_dir, exist_ok=True)
     run = resolve_disturbance(run, say)
     if backend == 'processes':
         from landair_bringup.mission import run_stack
-        result = run_stack(run, out_dir, say=say, with_viz=with_viz, kill=kill)
+        result = run_stack(run, out_dir, say=say, with_viz=with_viz, kill=kill, **placement)
     elif backend == 'compose':
         from landair_bringup.compose import run_composed
         result = run_composed(run, out_dir, say=say, with_viz=with_viz)
@@ -169,3 +178,52 @@ def write_bag(result, path, plant_params=None, tf_every=None):
     rec.close({'format': 'landair_record_stats/1', 'complete': True, 'source': 'pure_loop',
                'topics': rec.topic_stats()})
     return rec.paths.final
+
+
+def execute_together(runs, out_dirs, namespaces, say_for=lambda i: print, with_viz=True):
+    """Run ``runs`` at the same time in one ROS domain, run i's robot in ``namespaces[i]``
+    (landair_common.topics.namespace_args: its topics, /clock, /tf and its parameter keys moved
+    under the namespace), each separate processes with its own recorder and bag in
+    ``out_dirs[i]``. Returns [(row, data, result)] in the order of ``runs``.
+
+    say_for(i): the progress printer of run i. Each run is watched from a thread of its own
+    (its nodes are started from it and carry its parent-death signal, landair_common.lifeline);
+    a Ctrl-C or SIGTERM in the calling (main) thread ends every run as INTERRUPTED, its nodes
+    stopped in order and its bag finished, and is then raised again. ValueError for a bad or
+    repeated namespace or mismatched lengths."""
+    from landair_common import topics
+    from landair_common.testing import DomainLease
+    namespaces = [topics.check_namespace(ns) for ns in namespaces]
+    if not (len(runs) == len(out_dirs) == len(namespaces)):
+        raise ValueError(f'{len(runs)} runs, {len(out_dirs)} output folders and '
+                         f'{len(namespaces)} namespaces: one of each per robot')
+    if len(set(namespaces)) != len(namespaces):
+        raise ValueError(f'the namespaces must differ, got {namespaces}')
+    out = [None] * len(runs)
+    errors = [None] * len(runs)
+    stop = threading.Event()
+    with DomainLease() as lease:
+        def work(i):
+            try:
+                out[i] = execute_run(runs[i], out_dirs[i], 'processes', say=say_for(i),
+                                     with_viz=with_viz, namespace=namespaces[i], lease=lease,
+                                     stop=stop)
+            except BaseException as exc:  # noqa: B902 - re-raised in the calling thread
+                errors[i] = exc
+        threads = [threading.Thread(target=work, args=(i,), name=f'robot{namespaces[i]}')
+                   for i in range(len(runs))]
+        for t in threads:
+            t.start()
+        try:
+            for t in threads:
+                while t.is_alive():
+                    t.join(0.2)
+        except BaseException:
+            stop.set()
+            for t in threads:
+                t.join()
+            raise
+    for exc in errors:
+        if exc is not None:
+            raise exc
+    return out

@@ -171,9 +171,24 @@ class BagData:
         return np.where(idx >= 0, mv[np.clip(idx, 0, None)], -1)
 
 
+def robot_prefix(topic_names, path='the bag'):
+    """The namespace of the robot a bag holds, as a topic prefix: '' for a robot in the root
+    namespace (its /landair/plant_state), '/r2' for one started in /r2 (/r2/landair/...,
+    landair_common.topics.namespace_args). MetricsError when several robots are in the bag."""
+    if PLANT_STATE in topic_names:
+        return ''
+    found = sorted(t[:-len(PLANT_STATE)] for t in topic_names if t.endswith(PLANT_STATE))
+    if len(found) > 1:
+        raise MetricsError(f'{path}: holds the states of several robots ({", ".join(found)}); '
+                           'the metrics read one robot per bag')
+    return found[0] if found else ''
+
+
 def read_bag(path):
-    """Read a finished MCAP (file, or a rosbag2 folder holding one) into BagData."""
+    """Read a finished MCAP (file, or a rosbag2 folder holding one) into BagData, by the
+    root-namespace topic names whatever namespace its robot ran in (``robot_prefix``)."""
     path = _mcap_file(os.fspath(path))
+    prefix = ''
     raw = {topic: [] for topic in READ_TOPICS}
     decoders = {}
     counts = {}
@@ -185,13 +200,17 @@ def read_bag(path):
                 if meta.name == STATS_METADATA and 'json' in meta.metadata:
                     stats = json.loads(meta.metadata['json'])
             summary = reader.get_summary()
+            prefix = '' if summary is None else robot_prefix(
+                [ch.topic for ch in summary.channels.values()], path)
             if summary is not None and summary.statistics is not None:
-                names = {cid: ch.topic for cid, ch in summary.channels.items()}
+                names = {cid: ch.topic[len(prefix):] for cid, ch in summary.channels.items()
+                         if ch.topic.startswith(prefix + '/')}
                 counts = {names[cid]: n for cid, n in
                           summary.statistics.channel_message_counts.items() if cid in names}
             # Only the topics the metrics need are decoded.
-            for schema, channel, data in _messages(f, reader, summary, READ_TOPICS):
-                topic = channel.topic
+            for schema, channel, data in _messages(f, reader, summary,
+                                                   [prefix + t for t in READ_TOPICS]):
+                topic = channel.topic[len(prefix):]
                 if topic not in decoders:
                     decoders[topic] = _decoder(topic, schema, channel)
                 raw[topic].append(decoders[topic].decode(data))
@@ -202,6 +221,9 @@ def read_bag(path):
                            'if its recorder was killed, run recover on it') from None
     if not raw[PLANT_STATE]:
         raise MetricsError(f'{path}: no {PLANT_STATE} messages')
+    if prefix and stats is not None and isinstance(stats.get('topics'), dict):
+        stats = dict(stats, topics={t[len(prefix):] if t.startswith(prefix + '/') else t: v
+                                    for t, v in stats['topics'].items()})
     steps = {}
     for topic in STEP_TOPICS:
         if raw[topic]:

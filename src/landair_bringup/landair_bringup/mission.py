@@ -23,6 +23,7 @@ missed the first steps of a lockstep topic is started again (``run_stack``'s ``a
 ``run_stack`` runs one RunSpec end to end: params file, recorder primed, nodes started, the
 goals, ordered shutdown; returns a ``RunResult``.
 """
+import contextlib
 import dataclasses
 import enum
 import json
@@ -103,7 +104,8 @@ class MissionClient:
     def __init__(self, orchestra):
         self.orchestra = orchestra
         self.monitor = orchestra.monitor
-        self.client = ActionClient(self.monitor.node, Mission, topics.MISSION_ACTION,
+        self.client = ActionClient(self.monitor.node, Mission,
+                                   topics.relative(topics.MISSION_ACTION),
                                    goal_service_qos_profile=qos.REQUESTS,
                                    result_service_qos_profile=qos.REQUESTS,
                                    cancel_service_qos_profile=qos.REQUESTS)
@@ -269,9 +271,11 @@ def stack_heartbeats():
     }
 
 
-def stack_specs(run, params_file, bag_path, with_viz=True, stats_path=None):
+def stack_specs(run, params_file, bag_path, with_viz=True, stats_path=None,
+                namespace=topics.ROOT):
     """NodeSpecs of the stack for one run, in start order (recorder first). stats_path: the
-    recorder's live stats file (refreshed every 0.2 s; the orchestra reads its counts)."""
+    recorder's live stats file (refreshed every 0.2 s; the orchestra reads its counts);
+    namespace: the robot's (every node moved by landair_common.topics.namespace_args)."""
     beats = stack_heartbeats()
     specs = []
     if run.record['enabled']:
@@ -279,14 +283,15 @@ def stack_specs(run, params_file, bag_path, with_viz=True, stats_path=None):
         if stats_path:
             args += ('--stats', stats_path, '--stats-interval', '0.2')
         specs.append(ros_node('record', 'landair_sim', 'record', params_file, extra_args=args,
-                              stop_timeouts=(60.0, 10.0)))
+                              stop_timeouts=(60.0, 10.0), namespace=namespace))
     for name, package in (('plant', 'landair_sim'), ('fsm', 'landair_fsm'),
                           ('planner', 'landair_control')):
-        specs.append(ros_node(name, package, name, params_file, heartbeat=beats[name]))
+        specs.append(ros_node(name, package, name, params_file, heartbeat=beats[name],
+                              namespace=namespace))
     if with_viz:
-        specs.append(ros_node('viz', 'landair_sim', 'viz', params_file))
+        specs.append(ros_node('viz', 'landair_sim', 'viz', params_file, namespace=namespace))
     specs.append(ros_node('controller', 'landair_control', 'controller', params_file,
-                          heartbeat=beats['controller']))
+                          heartbeat=beats['controller'], namespace=namespace))
     return specs
 
 
@@ -408,17 +413,24 @@ class RecordingStartMissed(RuntimeError):
 
 
 def process_orchestra(run, out_dir, lease, mon, params, params_file, bag, say, with_viz):
-    """The Orchestra of separate processes for one run (run_stack's default)."""
+    """The Orchestra of separate processes for one run (run_stack's default), in the monitor's
+    namespace."""
     stats_path = os.path.join(out_dir, 'record_stats.json')
-    specs = stack_specs(run, params_file, bag, with_viz, stats_path=stats_path)
+    specs = stack_specs(run, params_file, bag, with_viz, stats_path=stats_path,
+                        namespace=mon.namespace)
     return Orchestra(specs, lease.env(), os.path.join(out_dir, 'logs'), monitor=mon,
                      chain=LOCKSTEP_CHAIN, stall_timeout=run.limits['stall_timeout_s'], say=say,
                      stats_path=stats_path)
 
 
 def run_stack(run, out_dir, say=print, with_viz=True, kill=None, make_orchestra=None,
-              attempts=5):
+              attempts=5, namespace=topics.ROOT, lease=None, stop=None):
     """Run one RunSpec with the real nodes (separate processes by default). Returns a RunResult.
+
+    namespace: the robot's ROS namespace (landair_common.topics.namespace_args); lease: a held
+    DomainLease to run in (several robots in one domain, execute.execute_together), None for a
+    domain of the run's own; stop: a threading.Event that, once set, ends the run as a Ctrl-C
+    would (INTERRUPTED, nodes stopped in order, bag finished), for runs in other threads.
 
     kill: optional (node name, simulated time s), fault injection: SIGKILL that node by its PID
     once the simulation passes that time (the run must then fail naming it).
@@ -429,7 +441,8 @@ def run_stack(run, out_dir, say=print, with_viz=True, kill=None, make_orchestra=
     wall time only, the run itself is deterministic)."""
     os.makedirs(out_dir, exist_ok=True)
     for attempt in range(1, attempts + 1):
-        result = _attempt(run, out_dir, say, with_viz, kill, make_orchestra)
+        result = _attempt(run, out_dir, say, with_viz, kill, make_orchestra, namespace, lease,
+                          stop)
         if result.outcome != RunOutcome.TIMEOUT or 'recorder missed' not in result.error or (
                 attempt == attempts):
             break
@@ -446,19 +459,29 @@ def run_stack(run, out_dir, say=print, with_viz=True, kill=None, make_orchestra=
     return result
 
 
-def _attempt(run, out_dir, say, with_viz, kill, make_orchestra):
+def _interrupt_when(stop):
+    def hook():
+        if stop.is_set():
+            raise KeyboardInterrupt('stopped')
+    return hook
+
+
+def _attempt(run, out_dir, say, with_viz, kill, make_orchestra, namespace=topics.ROOT,
+             lease=None, stop=None):
     bag = os.path.join(out_dir, f'{run.run_id}.mcap')
     params = node_params(run)
-    params_file = write_params_file(os.path.join(out_dir, 'params.yaml'), params)
+    params_file = write_params_file(os.path.join(out_dir, 'params.yaml'), params, namespace)
     result = RunResult(run.run_id, RunOutcome.SUCCEEDED, out_dir=out_dir)
     wall0 = time.monotonic()
     make_orchestra = make_orchestra or process_orchestra
-    with DomainLease() as lease:
+    with contextlib.nullcontext(lease) if lease is not None else DomainLease() as lease:
         result.domain_id = lease.domain_id
         mon = StackMonitor(lease.domain_id, params['plant'].get('control_rate_hz', 250.0),
-                           say=say)
+                           say=say, namespace=namespace)
         orch = make_orchestra(run, out_dir, lease, mon, params, params_file, bag, say,
                               with_viz)
+        if stop is not None:
+            orch.on_spin.append(_interrupt_when(stop))
         specs = list(orch.specs.values())
         try:
             _run(run, orch, mon, specs, result, say, kill)

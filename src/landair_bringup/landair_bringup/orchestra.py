@@ -127,19 +127,25 @@ class NodeSpec:
 
 
 def ros_node(name, package, executable, params_file=None, extra_args=(), heartbeat=None,
-             critical=True, stop_timeouts=(10.0, 5.0)):
-    """NodeSpec of an installed executable (the ros2-run lookup), parameters from a file."""
+             critical=True, stop_timeouts=(10.0, 5.0), namespace=topics.ROOT):
+    """NodeSpec of an installed executable (the ros2-run lookup), parameters from a file, the
+    whole node moved into ``namespace`` (landair_common.topics.namespace_args)."""
     argv = [executable_path(package, executable), *extra_args]
-    if params_file:
-        argv += ['--ros-args', '--params-file', params_file]
+    ros_args = (['--params-file', params_file] if params_file else []) + topics.namespace_args(
+        namespace)
+    if ros_args:
+        argv += ['--ros-args', *ros_args]
     return NodeSpec(name, tuple(argv), heartbeat, critical, tuple(stop_timeouts))
 
 
-def write_params_file(path, params):
-    """Write {node: {name: value}} as a ROS params YAML (``<node>: ros__parameters:``). Every
-    node gets its key, even with no parameters: a node refuses a file without its key (another
-    node's file, landair_common.params_files)."""
-    doc = {node: {'ros__parameters': dict(values)} for node, values in params.items()}
+def write_params_file(path, params, namespace=topics.ROOT):
+    """Write {node: {name: value}} as a ROS params YAML (``<node>: ros__parameters:``; keys
+    ``/<namespace>/<node>`` for a robot in another namespace than the root). Every node gets its
+    key, even with no parameters: a node refuses a file without its key (another node's file,
+    landair_common.params_files)."""
+    namespace = topics.check_namespace(namespace)
+    prefix = '' if namespace == topics.ROOT else namespace + '/'
+    doc = {prefix + node: {'ros__parameters': dict(values)} for node, values in params.items()}
     with open(path, 'w', encoding='utf-8') as f:
         yaml.safe_dump(doc, f, sort_keys=True)
     return path
@@ -182,14 +188,20 @@ class StackMonitor:
     """The orchestrator's own ROS node (private context, the run's domain). Not thread-safe.
 
     domain_id: the lease's id; control_hz: the plant's step rate (step of a /clock time);
-    say: progress printer (callable taking a string) or None.
+    say: progress printer (callable taking a string) or None; namespace: the robot's
+    (landair_common.topics.namespace_args, given to the monitor's context too: the methods take
+    and give the root-namespace names of landair_common.topics).
     """
 
-    def __init__(self, domain_id, control_hz=250.0, say=None, name='landair_bringup'):
+    def __init__(self, domain_id, control_hz=250.0, say=None, name='landair_bringup',
+                 namespace=topics.ROOT):
         os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
         loopback.apply_default()     # the loopback-bound Fast DDS profile, as in the nodes
+        self.namespace = topics.check_namespace(namespace)
         self.context = rclpy.Context()
+        moved = topics.namespace_args(self.namespace)
         rclpy.init(context=self.context, domain_id=int(domain_id),
+                   args=['--ros-args', *moved] if moved else None,
                    signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node(name, context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
@@ -218,14 +230,15 @@ class StackMonitor:
             def dispatch(msg):
                 for cb in callbacks:
                     cb(msg)
-            self.node.create_subscription(msg_type, topic, dispatch, profile)
+            self.node.create_subscription(msg_type, topics.relative(topic), dispatch, profile)
         self._callbacks[topic].append(callback)
 
     # -- recorder priming ---------------------------------------------------------------------
     def announce(self, topic_types=None):
         """Create a never-publishing publisher per topic (type and QoS role)."""
         for topic, (msg_type, profile) in (topic_types or TOPIC_TYPES).items():
-            self._announcers.append(self.node.create_publisher(msg_type, topic, profile))
+            self._announcers.append(self.node.create_publisher(msg_type, topics.relative(topic),
+                                                               profile))
 
     def retract(self):
         for pub in self._announcers:
@@ -236,7 +249,8 @@ class StackMonitor:
         """Topics of ``topic_list`` that ``node_name`` does not subscribe to yet."""
         missing = []
         for topic in topic_list:
-            infos = self.node.get_subscriptions_info_by_topic(topic)
+            infos = self.node.get_subscriptions_info_by_topic(
+                self.node.resolve_topic_name(topics.relative(topic)))
             if not any(i.node_name == node_name for i in infos):
                 missing.append(topic)
         return missing
@@ -477,11 +491,14 @@ class Orchestra:
         return proc.read_log() if proc else ''
 
     def recording_stats(self):
-        """{topic: counters} of the recorder's live stats file ({} before its first write)."""
+        """{topic: counters} of the recorder's live stats file ({} before its first write), by
+        root-namespace name (landair_common.topics) whatever the monitor's namespace."""
         if not self.stats_path:
             return {}
         try:
             with open(self.stats_path, encoding='utf-8') as f:
-                return json.load(f).get('topics', {})
+                stats = json.load(f).get('topics', {})
         except (OSError, ValueError):
             return {}
+        namespace = self.monitor.namespace if self.monitor is not None else topics.ROOT
+        return {topics.default_name(t, namespace) or t: v for t, v in stats.items()}

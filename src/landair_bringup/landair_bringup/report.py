@@ -471,7 +471,11 @@ def planned_paths(bag_path, samples_per_s=50.0):
     out = []
     with open(bag_path, 'rb') as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        for _, _, _, msg in reader.iter_decoded_messages(topics=['/landair/trajectory']):
+        summary = reader.get_summary()
+        prefix = '' if summary is None else bagmetrics.robot_prefix(
+            [ch.topic for ch in summary.channels.values()], bag_path)
+        for _, _, _, msg in reader.iter_decoded_messages(
+                topics=[prefix + '/landair/trajectory']):
             pts = []
             for seg in msg.segments:
                 p0, v0, a0, j = (np.array([v.x, v.y, v.z]) for v in (

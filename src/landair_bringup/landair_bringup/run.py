@@ -2,13 +2,17 @@
 
     ros2 run landair_bringup run [--scenario NAME|PATH] [--controllers fusion pid] [--seeds N ...]
                           [--out runs] [--backend processes|compose|pure] [--no-viz]
-                          [--kill NODE@SIM_SECONDS]
+                          [--kill NODE@SIM_SECONDS] [--namespaces NS ...]
 
 Default: config/scenarios/full_mission.yaml with the fusion controller and the cascade PID, the
 nodes as separate processes (plant, fsm, planner, controller, viz, record), each run in its own
 ROS domain with loopback-only discovery. Writes runs/<timestamp>-<scenario>/ with one folder per
 run (MCAP bag, params.yaml, node logs, run_result.json) and summary.json, report.md and PNG
 plots; prints progress (mode changes, simulation time, real-time factor) and a results table.
+
+--namespaces /a /b runs the runs at the same time in one ROS domain, run i's robot in namespace
+i (its topics /a/landair/..., its /clock, /tf, /tf_static, /robot_description and /diagnostics
+moved to /a/...; landair_common.topics.namespace_args), each with its own recorder and bag.
 
 --kill NODE@T is fault injection: SIGKILL the node by its PID at simulated time T; the run then
 ends with an error naming the node and a non-zero exit status, the other nodes are stopped in
@@ -44,6 +48,9 @@ def parse_args(argv):
                    help='fault injection: SIGKILL NODE at simulated time T (s)')
     p.add_argument('--strict', action='store_true',
                    help='exit 1 unless every mission succeeded')
+    p.add_argument('--namespaces', nargs='+', metavar='NS',
+                   help='run every run at the same time in one ROS domain, run i\'s robot in '
+                        'namespace NS i (one per run, e.g. /fusion /pid; processes backend)')
     return p.parse_args(argv)
 
 
@@ -70,6 +77,27 @@ def _kill_arg(text, with_viz=True, backend='processes'):
     return name, t
 
 
+def _namespaces_arg(names, n_runs, backend='processes', kill=None):
+    """The checked --namespaces (None without it); ScenarioError naming what is wrong."""
+    if names is None:
+        return None
+    from landair_common.topics import check_namespace
+    try:
+        names = [check_namespace(n) for n in names]
+    except ValueError as exc:
+        raise ScenarioError('--namespaces', str(exc)) from None
+    if len(names) != n_runs:
+        raise ScenarioError('--namespaces', f'{len(names)} namespaces for {n_runs} run(s): '
+                            'give one per run')
+    if len(set(names)) != len(names):
+        raise ScenarioError('--namespaces', f'the namespaces must differ, got {names}')
+    if backend != 'processes':
+        raise ScenarioError('--namespaces', f'needs --backend processes (got {backend})')
+    if kill is not None:
+        raise ScenarioError('--namespaces', 'not with --kill')
+    return names
+
+
 def _interrupt(signum, _frame):
     raise KeyboardInterrupt(f'signal {signum}')
 
@@ -80,6 +108,7 @@ def main(argv=None):
         scenario = find_scenario(opts.scenario)
         runs = scenario.runs(controllers=opts.controllers, seeds=opts.seeds)
         kill = _kill_arg(opts.kill, not opts.no_viz, opts.backend)
+        namespaces = _namespaces_arg(opts.namespaces, len(runs), opts.backend, kill)
         if opts.backend == 'processes':
             from landair_bringup.mission import check_parameters
             check_parameters(scenario)
@@ -99,17 +128,35 @@ def main(argv=None):
     interrupted = False
     from landair_bringup.progress import RunsProgress
     bar = RunsProgress(len(runs))
-    for run in runs:
-        def say(text, prefix=f'[{run.controller}] '):
-            bar.write(prefix + text)
-        say(f'--- {run.run_id}')
+
+    def outcomes():
+        """(run, row, data, result) of each run as it ends: one after the other, or with
+        --namespaces all at the same time in one domain."""
+        if namespaces:
+            from landair_bringup.execute import execute_together
+
+            def say_for(i):
+                return lambda text: bar.write(f'[{namespaces[i]} {runs[i].controller}] {text}')
+            done = execute_together(runs, [os.path.join(out_dir, r.run_id) for r in runs],
+                                    namespaces, say_for, with_viz=not opts.no_viz)
+            yield from ((run, *got) for run, got in zip(runs, done))
+            return
+        for run in runs:
+            def say(text, prefix=f'[{run.controller}] '):
+                bar.write(prefix + text)
+            say(f'--- {run.run_id}')
+            yield (run, *execute_run(run, os.path.join(out_dir, run.run_id), opts.backend,
+                                     say=say, with_viz=not opts.no_viz, kill=kill))
+    results = outcomes()
+    while True:
         try:
-            row, data, result = execute_run(run, os.path.join(out_dir, run.run_id),
-                                            opts.backend, say=say, with_viz=not opts.no_viz,
-                                            kill=kill)
+            run, row, data, result = next(results)
+        except StopIteration:
+            break
         except KeyboardInterrupt:
             interrupted = True
             break
+        say = (lambda text, prefix=f'[{run.controller}] ': bar.write(prefix + text))
         rows.append(row)
         bar.run_done(f'{run.run_id}: {row["outcome"]}')
         if data is not None:

@@ -11,6 +11,8 @@ it really creates are exactly the ones listed. ``help_text`` turns the node's do
 import dataclasses
 import re
 
+from landair_common import topics
+
 DIRECTIONS = ('publishes', 'subscribes', 'action server', 'action client')
 # A trailing ", <unit>" of a parameter description: short, no word of more than four letters
 # (", Hz", ", m", ", N m", ", rad/s", ", m/s^2", ", deg"), so ", built-in" is no unit.
@@ -130,10 +132,12 @@ def help_text(executable, docstring, params, topic_table, extra_params=()):
     for name, default, description in extra_params:
         rows.append((name, _type_name(default), '-', repr(default), '-', description))
     lines += _table(rows)
-    lines += ['', "topics (besides rclpy's own /rosout and /parameter_events):"]
+    lines += ['', "topics (besides rclpy's own /rosout and /parameter_events; names without a "
+              "leading / are relative to the node's namespace, the root by default: "
+              "'-r __ns:=/r2' moves them to /r2/landair/...):"]
     lines += _table([('direction', 'name', 'type', 'qos', 'description')]
-                    + [(t.direction, t.name, t.type_name, qos_text(t.qos), t.description)
-                       for t in topic_table])
+                    + [(t.direction, topics.relative(t.name), t.type_name, qos_text(t.qos),
+                        t.description) for t in topic_table])
     return '\n'.join(lines) + '\n'
 
 

@@ -8,10 +8,12 @@ of these with one line (ParamsFileError, exit status 2 in landair_common.node_ma
 - the file is missing, unreadable, not UTF-8 text or not YAML, or not a mapping of node keys;
 - a node key (``plant``, ``/plant``, ``/ns/plant``) names no node of the stack
   (``STACK_NODES``; a typo such as ``planer``); keys with wildcards (``/**``) match any node;
-- no key of the file matches this node: another node's file (``fsm`` given the planner's);
+- no key of the file matches this node: another node's file (``fsm`` given the planner's), or
+  a key for another namespace (``fsm`` is /fsm: a node started with ``-r __ns:=/r2`` is /r2/fsm
+  and needs ``/r2/fsm`` or ``/**/fsm``; rcl would ignore the file);
 - a ``-p`` without ``NAME:=VALUE``.
 """
-import fnmatch
+import re
 import sys
 
 import yaml
@@ -44,16 +46,43 @@ def params_file_args(args):
     return paths
 
 
-def _key_matches(key, node_name):
-    key = str(key)
-    if '*' in key or '?' in key:
-        pattern = key.lstrip('/')
-        return fnmatch.fnmatchcase(node_name, pattern.replace('**', '*')) or pattern in ('**', '*')
-    return key.rstrip('/').rsplit('/', 1)[-1] == node_name
+def node_namespace(args, node_name):
+    """The namespace ``-r __ns:=NS`` (or ``-r <node_name>:__ns:=NS``) of ``args`` gives the node,
+    '/' without one (the last rule wins, as in rcl)."""
+    namespace, in_ros, it = '/', False, iter(args)
+    for tok in it:
+        if tok == '--ros-args':
+            in_ros = True
+        elif tok == '--':
+            in_ros = False
+        elif in_ros and tok in ('-r', '--remap'):
+            rule = next(it, None) or ''
+            lhs, sep, rhs = rule.partition(':=')
+            if sep and lhs in ('__ns', f'{node_name}:__ns'):
+                namespace = rhs if rhs.startswith('/') else '/' + rhs
+    return namespace
 
 
-def check_params_file(path, node_name, known=STACK_NODES):
-    """Raise ParamsFileError for a file this node must not start with (module docstring)."""
+def _key_regex(key):
+    """rcl's node-key rule as a regex over fully qualified names: a key without a leading '/'
+    is absolute ('fsm' is /fsm); '*' is one name token, '**' any number of them."""
+    parts = []
+    for token in str(key).strip('/').split('/'):
+        if token == '**':
+            parts.append('(/[^/]+)*')
+        else:
+            parts.append('/' + ''.join('[^/]*' if c == '*' else '[^/]' if c == '?'
+                                       else re.escape(c) for c in token))
+    return re.compile(''.join(parts) + r'\Z')
+
+
+def _key_matches(key, fqn):
+    return _key_regex(key).match(fqn) is not None
+
+
+def check_params_file(path, node_name, known=STACK_NODES, namespace='/'):
+    """Raise ParamsFileError for a file the node ``namespace``/``node_name`` must not start with
+    (module docstring)."""
     if path is None:
         raise ParamsFileError('--params-file needs a path')
     try:
@@ -81,12 +110,20 @@ def check_params_file(path, node_name, known=STACK_NODES):
         if not isinstance(value, dict) or 'ros__parameters' not in value:
             raise ParamsFileError(f"params file '{path}': node key '{key}' needs "
                                   "'ros__parameters:'")
-    if not any(_key_matches(k, node_name) for k in doc):
-        raise ParamsFileError(f"params file '{path}' has no parameters for node '{node_name}' "
-                              f"(its node keys: {', '.join(map(str, doc))})")
+    fqn = namespace.rstrip('/') + '/' + node_name
+    if not any(_key_matches(k, fqn) for k in doc):
+        same = [str(k) for k in doc if str(k).rstrip('/').rsplit('/', 1)[-1] == node_name]
+        hint = (f"; node key '{same[0]}' is for another namespace: this node is {fqn} (key "
+                f"'{fqn}' or '/**/{node_name}')") if same else ''
+        who = node_name if namespace == '/' else fqn
+        raise ParamsFileError(f"params file '{path}' has no parameters for node '{who}' "
+                              f"(its node keys: {', '.join(map(str, doc))}){hint}")
 
 
 def check_params_files(args, node_name, known=STACK_NODES):
-    """check_params_file for every --params-file of ``args`` (default sys.argv)."""
-    for path in params_file_args(sys.argv if args is None else args):
-        check_params_file(path, node_name, known)
+    """check_params_file for every --params-file of ``args`` (default sys.argv), for the node
+    in the namespace the arguments give it (``node_namespace``)."""
+    args = sys.argv if args is None else args
+    namespace = node_namespace(args, node_name)
+    for path in params_file_args(args):
+        check_params_file(path, node_name, known, namespace)

@@ -1,6 +1,11 @@
 """``StackNode``: the rclpy Node the landair stack's nodes derive from (a ROS adapter, not core).
 
-It differs from ``rclpy.node.Node`` in one default: publishers and subscriptions are created
+Topic names: the stack's own topics (landair_common.topics, '/landair/...') are created
+relative ('landair/...', ``topics.relative``), so ``--ros-args -r __ns:=/r2`` moves the node's
+endpoints to /r2/landair/...; /clock, /tf, /tf_static, /robot_description and /diagnostics stay
+absolute unless remapped (``topics.namespace_args``).
+
+It also differs from ``rclpy.node.Node`` in one default: publishers and subscriptions are created
 without rclpy's default QoS event handlers unless the caller passes ``event_callbacks``. rclpy
 gives every publisher and subscription two of them (a logged warning on incompatible QoS and on
 an incompatible type); each is a waitable the executor adds to its wait set and checks on every
@@ -34,12 +39,14 @@ QUIET_SUBSCRIPTION = SubscriptionEventCallbacks(use_default_callbacks=False)
 class StackNode(Node):
     """rclpy Node whose publishers and subscriptions have no event handlers by default."""
 
-    def create_publisher(self, *args, event_callbacks=None, **kwargs):
-        return super().create_publisher(*args, event_callbacks=event_callbacks or
-                                        QUIET_PUBLISHER, **kwargs)
+    def create_publisher(self, msg_type, topic, *args, event_callbacks=None, **kwargs):
+        return super().create_publisher(msg_type, topics.relative(topic), *args,
+                                        event_callbacks=event_callbacks or QUIET_PUBLISHER,
+                                        **kwargs)
 
-    def create_subscription(self, *args, event_callbacks=None, **kwargs):
-        return super().create_subscription(*args, event_callbacks=event_callbacks or
+    def create_subscription(self, msg_type, topic, *args, event_callbacks=None, **kwargs):
+        return super().create_subscription(msg_type, topics.relative(topic), *args,
+                                           event_callbacks=event_callbacks or
                                            QUIET_SUBSCRIPTION, **kwargs)
 
     def incompatible_qos_warning(self, topic):

@@ -142,7 +142,8 @@ class FsmNode(StackNode):
         self.create_subscription(ServoFeedback, topics.SERVO_FEEDBACK, self.on_servo_feedback,
                                  qos.STATE)
         self.action = ActionServer(
-            self, Mission, topics.MISSION_ACTION, execute_callback=self._deliver_result,
+            self, Mission, topics.relative(topics.MISSION_ACTION),
+            execute_callback=self._deliver_result,
             goal_callback=lambda request: GoalResponse.ACCEPT,
             handle_accepted_callback=self.on_goal_accepted, cancel_callback=self.on_cancel,
             goal_service_qos_profile=qos.REQUESTS, result_service_qos_profile=qos.REQUESTS,

@@ -7,7 +7,9 @@
 
 Every option is also a ROS parameter of the node ``record`` (same name, underscores). Topics are
 found by discovery every ``discovery_period`` s: by default landair_common.topics.ALL, anything
-under /landair, /clock and /diagnostics, except hidden topics (a path element starting with
+under /landair, /clock and /diagnostics (as the node's namespace and remaps resolve them: with
+``-r __ns:=/r2`` and landair_common.topics.namespace_args, /r2/landair/... and /r2/clock, and
+nothing of another robot), except hidden topics (a path element starting with
 ``_``, such as the mission action's ``/landair/mission/_action/feedback``: rosbag2 leaves them out
 unless ``--include-hidden-topics``, and readers such as mcap-ros2-support refuse their
 action-internal type names); with ``topics`` exactly that list. Each topic gets a raw
@@ -169,6 +171,11 @@ class RecordNode(Node):
         self.writer = QueuedRecorder(McapRecorder(self.paths, self.config.recorder,
                                                   now=time.monotonic()),
                                      warn_depth=self.config.warn_depth)
+        # The stack's topics as this node's namespace and remaps resolve them ({full name:
+        # default name}; '/r2/landair/odom': '/landair/odom' under -r __ns:=/r2).
+        self._stack_names = {self.resolve_topic_name(stack_topics.relative(t)): t
+                             for t in stack_topics.ALL}
+        self._stack_prefix = self.resolve_topic_name('landair') + '/'
         self._subscriptions_by_topic = {}
         self.resends_dropped = {}        # topic -> lockstep re-sends not recorded
         self._skipped = {}
@@ -207,10 +214,21 @@ class RecordNode(Node):
         except ParameterUninitializedException:   # typed parameter without default, not set
             return None
 
+    def default_name(self, topic):
+        """The root-namespace name ('/landair/odom') of a topic of this recorder's robot (its
+        namespace, ``-r __ns:=``, and the GLOBAL remaps of landair_common.topics), or None for
+        a topic of no robot's stack or of another robot."""
+        if topic in self._stack_names:
+            return self._stack_names[topic]
+        if topic.startswith(self._stack_prefix):
+            return '/landair/' + topic[len(self._stack_prefix):]
+        return None
+
     def _wanted(self, topic):
         if self.config.topics:
             return topic in self.config.topics
-        return is_stack_topic(topic, self.config.include_hidden_topics)
+        default = self.default_name(topic)
+        return default is not None and is_stack_topic(default, self.config.include_hidden_topics)
 
     def discover(self):
         """One discovery pass: subscribe to every wanted topic that now has publishers."""
@@ -279,7 +297,8 @@ class RecordNode(Node):
         dropped = self.resends_dropped
         last = [None, None]      # step (or /clock ns) and size of the last message written
         dedup = not self.config.keep_resends
-        if topic == stack_topics.CLOCK:
+        role = self.default_name(topic) or topic
+        if role == stack_topics.CLOCK:
             observe = self._clock_times.observe_clock
 
             def process(data):
@@ -292,7 +311,7 @@ class RecordNode(Node):
                 last[0] = t
                 log, pub = times(ns)
                 submit(cid, data, log, pub)
-        elif dedup and topic in RESENT_TOPICS:
+        elif dedup and role in RESENT_TOPICS:
             def process(data):
                 step = layout.step_of(data)
                 if step is not None and step == last[0] and len(data) == last[1]:

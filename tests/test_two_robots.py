@@ -1,0 +1,98 @@
+"""Two robots in one ROS domain (issue 15): ``run.py --namespaces /fusion /pid`` starts both
+controllers' stacks at the same time in one domain, each moved into its namespace
+(landair_common.topics.namespace_args), and both complete a short mission.
+
+Checked from the outside: one domain id for both runs; each bag holds exactly its own robot's
+topics (every channel under its namespace, /clock and /tf included) and only its own plant's
+states (one run_id per bag, two different ones), read with the independent mcap-ros2-support
+decoder; every lockstep step of each robot is in its bag (no message of the other robot was
+taken for its own: a foreign state would have been counted and ignored, and a shared /clock
+would have broken the strictly increasing clock); every process is gone afterwards.
+"""
+import json
+import os
+import sys
+
+import pytest
+import yaml
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+from landair_bringup.metrics import drop_report, read_bag
+from landair_bringup.orchestra import pid_alive
+from landair_common import topics
+from landair_common.process import run as run_child
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+NAMESPACES = ('/fusion', '/pid')
+TARGET_X = 2.0
+
+
+def _scenario(tmp_path):
+    with open(os.path.join(ROOT, 'config', 'scenarios', 'full_mission.yaml'),
+              encoding='utf-8') as f:
+        data = yaml.safe_load(f)
+    data.update(name='two_robots', kind='driving', controllers=['fusion', 'pid'])
+    data['mission'] = [{'goal': 'DRIVE_TO', 'target': [TARGET_X, 0.0], 'speed': 1.0}]
+    data['limits'] = {'max_sim_time_s': 30.0, 'stall_timeout_s': 60.0, 'tail_s': 0.5}
+    path = tmp_path / 'two_robots.yaml'
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+@pytest.fixture(scope='module')
+def together(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp('two_robots')
+    out = tmp / 'runs'
+    proc = run_child([sys.executable, '-m', 'landair_bringup.run', '--scenario',
+                      str(_scenario(tmp)), '--out', str(out), '--no-viz', '--namespaces',
+                      *NAMESPACES], capture_output=True, text=True, timeout=1200)
+    results = {}
+    for path in out.glob('*/*/run_result.json'):
+        with open(path, encoding='utf-8') as f:
+            result = json.load(f)
+        results[result['run_id'].split('-')[1]] = result
+    return proc, results
+
+
+def test_both_robots_complete_their_mission_in_one_domain(together):
+    proc, results = together
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert sorted(results) == ['fusion', 'pid']
+    assert all(r['outcome'] == 'succeeded' for r in results.values()), results
+    assert len({r['domain_id'] for r in results.values()}) == 1
+    for name, result in results.items():
+        data = read_bag(result['bag'])
+        x = data.position[-1][0]
+        assert abs(x - TARGET_X) < 0.3, f'{name} ended at x = {x:.2f} m'
+        report = drop_report(data)
+        assert report['missing'] == {} and report['recorder'] == {}, (name, report)
+        alive = [n for n, pid in result['pids'].items() if pid_alive(pid)]
+        assert alive == [], f'{name}: processes left behind: {alive}'
+
+
+def test_each_bag_holds_only_its_own_robot(together):
+    _, results = together
+    run_ids = {}
+    for name, result in results.items():
+        namespace = '/' + name
+        with open(result['bag'], 'rb') as f:
+            reader = make_reader(f, decoder_factories=[DecoderFactory()])
+            channels = [ch.topic for ch in reader.get_summary().channels.values()]
+            outside = [t for t in channels if topics.default_name(t, namespace) is None]
+            assert outside == [], f'{name}: topics of no robot or of the other: {outside}'
+            for wanted in (topics.CLOCK, topics.TF, topics.PLANT_STATE, topics.MODE,
+                           topics.ACTUATOR_COMMAND, topics.ROBOT_DESCRIPTION):
+                assert topics.in_namespace(wanted, namespace) in channels, (name, wanted)
+            ids, clock = set(), []
+            for _, channel, _, msg in reader.iter_decoded_messages(
+                    topics=[topics.in_namespace(topics.PLANT_STATE, namespace),
+                            topics.in_namespace(topics.CLOCK, namespace)]):
+                if channel.topic.endswith('/clock'):
+                    clock.append(msg.clock.sec * 10 ** 9 + msg.clock.nanosec)
+                else:
+                    ids.add(msg.run_id)
+        assert len(ids) == 1, f'{name}: states of several plants: {ids}'
+        assert all(b > a for a, b in zip(clock, clock[1:])), f'{name}: /clock not increasing'
+        run_ids[name] = ids.pop()
+    assert run_ids['fusion'] != run_ids['pid']
