@@ -3,7 +3,9 @@
 The functions here turn the plant's published state (pose, arm fold angles, lock pins, steering,
 suspension strokes) and the geometry of `landair_model.geometry` into a list of `MarkerSpec`: plain
 descriptions (namespace, id, shape, pose in the world frame, scale, colours, points) that the node
-copies into visualization_msgs/Marker one to one. Everything is in the world frame (odom, ENU).
+copies into visualization_msgs/Marker one to one. Everything is in the world frame (odom, ENU);
+``in_body_frame`` re-expresses the robot's markers in base_link, where the viz node publishes
+them (the terrain stays in odom).
 
 Frames. base_link sits at the centre of mass (which moves with the arms, see geometry.py); the
 chassis frame is parallel to it with its origin at the centre of the body cuboid. A body-frame
@@ -86,7 +88,7 @@ class MarkerStyle:
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class MarkerSpec:
-    """One marker in the world frame.
+    """One marker in the world frame (or in base_link, after ``in_body_frame``).
 
     position (3,) m; orientation (4,) unit quaternion [x, y, z, w]; scale (3,) m (CUBE: edge
     lengths along its own x, y, z; CYLINDER: diameter x, diameter y, height along its z;
@@ -301,6 +303,24 @@ def robot_markers(params, position, orientation, arm_fold_angle, lock_pin, front
             'wheel', i, CYLINDER, centers[i], (rot * local).as_quat(), wheel,
             style.wheel_contact_color if contact[i] else style.wheel_air_color))
     return specs
+
+
+def in_body_frame(specs, position, orientation):
+    """``specs`` (world-frame MarkerSpecs, e.g. of robot_markers) re-expressed in base_link:
+    position R^T (p_w - p), orientation q^-1 q_w, for the base_link pose ``position`` (3,) m and
+    ``orientation`` (4,) [x, y, z, w] in odom. TRIANGLE_LIST points are moved the same way.
+    Placing the result with that pose (the plant's odom -> base_link transform) gives the input
+    back."""
+    p = np.asarray(position, dtype=float)
+    inverse = Rotation.from_quat(_unit_quaternion(orientation)).inv()
+    out = []
+    for spec in specs:
+        points = None if spec.points is None else inverse.apply(spec.points - p)
+        out.append(dataclasses.replace(
+            spec, position=inverse.apply(spec.position - p),
+            orientation=(inverse * Rotation.from_quat(spec.orientation)).as_quat(),
+            points=points))
+    return out
 
 
 def _breaks(lo, hi, step, extra):

@@ -4,8 +4,11 @@ Wiring only: parameters -> one frozen config -> the plant geometry and the terra
 subscription to /landair/plant_state and a publisher of /landair/markers. The shapes come from
 landair_sim.markers (pure); this module copies them into messages.
 
-Every published MarkerArray is in frame ``odom`` and stamped with the simulation time of the
-PlantState it shows. The robot's 13 markers (body, 4 arms, 4 rotor discs, 4 wheels) go out at
+Every published MarkerArray is stamped with the simulation time of the PlantState it shows. The
+robot's 13 markers (body, 4 arms, 4 rotor discs, 4 wheels) are in the robot's frame
+``base_link`` (markers.in_body_frame of the state's pose: a 3-D panel following base_link shows
+them rigidly attached, placed by the plant's /tf at the same stamp); the terrain mesh is in
+``odom``. The robot's markers go out at
 most once per 1/rate_hz of simulation time; the terrain mesh joins the array on the first state
 and then once per terrain_period of simulation time (and again whenever the state's time jumps
 backwards), so a recorded bag shows it in Foxglove's 3-D panel with no project code. Namespaces
@@ -25,7 +28,7 @@ from landair_common.node_main import run_node
 from landair_common import qos, topics
 from landair_common.interface import Topic, help_text, sim_time_topics
 from landair_sim import markers, terrain_params
-from landair_sim.conversions import WORLD_FRAME
+from landair_sim.conversions import BODY_FRAME, WORLD_FRAME
 from landair_model.params import ParameterError, load_plant_params
 from landair_common.params_ros import ConfigError, Param, declare
 from landair_common.stack_node import StackNode
@@ -54,7 +57,7 @@ PARAMS = (
 # Every endpoint of the node (tests/test_node_help.py checks the node creates exactly these).
 TOPICS = (
     Topic('publishes', topics.MARKERS, MarkerArray, qos.STATE,
-          'robot (13 markers) and terrain mesh, frame odom'),
+          'robot (13 markers, frame base_link) and terrain mesh (frame odom)'),
     Topic('subscribes', topics.PLANT_STATE, PlantState, qos.STATE, 'the state to draw'),
     *sim_time_topics()[:1],
 )
@@ -159,7 +162,7 @@ class VizNode(StackNode):
             self.get_logger().error(f'plant state at step {msg.step} not shown: {exc}',
                                     throttle_duration_sec=1.0)
             return
-        array = MarkerArray(markers=[marker_msg(s, stamp) for s in specs])
+        array = MarkerArray(markers=[marker_msg(s, stamp, BODY_FRAME) for s in specs])
         self.robot_due.take(t_ns)
         if self.terrain_due.due(t_ns):
             self.terrain_due.take(t_ns)
@@ -169,13 +172,15 @@ class VizNode(StackNode):
         self.arrays_published += 1
 
     def robot_specs(self, msg):
-        """PlantState -> the robot's MarkerSpecs (raises markers.MarkerInputError)."""
+        """PlantState -> the robot's MarkerSpecs in base_link (raises markers.MarkerInputError)."""
         p, o = msg.pose.position, msg.pose.orientation
-        return markers.robot_markers(
-            self.params, (p.x, p.y, p.z), (o.x, o.y, o.z, o.w), np.asarray(msg.arm_fold_angle),
+        position, orientation = (p.x, p.y, p.z), (o.x, o.y, o.z, o.w)
+        world = markers.robot_markers(
+            self.params, position, orientation, np.asarray(msg.arm_fold_angle),
             np.asarray(msg.lock_pin), np.asarray(msg.front_wheel_steer),
             np.asarray(msg.suspension_stroke), wheel_contact=list(msg.wheel_contact),
             rotor_position=[(r.x, r.y, r.z) for r in msg.rotor_position], style=self.style)
+        return markers.in_body_frame(world, position, orientation)
 
 
 def main(args=None):

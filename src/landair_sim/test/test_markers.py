@@ -136,6 +136,34 @@ def test_arm_ends_follow_any_pose_and_fold(angles, euler, position):
     assert abs(abs(np.dot(body.orientation, q)) - 1.0) < 1e-12
 
 
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.floats(0.0, float(FOLDED[0])), min_size=4, max_size=4),
+       st.tuples(st.floats(-math.pi, math.pi), st.floats(-1.2, 1.2), st.floats(-math.pi, math.pi)),
+       st.tuples(*[st.floats(-50.0, 50.0)] * 3))
+def test_body_frame_markers_placed_with_the_pose_are_the_world_markers(angles, euler, position):
+    """in_body_frame, then p + R v: every marker's position, orientation (as a rotation) and
+    scale come back; the body-frame arms end at geometry.rotor_positions_body, independently of
+    the pose; the body cube sits unrotated in base_link."""
+    angles = np.array(angles)
+    q = Rotation.from_euler('ZYX', euler).as_quat()
+    world = robot(np.array(position), q, angles)
+    body = by_ns(markers.in_body_frame(list(world.values()), position, q))
+    pose = Rotation.from_quat(q)
+    for key, spec in world.items():
+        b = body[key]
+        np.testing.assert_allclose(np.array(position) + pose.apply(b.position), spec.position,
+                                   atol=1e-9)
+        back = (pose * Rotation.from_quat(b.orientation)).as_matrix()
+        np.testing.assert_allclose(back, Rotation.from_quat(spec.orientation).as_matrix(),
+                                   atol=1e-9)
+        np.testing.assert_array_equal(b.scale, spec.scale)
+    hubs = geometry.rotor_positions_body(PARAMS, angles)
+    for i in range(4):
+        np.testing.assert_allclose(cube_ends(body[('arm', i)])[1], hubs[i], atol=1e-9)
+    np.testing.assert_allclose(Rotation.from_quat(body[('body', 0)].orientation).as_matrix(),
+                               np.eye(3), atol=1e-9)
+
+
 def test_tilts_are_recovered_from_the_published_rotor_positions():
     # A tilt the nominal schedule would not give (thrust lifting an unlocked arm, servo lag).
     angles = np.array([0.0, 0.8, 1.5, FOLDED[3]])

@@ -5,10 +5,11 @@ deadline-bounded spin loop. The states are built from the plant geometry (rotor 
 geometry.rotor_positions_body, as the plant publishes them), so the checks are:
 
 - one MarkerArray per 1/rate_hz of simulation time, each stamped with the time of the state it
-  shows (the 250 Hz states at multiples of 40 ms for 25 Hz), every marker in frame 'odom', with
-  zero lifetime and frame_locked false;
+  shows (the 250 Hz states at multiples of 40 ms for 25 Hz), the robot's markers in frame
+  'base_link' and the terrain in 'odom', with zero lifetime and frame_locked false;
 - 13 robot markers per array, plus the terrain mesh on the first state and once per
-  terrain_period; the arms end where the state says the rotors are, while the arms fold;
+  terrain_period; the arms, placed in odom with the state's pose (the plant's odom -> base_link
+  transform), end where the state says the rotors are, while the arms fold;
 - the terrain mesh's vertex heights are those of the plant's Terrain for the same parameters;
 - a malformed state is skipped and counted, the node keeps going; bad parameters raise
   ConfigError naming the parameter; the node is called 'viz' and runs on sim time.
@@ -143,7 +144,8 @@ def test_marker_arrays_follow_the_states_in_sim_time(harness):
         stamps = {(m.header.stamp.sec, m.header.stamp.nanosec) for m in array.markers}
         assert len(stamps) == 1
         t = round(time_of(array.markers[0].header.stamp), 9)
-        assert all(m.header.frame_id == 'odom' for m in array.markers)
+        assert all(m.header.frame_id == 'base_link' for m in array.markers[:13])
+        assert all(m.header.frame_id == 'odom' for m in array.markers[13:])
         assert all(m.lifetime.sec == 0 and m.lifetime.nanosec == 0 for m in array.markers)
         assert not any(m.frame_locked for m in array.markers)
         assert all(m.action == Marker.ADD for m in array.markers)
@@ -156,12 +158,14 @@ def test_marker_arrays_follow_the_states_in_sim_time(harness):
             assert keys[13] == ('terrain', 0)
             assert array.markers[13].type == Marker.TRIANGLE_LIST
             terrain_times.append(t)
-        # The arms end at the rotor positions of the state this array shows.
+        # The arms end at the rotor positions (odom) of the state this array shows.
         shown = by_time[t]
+        p, o = shown.pose.position, shown.pose.orientation
+        pose = Rotation.from_quat([o.x, o.y, o.z, o.w])
         for i in range(4):
             rp = shown.rotor_position[i]
-            np.testing.assert_allclose(arm_tip(array.markers[1 + i]), [rp.x, rp.y, rp.z],
-                                       atol=1e-9)
+            tip = np.array([p.x, p.y, p.z]) + pose.apply(arm_tip(array.markers[1 + i]))
+            np.testing.assert_allclose(tip, [rp.x, rp.y, rp.z], atol=1e-9)
     assert [round(t, 9) for t in (time_of(a.markers[0].header.stamp) for a in h.arrays)] == \
         expected_times
     assert terrain_times == [0.0, 0.2, 0.4]
