@@ -7,6 +7,7 @@ import importlib
 import pytest
 import rclpy
 
+from landair_common import topics
 from landair_common.interface import qos_text
 from landair_common.process import executable_path
 from landair_common.process import run as run_child
@@ -69,7 +70,7 @@ def test_help_lists_what_the_live_node_declares_and_creates(key, context):
               if line.startswith('  ')}
     assert declared and declared <= listed, f'not in {key[1]} --help: {declared - listed}'
     for t in module.TOPICS:
-        assert t.name in text and t.type_name in text and qos_text(t.qos) in text
+        assert topics.relative(t.name) in text and t.type_name in text and qos_text(t.qos) in text
 
 
 @pytest.mark.parametrize('key', sorted(NODES))
@@ -108,3 +109,28 @@ def test_a_bad_parameter_still_exits_2_naming_it(ros_domain):
                      text=True, timeout=120)
     assert done.returncode == 2
     assert 'no_such_parameter' in done.stdout + done.stderr
+
+
+def test_every_controller_parameter_says_what_it_is_and_its_unit():
+    """The controller's table comes from its config dataclasses: every scalar field carries a
+    description (landair_model.params.described) that is more than its name, with a unit
+    where it has one; a PID gain's unit is in its loop's units."""
+    import dataclasses
+
+    from landair_control import controller_step
+    from landair_control.controller import ControllerConfig
+    from landair_control.lqr import LqrConfig
+    from landair_control.pid import CascadeConfig, PidGains
+    from landair_common.interface import unit_of
+    for cls in (ControllerConfig, CascadeConfig, LqrConfig, PidGains):
+        for f in dataclasses.fields(cls):
+            if f.name not in controller_step.SKIP:
+                assert f.metadata.get('doc'), f'{cls.__name__}.{f.name} has no description'
+    table = {p.name: p for p in controller_step.ALL_PARAMS}
+    for p in table.values():
+        assert p.description and p.description != p.name.rsplit('.', 1)[-1], p.name
+    units = {'fusion_observer_time': 's', 'fusion_settle_speed': 'm/s', 'lqr.dev_thrust': 'N',
+             'cascade.max_tilt': 'rad', 'cascade.vel_xy.kp': '1/s', 'cascade.vel_xy.ki': '1/s^2',
+             'cascade.vel_z.out_limit': 'm/s^2', 'cascade.rate_yaw.i_limit': 'rad/s^2',
+             'cascade.pos_z.d_tau': 's', 'hold_brake': '-'}
+    assert {name: unit_of(table[name]) for name in units} == units

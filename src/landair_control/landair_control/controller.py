@@ -72,6 +72,7 @@ from landair_control.segments import JerkSegments, end_floats, sample_floats
 from landair_model.modes import AIRBORNE_MODES, Mode
 from landair_model import aero, geometry
 from landair_model.commands import DRIVE_WHEEL_SPEED, ActuatorInput
+from landair_model.params import described
 
 KINDS = ('fusion', 'pid')
 _ZERO3 = (0.0, 0.0, 0.0)
@@ -227,33 +228,55 @@ class ControllerConfig:
     cascade: CascadeConfig = field(default_factory=CascadeConfig)
     lqr: LqrConfig = field(default_factory=LqrConfig)
     drive: DriveConfig = None
-    idle_rotor_speed: float = 0.0
-    arm_tolerance: float = 0.02
-    pin_engaged_min: float = 0.99
-    lqr_height: float = 1.0
+    idle_rotor_speed: float = described(0.0, 'rotor speed commanded at idle', 'rad/s')
+    arm_tolerance: float = described(
+        0.02, 'an arm counts as unfolded within this fold angle of 0', 'rad')
+    pin_engaged_min: float = described(0.99, 'lock-pin travel (0..1) counted as engaged')
+    lqr_height: float = described(
+        1.0, 'fusion: height above ground below which the LQR flies LANDING', 'm')
     ride_height: float = None
-    landing_speed: float = 0.8
-    landing_final_speed: float = 0.3
-    landing_slow_height: float = 1.0
-    landing_align_radius: float = 1.0
-    fusion_contact_ramp_time: float = 0.05
-    fusion_contact_collective: float = 0.2
-    fusion_touchdown_rate: float = 0.35
-    fusion_settle_time: float = 0.1
-    fusion_settle_speed: float = 0.3
-    fusion_release_time: float = 0.3
-    pid_contact_ramp_time: float = 0.5
-    pid_contact_collective: float = 0.4
-    pid_lowering_rate: float = 0.3
-    pid_touchdown_rate: float = 0.35
-    overrun_time: float = 1.0
-    overrun_fade: float = 0.3
-    feedforward_lead: float = 0.08
-    fusion_observer_time: float = 0.3
-    hold_brake: float = 0.75
-    fusion_attitude_blend: float = 0.3
-    fusion_blend_max_slope: float = 0.28
-    fusion_lean_release: float = 0.3
+    landing_speed: float = described(0.8, 'pid: descent speed', 'm/s')
+    landing_final_speed: float = described(0.3, 'pid: descent speed near the ground', 'm/s')
+    landing_slow_height: float = described(
+        1.0, 'pid: height above touchdown where the descent slows down', 'm')
+    landing_align_radius: float = described(
+        1.0, 'pid: descends only within this distance of the target', 'm')
+    fusion_contact_ramp_time: float = described(
+        0.05, 'fusion: collective ramp-down after the first contact', 's')
+    fusion_contact_collective: float = described(
+        0.2, 'fusion: collective kept after contact, fraction of m g')
+    fusion_touchdown_rate: float = described(
+        0.35, 'fusion: settled once all wheels touch and |roll/pitch rate| < this', 'rad/s')
+    fusion_settle_time: float = described(
+        0.1, 'fusion: the rate must stay below that this long (PX4 land detector)', 's')
+    fusion_settle_speed: float = described(
+        0.3, 'fusion: rotors idle only once the CoM is slower than this', 'm/s')
+    fusion_release_time: float = described(
+        0.3, 'fusion: collective ramp from the contact level to zero', 's')
+    pid_contact_ramp_time: float = described(
+        0.5, 'pid: collective ramp-down after the first contact', 's')
+    pid_contact_collective: float = described(
+        0.4, 'pid: collective kept while wheels are in the air, of hover')
+    pid_lowering_rate: float = described(
+        0.3, 'pid: rate at which it lowers the wheels still in the air', 'rad/s')
+    pid_touchdown_rate: float = described(
+        0.35, 'pid: touchdown needs |roll/pitch rate| below this', 'rad/s')
+    overrun_time: float = described(
+        1.0, "past the plan's end the reference moves on for at most this long", 's')
+    overrun_fade: float = described(
+        0.3, "past the plan's end its final acceleration fades out over this", 's')
+    feedforward_lead: float = described(
+        0.08, 'acceleration and jerk feedforward taken this far ahead on the plan', 's')
+    fusion_observer_time: float = described(
+        0.3, 'fusion: disturbance-observer time constant (0 = off)', 's')
+    hold_brake: float = described(
+        0.75, 'brake when the wheels are not driven, fraction of brake_torque_max')
+    fusion_attitude_blend: float = described(
+        0.3, "fusion: horizontal feedback fades out over the plan's last 2x this", 's')
+    fusion_blend_max_slope: float = described(
+        0.28, 'fusion: that fade only on slopes up to this', 'rad')
+    fusion_lean_release: float = described(
+        0.3, 'fusion, steeper slopes: cross-slope compensation fades over this', 's')
 
     def __post_init__(self):
         if self.kind not in KINDS:

@@ -30,9 +30,29 @@ BASE_PARAMS = (
 SKIP = {'kind', 'cascade', 'lqr', 'drive', 'ride_height', 'heights'}
 
 
+def _described(field, unit=None):
+    """'<doc>, <unit>' of a config field's metadata (landair_model.params.described), the form
+    whose trailing unit ``--help`` shows (landair_common.interface.unit_of)."""
+    doc, unit = field.metadata['doc'], field.metadata['unit'] if unit is None else unit
+    return f'{doc}, {unit}' if unit else doc
+
+
+def _pid_unit(unit, loop):
+    """A PidGains unit ('out/err', 'out/err/s', 'out s/err', 'out', 's') in the units of
+    ``loop``, whose doc ends 'err -> out' (e.g. 'm -> m/s'). Each loop of the cascade outputs
+    the rate of its input, so kp is 1/s, ki 1/s^2 and kd 1 in every one of them."""
+    err, out = (u.strip() for u in loop.rsplit(', ', 1)[-1].split('->'))
+    per_s = out == err + '/s' or (err.endswith('/s') and out == err[:-2] + '/s^2')
+    gains = {'out/err': '1/s', 'out/err/s': '1/s^2', 'out s/err': '1'}
+    if unit in gains and per_s:
+        return gains[unit]
+    return unit.replace('out', out).replace('err', err)
+
+
 def _scalar_params(cls, prefix):
-    """Param entries for every scalar field of a config dataclass (its defaults, a wide range;
-    the dataclass itself validates and names the field)."""
+    """Param entries for every scalar field of a config dataclass (its default, its description
+    and unit from the field's metadata, range [0, inf); the dataclass itself validates and names
+    the field). A PID's infinite limits are declared as 1e9, read back as 'no limit'."""
     out = []
     defaults = cls()
     for f in dataclasses.fields(cls):
@@ -41,15 +61,17 @@ def _scalar_params(cls, prefix):
         value = getattr(defaults, f.name)
         name = prefix + f.name
         if isinstance(value, PidGains):
+            loop = f.metadata['doc']
             for g in dataclasses.fields(PidGains):
                 v = float(getattr(value, g.name))
                 if math.isinf(v):
                     v = 1e9  # 'no limit'
-                out.append(Param(f'{name}.{g.name}', v, f'{name} PID {g.name}', 0.0, 1e9))
+                unit = _pid_unit(g.metadata['unit'], loop)
+                out.append(Param(f'{name}.{g.name}', v, f'{loop}: ' + _described(g, unit), 0.0))
         elif isinstance(value, bool):
-            out.append(Param(name, value, name))
+            out.append(Param(name, value, _described(f)))
         elif isinstance(value, (int, float)):
-            out.append(Param(name, float(value), name, 0.0, 1e9))
+            out.append(Param(name, float(value), _described(f), 0.0))
     return tuple(out)
 
 

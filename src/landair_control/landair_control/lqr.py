@@ -49,6 +49,7 @@ import numpy as np
 import scipy.linalg
 
 from landair_model import aero, geometry
+from landair_model.params import described
 
 N_STATE = 13
 N_INPUT = 4
@@ -134,23 +135,33 @@ class LqrConfig:
     """
 
     heights: tuple = (0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 1.3, 1.7, 2.2, 3.0)
-    contact_height: float = 0.35
-    dev_z: float = 0.05
-    dev_vz: float = 0.15
-    dev_tilt: float = 0.03
-    dev_yaw: float = 0.15
-    dev_rate: float = 0.25
-    dev_yaw_rate: float = 0.5
-    dev_integral: float = 0.05
-    dev_thrust: float = 40.0
-    dev_input: float = 12.0
-    max_thrust_rate: float = 1500.0
-    tilt_error_limit: float = 0.15
-    rate_limit: float = 1.5
-    descent_speed_limit: float = 0.9
-    slack_weight: float = 1.0e4
-    horizon: float = 0.12
-    integrator_limit: float = 0.3
+    contact_height: float = described(
+        0.35, 'CoM height at which the contact model is linearised', 'm')
+    dev_z: float = described(0.05, "Bryson's rule: largest acceptable height error", 'm')
+    dev_vz: float = described(
+        0.15, "Bryson's rule: largest acceptable vertical speed error", 'm/s')
+    dev_tilt: float = described(0.03, "Bryson's rule: largest acceptable roll/pitch error", 'rad')
+    dev_yaw: float = described(0.15, "Bryson's rule: largest acceptable yaw error", 'rad')
+    dev_rate: float = described(
+        0.25, "Bryson's rule: largest acceptable roll/pitch rate error", 'rad/s')
+    dev_yaw_rate: float = described(
+        0.5, "Bryson's rule: largest acceptable yaw rate error", 'rad/s')
+    dev_integral: float = described(
+        0.05, "Bryson's rule: largest acceptable height-error integral", 'm s')
+    dev_thrust: float = described(
+        40.0, "Bryson's rule: largest acceptable rotor-thrust deviation", 'N')
+    dev_input: float = described(
+        12.0, "Bryson's rule: largest acceptable thrust command deviation", 'N')
+    max_thrust_rate: float = described(1500.0, 'rotor thrust command rate limit, per rotor', 'N/s')
+    tilt_error_limit: float = described(
+        0.15, 'soft constraint on the predicted roll/pitch error', 'rad')
+    rate_limit: float = described(1.5, 'soft constraint on the predicted roll/pitch rate', 'rad/s')
+    descent_speed_limit: float = described(
+        0.9, 'soft constraint on the predicted descent speed', 'm/s')
+    slack_weight: float = described(
+        1.0e4, 'weight rho of the constraint slack (scale of R)', '1/N^2')
+    horizon: float = described(0.12, 'prediction horizon of the soft constraints', 's')
+    integrator_limit: float = described(0.3, 'clamp of the height-error integral', 'm s')
 
     def __post_init__(self):
         _positive(self, ('contact_height', 'dev_z', 'dev_vz', 'dev_tilt', 'dev_yaw',

@@ -25,6 +25,7 @@ import math
 import numpy as np
 
 from landair_control import flatness
+from landair_model.params import described
 
 
 class PidConfigError(ValueError):
@@ -36,12 +37,12 @@ class PidGains:
     """kp (out/err), ki (out/(err s)), kd (out s/err); i_limit: |integral term| bound (out);
     out_limit: |output| bound (out, inf = none); d_tau: s, derivative filter time constant."""
 
-    kp: float
-    ki: float = 0.0
-    kd: float = 0.0
-    i_limit: float = math.inf
-    out_limit: float = math.inf
-    d_tau: float = 0.0
+    kp: float = field(metadata={'doc': 'proportional gain', 'unit': 'out/err'})
+    ki: float = described(0.0, 'integral gain', 'out/err/s')
+    kd: float = described(0.0, 'derivative gain', 'out s/err')
+    i_limit: float = described(math.inf, 'bound of the integral term (1e9 = none)', 'out')
+    out_limit: float = described(math.inf, 'bound of the output (1e9 = none)', 'out')
+    d_tau: float = described(0.0, 'derivative filter time constant', 's')
 
     def __post_init__(self):
         for name in ('kp', 'ki', 'kd', 'i_limit', 'out_limit', 'd_tau'):
@@ -89,8 +90,10 @@ class Pid:
         return out
 
 
-def _gains(kp, ki=0.0, kd=0.0, i_limit=math.inf, out_limit=math.inf, d_tau=0.0):
-    return field(default_factory=lambda: PidGains(kp, ki, kd, i_limit, out_limit, d_tau))
+def _gains(doc, kp, ki=0.0, kd=0.0, i_limit=math.inf, out_limit=math.inf, d_tau=0.0):
+    """A PidGains field of CascadeConfig; doc: the loop, ending 'err unit -> out unit'."""
+    return field(default_factory=lambda: PidGains(kp, ki, kd, i_limit, out_limit, d_tau),
+                 metadata={'doc': doc, 'unit': ''})
 
 
 @dataclass(frozen=True)
@@ -102,21 +105,22 @@ class CascadeConfig:
     max_yaw_rate rad/s; att_gain 1/s (roll, pitch); yaw_gain 1/s.
     """
 
-    pos_xy: PidGains = _gains(2.0)
-    pos_z: PidGains = _gains(1.6)
-    vel_xy: PidGains = _gains(4.0, 1.2, 0.0, 1.5, 6.0)
-    vel_z: PidGains = _gains(4.0, 2.0, 0.0, 3.0, 8.0)
-    rate_rp: PidGains = _gains(14.0, 4.0, 0.0, 4.0, 40.0)
-    rate_yaw: PidGains = _gains(6.0, 1.0, 0.0, 1.0, 8.0)
-    att_gain: float = 7.0
-    yaw_gain: float = 2.5
-    max_speed_xy: float = 3.0
-    max_climb: float = 1.5
-    max_descent: float = 1.0
-    max_tilt: float = 0.6
-    tilt_margin: float = 0.2
-    max_rate: float = 2.5
-    max_yaw_rate: float = 1.0
+    pos_xy: PidGains = _gains('horizontal position loop, m -> m/s', 2.0)
+    pos_z: PidGains = _gains('height loop, m -> m/s', 1.6)
+    vel_xy: PidGains = _gains('horizontal velocity loop, m/s -> m/s^2', 4.0, 1.2, 0.0, 1.5, 6.0)
+    vel_z: PidGains = _gains('vertical velocity loop, m/s -> m/s^2', 4.0, 2.0, 0.0, 3.0, 8.0)
+    rate_rp: PidGains = _gains('roll/pitch rate loop, rad/s -> rad/s^2', 14.0, 4.0, 0.0, 4.0,
+                               40.0)
+    rate_yaw: PidGains = _gains('yaw rate loop, rad/s -> rad/s^2', 6.0, 1.0, 0.0, 1.0, 8.0)
+    att_gain: float = described(7.0, 'roll/pitch attitude gain (angle error -> rate)', '1/s')
+    yaw_gain: float = described(2.5, 'yaw attitude gain (angle error -> rate)', '1/s')
+    max_speed_xy: float = described(3.0, 'horizontal speed limit', 'm/s')
+    max_climb: float = described(1.5, 'climb speed limit', 'm/s')
+    max_descent: float = described(1.0, 'descent speed limit', 'm/s')
+    max_tilt: float = described(0.6, 'tilt limit', 'rad')
+    tilt_margin: float = described(0.2, "tilt allowed beyond a feedforward's own", 'rad')
+    max_rate: float = described(2.5, 'roll/pitch rate limit', 'rad/s')
+    max_yaw_rate: float = described(1.0, 'yaw rate limit', 'rad/s')
 
     def __post_init__(self):
         for name in ('att_gain', 'yaw_gain', 'max_speed_xy', 'max_climb', 'max_descent',

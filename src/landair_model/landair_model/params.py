@@ -58,6 +58,13 @@ def _v(default, lo, hi, unit=''):
                              metadata={'range': (lo, hi), 'unit': unit, 'length': 4})
 
 
+def described(default, doc, unit=''):
+    """A field of a controller config with its description and unit in its metadata ({'doc',
+    'unit'}): what the node's ROS parameter descriptors and ``--help`` show
+    (landair_control.controller_step). The config's own ``__post_init__`` checks the value."""
+    return dataclasses.field(default=default, metadata={'doc': doc, 'unit': unit})
+
+
 def _validate(obj, prefix):
     for f in dataclasses.fields(obj):
         name = prefix + f.name
