@@ -7,11 +7,15 @@ topics (every channel under its namespace, /clock and /tf included) and only its
 states (one run_id per bag, two different ones), read with the independent mcap-ros2-support
 decoder; every lockstep step of each robot is in its bag (no message of the other robot was
 taken for its own: a foreign state would have been counted and ignored, and a shared /clock
-would have broken the strictly increasing clock); every process is gone afterwards.
+would have broken the strictly increasing clock); every process is gone afterwards. A Ctrl-C
+to run.py while both robots step ends both runs as interrupted, with a result, a finished bag
+and no process left.
 """
 import json
 import os
+import signal
 import sys
+import time
 
 import pytest
 import yaml
@@ -21,6 +25,7 @@ from mcap_ros2.decoder import DecoderFactory
 from landair_bringup.metrics import drop_report, read_bag
 from landair_bringup.orchestra import pid_alive
 from landair_common import topics
+from landair_common.process import ManagedProcess
 from landair_common.process import run as run_child
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -28,12 +33,12 @@ NAMESPACES = ('/fusion', '/pid')
 TARGET_X = 2.0
 
 
-def _scenario(tmp_path):
+def _scenario(tmp_path, target_x=TARGET_X):
     with open(os.path.join(ROOT, 'config', 'scenarios', 'full_mission.yaml'),
               encoding='utf-8') as f:
         data = yaml.safe_load(f)
     data.update(name='two_robots', kind='driving', controllers=['fusion', 'pid'])
-    data['mission'] = [{'goal': 'DRIVE_TO', 'target': [TARGET_X, 0.0], 'speed': 1.0}]
+    data['mission'] = [{'goal': 'DRIVE_TO', 'target': [target_x, 0.0], 'speed': 1.0}]
     data['limits'] = {'max_sim_time_s': 30.0, 'stall_timeout_s': 60.0, 'tail_s': 0.5}
     path = tmp_path / 'two_robots.yaml'
     path.write_text(yaml.safe_dump(data))
@@ -96,3 +101,34 @@ def test_each_bag_holds_only_its_own_robot(together):
         assert all(b > a for a, b in zip(clock, clock[1:])), f'{name}: /clock not increasing'
         run_ids[name] = ids.pop()
     assert run_ids['fusion'] != run_ids['pid']
+
+
+def _both_stepping(text):
+    """Each robot has printed a progress line with its real-time factor (it steps)."""
+    lines = text.splitlines()
+    return all(any(ln.startswith(f'[{ns} ') and 'RTF' in ln for ln in lines)
+               for ns in NAMESPACES)
+
+
+def test_ctrl_c_stops_both_robots_with_their_results_and_bags(tmp_path):
+    out = tmp_path / 'runs'
+    log = tmp_path / 'run.log'
+    argv = [sys.executable, '-m', 'landair_bringup.run', '--scenario',
+            str(_scenario(tmp_path, target_x=20.0)), '--out', str(out), '--no-viz',
+            '--namespaces', *NAMESPACES]
+    with ManagedProcess('run', argv, log_path=str(log)) as proc:
+        deadline = time.monotonic() + 600.0
+        while not _both_stepping(log.read_text()):
+            assert proc.running(), log.read_text()[-3000:]
+            assert time.monotonic() < deadline, 'the robots did not start stepping'
+            time.sleep(0.5)
+        proc.signal(signal.SIGINT)
+        status = proc.stop(sigint_timeout=120.0)
+    text = log.read_text()
+    assert status == 130, text[-3000:]
+    results = [json.loads(p.read_text()) for p in out.glob('*/*/run_result.json')]
+    assert len(results) == 2, text[-3000:]
+    for result in results:
+        assert result['outcome'] == 'interrupted', result
+        assert [n for n, pid in result['pids'].items() if pid_alive(pid)] == []
+        assert result['bag'] and read_bag(result['bag']).t[-1] > 0.0

@@ -201,6 +201,7 @@ def execute_together(runs, out_dirs, namespaces, say_for=lambda i: print, with_v
         raise ValueError(f'the namespaces must differ, got {namespaces}')
     out = [None] * len(runs)
     errors = [None] * len(runs)
+    done = [threading.Event() for _ in runs]
     stop = threading.Event()
     with DomainLease() as lease:
         def work(i):
@@ -210,18 +211,26 @@ def execute_together(runs, out_dirs, namespaces, say_for=lambda i: print, with_v
                                      stop=stop)
             except BaseException as exc:  # noqa: B902 - re-raised in the calling thread
                 errors[i] = exc
-        threads = [threading.Thread(target=work, args=(i,), name=f'robot{namespaces[i]}')
-                   for i in range(len(runs))]
-        for t in threads:
-            t.start()
+            finally:
+                done[i].set()
+
+        def wait_all():
+            # Event.wait, not Thread.join: a join that a Ctrl-C interrupts can leave CPython
+            # believing the thread has ended (seen here: the process exited before a run had
+            # written its result).
+            for event in done:
+                while not event.wait(0.2):
+                    pass
+        for i in range(len(runs)):
+            threading.Thread(target=work, args=(i,), name=f'robot{namespaces[i]}').start()
         try:
-            for t in threads:
-                while t.is_alive():
-                    t.join(0.2)
+            wait_all()
         except BaseException:
             stop.set()
-            for t in threads:
-                t.join()
+            wait_all()
+            for i, exc in enumerate(errors):
+                if exc is not None and not isinstance(exc, KeyboardInterrupt):
+                    say_for(i)(f'stopped with {type(exc).__name__}: {exc}')
             raise
     for exc in errors:
         if exc is not None:
