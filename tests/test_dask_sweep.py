@@ -274,6 +274,7 @@ def test_progress_is_plain_lines_in_a_log_and_a_tqdm_bar_on_a_terminal():
     import fcntl
     import io
     import pty
+    import select
     import struct
     import termios
 
@@ -298,7 +299,15 @@ def test_progress_is_plain_lines_in_a_log_and_a_tqdm_bar_on_a_terminal():
             p.run_done('a', 'ok')
             p.run_done('b', 'ok')
             p.close()
-        text = os.read(master, 65536).decode()
+        # Everything was written before this read, but a pty hands it over in pieces: read
+        # until nothing more comes.
+        chunks = []
+        while select.select([master], [], [], 0.5)[0]:
+            chunk = os.read(master, 65536)
+            if not chunk:
+                break
+            chunks.append(chunk)
+        text = b''.join(chunks).decode()
     finally:
         os.close(master)
         os.close(slave)

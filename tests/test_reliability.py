@@ -139,9 +139,17 @@ def _drive_scenario(tmp_path):
     return path
 
 
+# An ssh drop sends SIGHUP to a run.py that did not ask to ignore it; a test runner started under
+# nohup would pass SIG_IGN down to it (an ignored disposition survives exec): the shim restores
+# the default before it execs run.py in the same process.
+SIGHUP_DEFAULT = ('import os, signal, sys; signal.signal(signal.SIGHUP, signal.SIG_DFL); '
+                  'os.execv(sys.executable, [sys.executable] + sys.argv[1:])')
+
+
 @pytest.mark.parametrize('sig', [signal.SIGKILL, signal.SIGHUP])
 def test_killing_run_py_ends_every_node_it_started(tmp_path, ros_domain, sig):
-    run = ManagedProcess('run', [sys.executable, '-m', 'landair_bringup.run', '--scenario',
+    run = ManagedProcess('run', [sys.executable, '-c', SIGHUP_DEFAULT, '-m',
+                                 'landair_bringup.run', '--scenario',
                                  str(_drive_scenario(tmp_path)), '--out', str(tmp_path / 'runs'),
                                  '--no-viz'], env=ros_domain.env(),
                          log_path=str(tmp_path / 'run.log')).start()
