@@ -131,23 +131,17 @@ class _Segment:
         return s
 
 
-class MessageDecoder:
-    """Compiled decoder of one message type (see the module docstring)."""
+class _Compiler:
+    """What MessageDecoder and MessageEncoder share: the depth guard, the schema's sections
+    (split once at the top level, handed down to nested types) and the name lookup in them."""
 
-    def __init__(self, definition, type_name, _sections=None, _depth=0):
-        if _depth > 50:
+    def __init__(self, definition, type_name, sections, depth):
+        if depth > 50:
             raise CdrError(f'{type_name}: definitions nest deeper than 50 levels')
         self.type_name = _short(type_name)
-        self._sections = _sections if _sections is not None else split_definitions(
+        self._sections = sections if sections is not None else split_definitions(
             definition, type_name)
-        self._depth = _depth
-        self._ops = []        # ('seg', _Segment) | ('str',) | ('seq', kind, arg)
-        self._names = {}
-        self._width = 0
-        self._compile(self.type_name, '', _depth)
-        del self._sections
 
-    # -- compile -----------------------------------------------------------------------------
     def _section(self, name, within):
         if name == 'Header':
             name = 'std_msgs/Header'
@@ -158,6 +152,20 @@ class MessageDecoder:
             raise CdrError(f'{self.type_name}: no definition of {name} in the schema')
         return name
 
+
+class MessageDecoder(_Compiler):
+    """Compiled decoder of one message type (see the module docstring)."""
+
+    def __init__(self, definition, type_name, _sections=None, _depth=0):
+        super().__init__(definition, type_name, _sections, _depth)
+        self._depth = _depth
+        self._ops = []        # ('seg', _Segment) | ('str',) | ('seq', kind, arg)
+        self._names = {}
+        self._width = 0
+        self._compile(self.type_name, '', _depth)
+        del self._sections
+
+    # -- compile -----------------------------------------------------------------------------
     def _fixed(self, code, size, count):
         if not self._ops or self._ops[-1][0] != 'seg':
             self._ops.append(('seg', _Segment()))
@@ -294,7 +302,7 @@ _PAD = tuple(bytes(n) for n in range(8))
 _U32 = struct.Struct('<I')
 
 
-class MessageEncoder:
+class MessageEncoder(_Compiler):
     """Compiled little-endian XCDR1 encoder of one message type, from its complete definition
     (the same text MessageDecoder reads): ``encode(msg)`` -> bytes with the 4-byte encapsulation
     header, for any object whose attributes are named as the definition's fields (generated
@@ -311,12 +319,7 @@ class MessageEncoder:
     landair_msgs/PlantState is three struct calls and a string."""
 
     def __init__(self, definition, type_name, slots=False, _sections=None, _depth=0):
-        if _depth > 50:
-            raise CdrError(f'{type_name}: definitions nest deeper than 50 levels')
-        self.type_name = _short(type_name)
-        sections = _sections if _sections is not None else split_definitions(
-            definition, type_name)
-        self._sections = sections
+        super().__init__(definition, type_name, _sections, _depth)
         self._attr = '_' if slots else ''
         self._env = {'_PAD': _PAD, '_U32': _U32, 'struct': struct}
         self._lines = []
@@ -331,16 +334,6 @@ class MessageEncoder:
         del self._sections
 
     # -- compile -----------------------------------------------------------------------------
-    def _section(self, name, within):
-        if name == 'Header':
-            name = 'std_msgs/Header'
-        elif '/' not in name:
-            name = within.split('/')[0] + '/' + name
-        name = _short(name)
-        if name not in self._sections:
-            raise CdrError(f'{self.type_name}: no definition of {name} in the schema')
-        return name
-
     def _name(self, prefix):
         self._n += 1
         return f'_{prefix}{self._n}'
