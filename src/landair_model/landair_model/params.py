@@ -47,9 +47,11 @@ class ParameterError(ValueError):
     """A parameter is unknown, of the wrong type, or outside its allowed range."""
 
 
-def _p(default, lo, hi, unit=''):
-    """A scalar field with its allowed closed range [lo, hi] and unit."""
-    return dataclasses.field(default=default, metadata={'range': (lo, hi), 'unit': unit})
+def ranged(default, lo, hi, unit='', integer=False):
+    """A scalar field with its allowed closed range [lo, hi] and unit (an int when integer),
+    checked by validate_ranges."""
+    return dataclasses.field(default=default,
+                             metadata={'range': (lo, hi), 'unit': unit, 'integer': integer})
 
 
 def _v(default, lo, hi, unit=''):
@@ -58,7 +60,11 @@ def _v(default, lo, hi, unit=''):
                              metadata={'range': (lo, hi), 'unit': unit, 'length': 4})
 
 
-def _validate(obj, prefix):
+def validate_ranges(obj, prefix, owner='plant'):
+    """Check every field of dataclass obj that carries a range (ranged, _v); raise ParameterError
+    naming ``owner`` ('plant', 'terrain'), the dotted parameter (prefix + field) and the range.
+    Float fields are stored as floats (YAML ints such as 2 become 2.0), without breaking
+    frozenness."""
     for f in dataclasses.fields(obj):
         name = prefix + f.name
         value = getattr(obj, f.name)
@@ -69,21 +75,22 @@ def _validate(obj, prefix):
         if 'length' in meta:
             if (not isinstance(value, (tuple, list))) or len(value) != meta['length']:
                 raise ParameterError(
-                    f'plant parameter {name!r} = {value!r} must be a list of {meta["length"]} '
-                    f'numbers, each in [{lo}, {hi}] {meta["unit"]}')
+                    f'{owner} parameter {name!r} = {value!r} must be a list of '
+                    f'{meta["length"]} numbers, each in [{lo}, {hi}] {meta["unit"]}')
             items = value
         else:
             items = (value,)
+        integer = meta.get('integer', False)
         for item in items:
-            if isinstance(item, bool) or not isinstance(item, (int, float)):
+            if isinstance(item, bool) or not isinstance(item, int if integer else (int, float)):
                 raise ParameterError(
-                    f'plant parameter {name!r} = {value!r} is not a number; allowed range '
+                    f'{owner} parameter {name!r} = {value!r} is not '
+                    f'{"an integer" if integer else "a number"}; allowed range '
                     f'[{lo}, {hi}] {meta["unit"]}')
             if not (math.isfinite(item) and lo <= item <= hi):
                 raise ParameterError(
-                    f'plant parameter {name!r} = {value!r} outside allowed range '
+                    f'{owner} parameter {name!r} = {value!r} outside allowed range '
                     f'[{lo}, {hi}] {meta["unit"]}')
-        # Store floats (YAML ints such as 2 become 2.0) without breaking frozenness.
         if 'length' in meta:
             object.__setattr__(obj, f.name, tuple(float(x) for x in value))
         elif isinstance(f.default, float):
@@ -93,22 +100,22 @@ def _validate(obj, prefix):
 @dataclasses.dataclass(frozen=True)
 class BodyParams:
     """Whole-robot mass and the central body, modelled as a cuboid for its inertia."""
-    total_mass: float = _p(20.62, 1.0, 200.0, 'kg')
+    total_mass: float = ranged(20.62, 1.0, 200.0, 'kg')
     # Footprint of the body (chassis + flight module core) in body x and y; with the arms folded
     # inside it, it sets the folded span and projected area.
-    length: float = _p(0.70, 0.1, 3.0, 'm')
-    width: float = _p(0.47, 0.1, 3.0, 'm')
-    height: float = _p(0.25, 0.05, 2.0, 'm')
+    length: float = ranged(0.70, 0.1, 3.0, 'm')
+    width: float = ranged(0.47, 0.1, 3.0, 'm')
+    height: float = ranged(0.25, 0.05, 2.0, 'm')
     # Extra mass of the flight module beyond the arms (servos, ESCs, flight controller), lumped
     # into the body cuboid; the rest of the body mass is the remainder of total_mass.
-    flight_electronics_mass: float = _p(3.0, 0.0, 50.0, 'kg')
+    flight_electronics_mass: float = ranged(3.0, 0.0, 50.0, 'kg')
     # Height of the body core's centre of mass (chassis + battery: total_mass less the arms,
     # the flight electronics and the unsprung masses) above the body cuboid's centre; the
     # electronics stay at the centre, both share the cuboid's inertia by their masses.
-    core_com_z: float = _p(-0.06, -1.0, 1.0, 'm')
+    core_com_z: float = ranged(-0.06, -1.0, 1.0, 'm')
 
     def __post_init__(self):
-        _validate(self, 'body.')
+        validate_ranges(self, 'body.')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -121,19 +128,19 @@ class ArmParams:
     the body side (front arms pointing backwards, rear arms forwards); the dual-axis servo also
     tilts the front arms up by folded_tilt_front (staggered folding).
     """
-    span_unfolded: float = _p(1.25, 0.3, 5.0, 'm')
-    pivot_x: float = _p(0.22, 0.0, 2.0, 'm')
-    pivot_y: float = _p(0.235, 0.0, 2.0, 'm')
-    pivot_z: float = _p(0.10, -1.0, 1.0, 'm')
-    folded_tilt_front_deg: float = _p(20.0, 0.0, 60.0, 'deg')
-    folded_tilt_rear_deg: float = _p(0.0, 0.0, 60.0, 'deg')
-    arm_mass: float = _p(0.35, 0.01, 10.0, 'kg')
-    tip_mass: float = _p(0.85, 0.01, 10.0, 'kg')
-    section_width: float = _p(0.04, 0.005, 0.3, 'm')
-    section_height: float = _p(0.04, 0.005, 0.3, 'm')
+    span_unfolded: float = ranged(1.25, 0.3, 5.0, 'm')
+    pivot_x: float = ranged(0.22, 0.0, 2.0, 'm')
+    pivot_y: float = ranged(0.235, 0.0, 2.0, 'm')
+    pivot_z: float = ranged(0.10, -1.0, 1.0, 'm')
+    folded_tilt_front_deg: float = ranged(20.0, 0.0, 60.0, 'deg')
+    folded_tilt_rear_deg: float = ranged(0.0, 0.0, 60.0, 'deg')
+    arm_mass: float = ranged(0.35, 0.01, 10.0, 'kg')
+    tip_mass: float = ranged(0.85, 0.01, 10.0, 'kg')
+    section_width: float = ranged(0.04, 0.005, 0.3, 'm')
+    section_height: float = ranged(0.04, 0.005, 0.3, 'm')
 
     def __post_init__(self):
-        _validate(self, 'arms.')
+        validate_ranges(self, 'arms.')
         half = self.span_unfolded / 2.0
         if not (half > self.pivot_x and half > self.pivot_y):
             raise ParameterError(
@@ -143,18 +150,18 @@ class ArmParams:
 
 @dataclasses.dataclass(frozen=True)
 class RotorParams:
-    radius: float = _p(0.330, 0.02, 2.0, 'm')
-    c_T: float = _p(5.124e-4, 1e-7, 1e-1, 'N s^2')
-    c_Q: float = _p(1.95e-5, 1e-9, 1e-2, 'N m s^2')
-    max_speed: float = _p(450.0, 10.0, 5000.0, 'rad/s')
-    motor_time_constant: float = _p(0.06, 0.002, 2.0, 's')
-    rotor_inertia: float = _p(2.5e-3, 0.0, 1.0, 'kg m^2')
+    radius: float = ranged(0.330, 0.02, 2.0, 'm')
+    c_T: float = ranged(5.124e-4, 1e-7, 1e-1, 'N s^2')
+    c_Q: float = ranged(1.95e-5, 1e-9, 1e-2, 'N m s^2')
+    max_speed: float = ranged(450.0, 10.0, 5000.0, 'rad/s')
+    motor_time_constant: float = ranged(0.06, 0.002, 2.0, 's')
+    rotor_inertia: float = ranged(2.5e-3, 0.0, 1.0, 'kg m^2')
     spin_direction: tuple = _v((-1.0, 1.0, 1.0, -1.0), -1.0, 1.0, '1')
-    ground_effect_z_min: float = _p(0.15, 0.0, 10.0, 'm')
-    motor_torque_max: float = _p(5.0, 0.1, 100.0, 'N m')
+    ground_effect_z_min: float = ranged(0.15, 0.0, 10.0, 'm')
+    motor_torque_max: float = ranged(5.0, 0.1, 100.0, 'N m')
 
     def __post_init__(self):
-        _validate(self, 'rotors.')
+        validate_ranges(self, 'rotors.')
         if any(abs(s) != 1.0 for s in self.spin_direction):
             raise ParameterError(
                 f'plant parameter {"rotors.spin_direction"!r} = {self.spin_direction!r}: each '
@@ -168,48 +175,48 @@ class RotorParams:
 @dataclasses.dataclass(frozen=True)
 class ChassisParams:
     """Wheels (attachment points of the struts in the chassis frame), steering, drive, brakes."""
-    wheel_x_front: float = _p(0.28, 0.05, 3.0, 'm')
-    wheel_x_rear: float = _p(-0.28, -3.0, -0.05, 'm')
-    wheel_y: float = _p(0.20, 0.05, 2.0, 'm')
-    wheel_attach_z: float = _p(-0.05, -2.0, 1.0, 'm')
-    wheel_radius: float = _p(0.10, 0.02, 1.0, 'm')
-    wheel_inertia: float = _p(4.0e-3, 1e-5, 1.0, 'kg m^2')
-    max_steering_angle: float = _p(0.5, 0.05, 1.2, 'rad')
-    steering_rate: float = _p(6.0, 0.1, 100.0, 'rad/s')
-    drive_torque_max: float = _p(12.0, 0.1, 500.0, 'N m')
-    drive_no_load_speed: float = _p(160.0, 1.0, 2000.0, 'rad/s')
-    wheel_speed_kp: float = _p(2.0, 0.0, 1000.0, 'N m s/rad')
-    wheel_speed_ki: float = _p(8.0, 0.0, 10000.0, 'N m/rad')
-    brake_torque_max: float = _p(8.0, 0.0, 500.0, 'N m')
-    rolling_resistance: float = _p(0.015, 0.0, 0.5, '1')
-    rolling_speed_eps: float = _p(0.05, 1e-4, 10.0, 'm/s')
+    wheel_x_front: float = ranged(0.28, 0.05, 3.0, 'm')
+    wheel_x_rear: float = ranged(-0.28, -3.0, -0.05, 'm')
+    wheel_y: float = ranged(0.20, 0.05, 2.0, 'm')
+    wheel_attach_z: float = ranged(-0.05, -2.0, 1.0, 'm')
+    wheel_radius: float = ranged(0.10, 0.02, 1.0, 'm')
+    wheel_inertia: float = ranged(4.0e-3, 1e-5, 1.0, 'kg m^2')
+    max_steering_angle: float = ranged(0.5, 0.05, 1.2, 'rad')
+    steering_rate: float = ranged(6.0, 0.1, 100.0, 'rad/s')
+    drive_torque_max: float = ranged(12.0, 0.1, 500.0, 'N m')
+    drive_no_load_speed: float = ranged(160.0, 1.0, 2000.0, 'rad/s')
+    wheel_speed_kp: float = ranged(2.0, 0.0, 1000.0, 'N m s/rad')
+    wheel_speed_ki: float = ranged(8.0, 0.0, 10000.0, 'N m/rad')
+    brake_torque_max: float = ranged(8.0, 0.0, 500.0, 'N m')
+    rolling_resistance: float = ranged(0.015, 0.0, 0.5, '1')
+    rolling_speed_eps: float = ranged(0.05, 1e-4, 10.0, 'm/s')
 
     def __post_init__(self):
-        _validate(self, 'chassis.')
+        validate_ranges(self, 'chassis.')
 
 
 @dataclasses.dataclass(frozen=True)
 class TireParams:
     """Pacejka magic formula F = D sin(C atan(B x - E (B x - atan(B x)))), D = mu F_N, plus a
     first-order relaxation-length (bristle) model so that the tire is a spring at standstill."""
-    B_x: float = _p(11.0, 0.1, 100.0, '1')
-    C_x: float = _p(1.65, 0.1, 3.0, '1')
-    E_x: float = _p(0.1, -10.0, 1.0, '1')
-    B_y: float = _p(9.0, 0.1, 100.0, '1/rad')
-    C_y: float = _p(1.35, 0.1, 3.0, '1')
-    E_y: float = _p(0.2, -10.0, 1.0, '1')
-    relaxation_length_x: float = _p(0.05, 0.001, 2.0, 'm')
-    relaxation_length_y: float = _p(0.10, 0.001, 2.0, 'm')
-    max_slip_ratio: float = _p(1.0, 0.05, 10.0, '1')
-    max_slip_angle: float = _p(1.2, 0.05, 1.55, 'rad')
-    low_speed_damping_x: float = _p(200.0, 0.0, 1e5, 'N s/m')
-    low_speed_damping_y: float = _p(300.0, 0.0, 1e5, 'N s/m')
-    low_speed: float = _p(1.0, 0.01, 20.0, 'm/s')
-    vertical_stiffness: float = _p(15000.0, 100.0, 1e7, 'N/m')
-    vertical_damping: float = _p(50.0, 0.0, 1e5, 'N s/m')
+    B_x: float = ranged(11.0, 0.1, 100.0, '1')
+    C_x: float = ranged(1.65, 0.1, 3.0, '1')
+    E_x: float = ranged(0.1, -10.0, 1.0, '1')
+    B_y: float = ranged(9.0, 0.1, 100.0, '1/rad')
+    C_y: float = ranged(1.35, 0.1, 3.0, '1')
+    E_y: float = ranged(0.2, -10.0, 1.0, '1')
+    relaxation_length_x: float = ranged(0.05, 0.001, 2.0, 'm')
+    relaxation_length_y: float = ranged(0.10, 0.001, 2.0, 'm')
+    max_slip_ratio: float = ranged(1.0, 0.05, 10.0, '1')
+    max_slip_angle: float = ranged(1.2, 0.05, 1.55, 'rad')
+    low_speed_damping_x: float = ranged(200.0, 0.0, 1e5, 'N s/m')
+    low_speed_damping_y: float = ranged(300.0, 0.0, 1e5, 'N s/m')
+    low_speed: float = ranged(1.0, 0.01, 20.0, 'm/s')
+    vertical_stiffness: float = ranged(15000.0, 100.0, 1e7, 'N/m')
+    vertical_damping: float = ranged(50.0, 0.0, 1e5, 'N s/m')
 
     def __post_init__(self):
-        _validate(self, 'tires.')
+        validate_ranges(self, 'tires.')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -217,16 +224,16 @@ class SuspensionParams:
     """Quarter car per corner: strut along body z from the attachment point to the wheel centre."""
     # A landing strut (config/plant.yaml has the derivation): 10 mm static sag per corner of the
     # 4.4 kg sprung corner mass, 5.0 Hz sprung mode, 0.65 of critical damping.
-    stiffness: float = _p(4300.0, 10.0, 1e7, 'N/m')
-    damping: float = _p(180.0, 0.0, 1e6, 'N s/m')
-    stroke_max: float = _p(0.08, 0.005, 1.0, 'm')
-    strut_length: float = _p(0.20, 0.01, 2.0, 'm')
-    unsprung_mass: float = _p(0.75, 0.01, 50.0, 'kg')
-    stop_stiffness: float = _p(5.0e4, 100.0, 1e8, 'N/m')
-    stop_damping: float = _p(200.0, 0.0, 1e6, 'N s/m')
+    stiffness: float = ranged(4300.0, 10.0, 1e7, 'N/m')
+    damping: float = ranged(180.0, 0.0, 1e6, 'N s/m')
+    stroke_max: float = ranged(0.08, 0.005, 1.0, 'm')
+    strut_length: float = ranged(0.20, 0.01, 2.0, 'm')
+    unsprung_mass: float = ranged(0.75, 0.01, 50.0, 'kg')
+    stop_stiffness: float = ranged(5.0e4, 100.0, 1e8, 'N/m')
+    stop_damping: float = ranged(200.0, 0.0, 1e6, 'N s/m')
 
     def __post_init__(self):
-        _validate(self, 'suspension.')
+        validate_ranges(self, 'suspension.')
         if self.stroke_max >= self.strut_length:
             raise ParameterError(
                 f"plant parameter 'suspension.stroke_max' = {self.stroke_max} must be below "
@@ -237,47 +244,47 @@ class SuspensionParams:
 class ServoParams:
     """Dual-axis fold servo (fold about the vertical pivot axis, tilt about the horizontal axis
     across the arm) with a velocity loop inside torque and rate limits, and the lock pin."""
-    torque_max: float = _p(8.0, 0.1, 200.0, 'N m')
-    rate_max: float = _p(1.5, 0.05, 50.0, 'rad/s')
-    position_gain: float = _p(10.0, 0.1, 1000.0, '1/s')
-    velocity_gain: float = _p(20.0, 0.01, 1000.0, 'N m s/rad')
-    joint_damping: float = _p(0.05, 0.0, 100.0, 'N m s/rad')
-    stop_stiffness: float = _p(2000.0, 10.0, 1e6, 'N m/rad')
-    stop_damping: float = _p(20.0, 0.0, 1e4, 'N m s/rad')
-    tilt_min: float = _p(-0.05, -1.0, 0.0, 'rad')
-    tilt_max: float = _p(0.60, 0.0, 1.5, 'rad')
-    lock_tolerance: float = _p(0.05, 0.001, 0.5, 'rad')
-    pin_stroke_time: float = _p(0.30, 0.01, 10.0, 's')
-    pin_block_travel: float = _p(0.20, 0.01, 0.9, '1')
+    torque_max: float = ranged(8.0, 0.1, 200.0, 'N m')
+    rate_max: float = ranged(1.5, 0.05, 50.0, 'rad/s')
+    position_gain: float = ranged(10.0, 0.1, 1000.0, '1/s')
+    velocity_gain: float = ranged(20.0, 0.01, 1000.0, 'N m s/rad')
+    joint_damping: float = ranged(0.05, 0.0, 100.0, 'N m s/rad')
+    stop_stiffness: float = ranged(2000.0, 10.0, 1e6, 'N m/rad')
+    stop_damping: float = ranged(20.0, 0.0, 1e4, 'N m s/rad')
+    tilt_min: float = ranged(-0.05, -1.0, 0.0, 'rad')
+    tilt_max: float = ranged(0.60, 0.0, 1.5, 'rad')
+    lock_tolerance: float = ranged(0.05, 0.001, 0.5, 'rad')
+    pin_stroke_time: float = ranged(0.30, 0.01, 10.0, 's')
+    pin_block_travel: float = ranged(0.20, 0.01, 0.9, '1')
 
     def __post_init__(self):
-        _validate(self, 'servos.')
+        validate_ranges(self, 'servos.')
 
 
 @dataclasses.dataclass(frozen=True)
 class AeroParams:
-    air_density: float = _p(1.225, 0.5, 1.5, 'kg/m^3')
-    linear_drag_xy: float = _p(1.0, 0.0, 1000.0, 'N s/m')
-    linear_drag_z: float = _p(2.0, 0.0, 1000.0, 'N s/m')
-    rotational_damping: float = _p(0.5, 0.0, 1000.0, 'N m s/rad')
-    drag_coefficient: float = _p(0.9, 0.0, 5.0, '1')
-    frontal_area: float = _p(0.26, 0.0, 10.0, 'm^2')
+    air_density: float = ranged(1.225, 0.5, 1.5, 'kg/m^3')
+    linear_drag_xy: float = ranged(1.0, 0.0, 1000.0, 'N s/m')
+    linear_drag_z: float = ranged(2.0, 0.0, 1000.0, 'N s/m')
+    rotational_damping: float = ranged(0.5, 0.0, 1000.0, 'N m s/rad')
+    drag_coefficient: float = ranged(0.9, 0.0, 5.0, '1')
+    frontal_area: float = ranged(0.26, 0.0, 10.0, 'm^2')
 
     def __post_init__(self):
-        _validate(self, 'aero.')
+        validate_ranges(self, 'aero.')
 
 
 @dataclasses.dataclass(frozen=True)
 class ContactParams:
     """Rigid-body contact of the body box corners and the rotor hubs with the terrain: a
     penalty spring-damper along the terrain normal per point, regularized Coulomb friction."""
-    stiffness: float = _p(1.0e5, 1e3, 1e7, 'N/m')
-    damping: float = _p(1000.0, 0.0, 1e5, 'N s/m')
-    friction_factor: float = _p(0.8, 0.0, 2.0, '1')
-    friction_speed: float = _p(0.01, 1e-4, 1.0, 'm/s')
+    stiffness: float = ranged(1.0e5, 1e3, 1e7, 'N/m')
+    damping: float = ranged(1000.0, 0.0, 1e5, 'N s/m')
+    friction_factor: float = ranged(0.8, 0.0, 2.0, '1')
+    friction_speed: float = ranged(0.01, 1e-4, 1.0, 'm/s')
 
     def __post_init__(self):
-        _validate(self, 'contact.')
+        validate_ranges(self, 'contact.')
 
 
 _SECTIONS = (('body', BodyParams), ('arms', ArmParams), ('rotors', RotorParams),
@@ -298,13 +305,13 @@ class PlantParams:
     servos: ServoParams = dataclasses.field(default_factory=ServoParams)
     aero: AeroParams = dataclasses.field(default_factory=AeroParams)
     contact: ContactParams = dataclasses.field(default_factory=ContactParams)
-    gravity: float = _p(9.81, 0.01, 30.0, 'm/s^2')
+    gravity: float = ranged(9.81, 0.01, 30.0, 'm/s^2')
 
     def __post_init__(self):
         for name, cls in _SECTIONS:
             if not isinstance(getattr(self, name), cls):
                 raise ParameterError(f'plant parameter section {name!r} must be a {cls.__name__}')
-        _validate(self, '')
+        validate_ranges(self, '')
         core = self.body_core_mass
         if core <= 0.1:
             raise ParameterError(

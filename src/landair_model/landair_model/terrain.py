@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from landair_model.params import ParameterError, read_ros_yaml
+from landair_model.params import ParameterError, ranged, read_ros_yaml, validate_ranges
 
 ISO_CLASSES = 'ABCDEFGH'
 ISO_N0 = 0.1  # cycles/m, reference spatial frequency of ISO 8608
@@ -44,48 +44,22 @@ def iso8608_psd(n, roughness_class):
     return iso8608_gd0(roughness_class) * (np.asarray(n, dtype=float) / ISO_N0) ** -2
 
 
-_RANGES = {
-    'slope_deg': (0.0, 35.0, 'deg'),
-    'slope_heading': (-math.pi, math.pi, 'rad'),
-    'slope_start': (-1000.0, 1000.0, 'm'),
-    'friction_flat': (0.0, 2.0, '1'),
-    'friction_slope': (0.0, 2.0, '1'),
-    'seed': (0, 2 ** 32 - 1, '1'),
-    'roughness_resolution': (0.005, 1.0, 'm'),
-    'roughness_grid_points': (16, 4096, '1'),
-    'roughness_n_max': (0.1, 50.0, 'cycles/m'),
-}
-
-
 @dataclasses.dataclass(frozen=True)
 class TerrainParams:
     """Terrain description; every field validated (ParameterError names it and its range)."""
-    slope_deg: float = 0.0
-    slope_heading: float = 0.0
-    slope_start: float = 5.0
+    slope_deg: float = ranged(0.0, 0.0, 35.0, 'deg')
+    slope_heading: float = ranged(0.0, -math.pi, math.pi, 'rad')
+    slope_start: float = ranged(5.0, -1000.0, 1000.0, 'm')
     roughness_class: object = None
-    friction_flat: float = 0.9
-    friction_slope: float = 0.9
-    seed: int = 0
-    roughness_resolution: float = 0.05
-    roughness_grid_points: int = 1024
-    roughness_n_max: float = 2.83
+    friction_flat: float = ranged(0.9, 0.0, 2.0, '1')
+    friction_slope: float = ranged(0.9, 0.0, 2.0, '1')
+    seed: int = ranged(0, 0, 2 ** 32 - 1, '1', integer=True)
+    roughness_resolution: float = ranged(0.05, 0.005, 1.0, 'm')
+    roughness_grid_points: int = ranged(1024, 16, 4096, '1', integer=True)
+    roughness_n_max: float = ranged(2.83, 0.1, 50.0, 'cycles/m')
 
     def __post_init__(self):
-        for name, (lo, hi, unit) in _RANGES.items():
-            value = getattr(self, name)
-            is_int = name in ('seed', 'roughness_grid_points')
-            ok_type = (isinstance(value, int) if is_int else isinstance(value, (int, float)))
-            if isinstance(value, bool) or not ok_type:
-                raise ParameterError(
-                    f'terrain parameter {"terrain." + name!r} = {value!r} must be '
-                    f'{"an integer" if is_int else "a number"} in [{lo}, {hi}] {unit}')
-            if not (math.isfinite(value) and lo <= value <= hi):
-                raise ParameterError(
-                    f'terrain parameter {"terrain." + name!r} = {value!r} outside allowed range '
-                    f'[{lo}, {hi}] {unit}')
-            if not is_int:
-                object.__setattr__(self, name, float(value))
+        validate_ranges(self, 'terrain.', 'terrain')
         n = self.roughness_grid_points
         if n & (n - 1):
             raise ParameterError(f"terrain parameter 'terrain.roughness_grid_points' = {n} must "
