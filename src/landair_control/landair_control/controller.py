@@ -71,6 +71,7 @@ from landair_control.pid import Cascade, CascadeConfig
 from landair_control.segments import JerkSegments, end_floats, sample_floats
 from landair_model.modes import AIRBORNE_MODES, Mode
 from landair_model import aero, geometry
+from landair_model.checks import fields_in_ranges, positive_fields
 from landair_model.commands import DRIVE_WHEEL_SPEED, ActuatorInput
 
 KINDS = ('fusion', 'pid')
@@ -156,14 +157,6 @@ class TrajectoryRef:
         if not math.isfinite(self.start_time):
             raise ControllerInputError(f'trajectory.start_time must be finite, got '
                                        f'{self.start_time!r}')
-
-
-def _positive_fields(obj, names):
-    for name in names:
-        v = getattr(obj, name)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
-                math.isfinite(v) and v > 0.0):
-            raise ControllerConfigError(f'{name} must be a finite number > 0, got {v!r}')
 
 
 @dataclass(frozen=True)
@@ -258,33 +251,28 @@ class ControllerConfig:
     def __post_init__(self):
         if self.kind not in KINDS:
             raise ControllerConfigError(f"kind must be one of {KINDS}, got {self.kind!r}")
-        for name, hi, unit in (('fusion_attitude_blend', 10.0, 's'),
-                               ('fusion_lean_release', 10.0, 's'),
-                               ('fusion_blend_max_slope', math.pi / 2, 'rad'),
-                               ('fusion_observer_time', 10.0, 's')):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and 0.0 <= v <= hi):
-                raise ControllerConfigError(f'{name} must be in [0, {hi:g}] {unit}, got {v!r}')
-        _positive_fields(self, ('arm_tolerance', 'pin_engaged_min', 'lqr_height',
-                                'landing_speed', 'landing_final_speed', 'landing_slow_height',
-                                'landing_align_radius', 'fusion_contact_ramp_time',
-                                'fusion_touchdown_rate', 'fusion_settle_time',
-                                'fusion_settle_speed',
-                                'fusion_release_time', 'pid_contact_ramp_time',
-                                'pid_lowering_rate', 'pid_touchdown_rate', 'overrun_time',
-                                'overrun_fade'))
-        for name in ('pid_contact_collective', 'fusion_contact_collective', 'hold_brake'):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and 0.0 <= v <= 1.0):
-                raise ControllerConfigError(f'{name} must be in [0, 1], got {v!r}')
-        if not (math.isfinite(self.feedforward_lead) and 0.0 <= self.feedforward_lead <= 0.5):
-            raise ControllerConfigError(f'feedforward_lead must be in [0, 0.5] s, got '
-                                        f'{self.feedforward_lead!r}')
+        fields_in_ranges(self, (('fusion_attitude_blend', 0.0, 10.0, 's'),
+                                ('fusion_lean_release', 0.0, 10.0, 's'),
+                                ('fusion_blend_max_slope', 0.0, math.pi / 2, 'rad'),
+                                ('fusion_observer_time', 0.0, 10.0, 's')),
+                         ControllerConfigError)
+        positive_fields(self, ('arm_tolerance', 'pin_engaged_min', 'lqr_height',
+                               'landing_speed', 'landing_final_speed', 'landing_slow_height',
+                               'landing_align_radius', 'fusion_contact_ramp_time',
+                               'fusion_touchdown_rate', 'fusion_settle_time',
+                               'fusion_settle_speed',
+                               'fusion_release_time', 'pid_contact_ramp_time',
+                               'pid_lowering_rate', 'pid_touchdown_rate', 'overrun_time',
+                               'overrun_fade'), ControllerConfigError)
+        fields_in_ranges(self, (('pid_contact_collective', 0.0, 1.0, ''),
+                                ('fusion_contact_collective', 0.0, 1.0, ''),
+                                ('hold_brake', 0.0, 1.0, ''),
+                                ('feedforward_lead', 0.0, 0.5, 's')), ControllerConfigError)
         if not (math.isfinite(self.idle_rotor_speed) and self.idle_rotor_speed >= 0.0):
             raise ControllerConfigError(f'idle_rotor_speed must be finite and >= 0, got '
                                         f'{self.idle_rotor_speed!r}')
         if self.ride_height is not None:
-            _positive_fields(self, ('ride_height',))
+            positive_fields(self, ('ride_height',), ControllerConfigError)
 
 
 @dataclass(frozen=True)

@@ -49,6 +49,7 @@ import numpy as np
 import scipy.linalg
 
 from landair_model import aero, geometry
+from landair_model.checks import positive_fields
 
 N_STATE = 13
 N_INPUT = 4
@@ -58,14 +59,6 @@ ITHRUST = slice(9, 13)
 
 class LqrConfigError(ValueError):
     """An LQR parameter is outside its allowed range (the message names it)."""
-
-
-def _positive(obj, names):
-    for name in names:
-        v = getattr(obj, name)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
-                math.isfinite(v) and v > 0.0):
-            raise LqrConfigError(f'{name} must be a finite number > 0, got {v!r}')
 
 
 @dataclass(frozen=True)
@@ -153,11 +146,11 @@ class LqrConfig:
     integrator_limit: float = 0.3
 
     def __post_init__(self):
-        _positive(self, ('contact_height', 'dev_z', 'dev_vz', 'dev_tilt', 'dev_yaw',
-                         'dev_rate', 'dev_yaw_rate', 'dev_integral', 'dev_thrust', 'dev_input',
-                         'max_thrust_rate', 'tilt_error_limit', 'rate_limit',
-                         'descent_speed_limit', 'slack_weight', 'horizon',
-                         'integrator_limit'))
+        positive_fields(self, ('contact_height', 'dev_z', 'dev_vz', 'dev_tilt', 'dev_yaw',
+                               'dev_rate', 'dev_yaw_rate', 'dev_integral', 'dev_thrust',
+                               'dev_input', 'max_thrust_rate', 'tilt_error_limit', 'rate_limit',
+                               'descent_speed_limit', 'slack_weight', 'horizon',
+                               'integrator_limit'), LqrConfigError)
         h = tuple(float(x) for x in self.heights)
         if len(h) < 2 or not all(math.isfinite(x) and x > 0.0 for x in h) or any(
                 b <= a for a, b in zip(h, h[1:])):

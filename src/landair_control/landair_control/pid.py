@@ -25,6 +25,7 @@ import math
 import numpy as np
 
 from landair_control import flatness
+from landair_model.checks import positive_fields
 
 
 class PidConfigError(ValueError):
@@ -119,12 +120,9 @@ class CascadeConfig:
     max_yaw_rate: float = 1.0
 
     def __post_init__(self):
-        for name in ('att_gain', 'yaw_gain', 'max_speed_xy', 'max_climb', 'max_descent',
-                     'max_tilt', 'tilt_margin', 'max_rate', 'max_yaw_rate'):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
-                    math.isfinite(v) and v > 0.0):
-                raise PidConfigError(f'{name} must be a finite number > 0, got {v!r}')
+        positive_fields(self, ('att_gain', 'yaw_gain', 'max_speed_xy', 'max_climb',
+                               'max_descent', 'max_tilt', 'tilt_margin', 'max_rate',
+                               'max_yaw_rate'), PidConfigError)
         if self.max_tilt >= math.pi / 2:
             raise PidConfigError(f'max_tilt must be in (0, pi/2) rad, got {self.max_tilt!r}')
 

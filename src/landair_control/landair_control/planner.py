@@ -65,6 +65,7 @@ from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
 from landair_control import flatness
 from landair_control.segments import JerkSegments
 from landair_model import geometry
+from landair_model.checks import fields_in_ranges
 
 _MERGE_TOL = 1e-9  # s, breakpoints closer than this are the same instant
 _NOT_CHECKED = 'not checked: the winner was found without it'
@@ -173,10 +174,7 @@ class PlannerConfig:
         if not (math.isfinite(self.clearance_step) and 0.0 < self.clearance_step <= 1.0):
             raise PlannerConfigError(f'clearance_step must be in (0, 1] s, got '
                                      f'{self.clearance_step!r}')
-        if not (isinstance(self.duration_window, (int, float)) and math.isfinite(
-                self.duration_window) and 0.0 <= self.duration_window <= 10.0):
-            raise PlannerConfigError(f'duration_window must be in [0, 10], got '
-                                     f'{self.duration_window!r}')
+        fields_in_ranges(self, (('duration_window', 0.0, 10.0, ''),), PlannerConfigError)
         if not (math.isfinite(self.clearance_tolerance) and self.clearance_tolerance >= 0.0):
             raise PlannerConfigError('clearance_tolerance must be finite and >= 0, got '
                                      f'{self.clearance_tolerance!r}')

@@ -39,6 +39,7 @@ import math
 
 from landair_control.planner import JltPlanner, KinematicState, PlanningInputError
 from landair_control.segments import sample_floats
+from landair_model.checks import fields_in_ranges
 from landair_model.modes import Mode
 
 PLANNING_MODES = (Mode.TRAJECTORY_PLANNING, Mode.LANDING)
@@ -65,14 +66,9 @@ class ReplanConfig:
                 0 <= self.period_steps <= 100000):
             raise ReplanConfigError(f'period_steps must be an integer in [0, 100000], got '
                                     f'{self.period_steps!r}')
-        if not (isinstance(self.min_remaining, (int, float)) and math.isfinite(
-                self.min_remaining) and 0.0 <= self.min_remaining <= 60.0):
-            raise ReplanConfigError(f'min_remaining must be in [0, 60] s, got '
-                                    f'{self.min_remaining!r}')
-        for name in ('position_error', 'velocity_error'):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and 0.0 <= v <= 1e3):
-                raise ReplanConfigError(f'{name} must be in [0, 1000], got {v!r}')
+        fields_in_ranges(self, (('min_remaining', 0.0, 60.0, 's'),
+                                ('position_error', 0.0, 1e3, ''),
+                                ('velocity_error', 0.0, 1e3, '')), ReplanConfigError)
 
 
 @dataclass(frozen=True)
