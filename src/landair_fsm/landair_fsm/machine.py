@@ -36,10 +36,10 @@ import numpy as np
 from landair_fsm.config import TIME_EPS
 from landair_fsm.errors import GoalRefused, InputError, TransitionError
 from landair_fsm.goals import GoalOutcome, GoalStatus, GoalType, validate_goal
-from landair_fsm.land_detector import LandDetector, LandStage
+from landair_fsm.land_detector import LandDetector, LandStage, _scalar
 from landair_model.modes import AIRBORNE_MODES, ArmConfiguration, Mode
 from landair_fsm.sequencer import (ARM_NAMES, Direction, SeqStatus, ServoSample,
-                                   TransformSequencer, _all_finite)
+                                   TransformSequencer, _frozen_array)
 
 M = Mode
 # Every transition the machine may take, with the guard that allows it.
@@ -94,23 +94,7 @@ def _norm(vec):
 
 
 def _array(name, value, n, dtype=float):
-    arr = np.array(value, dtype=dtype)
-    if arr.shape != (n,):
-        raise InputError(f'{name} must have shape ({n},), got {arr.shape}')
-    if dtype is float and not _all_finite(arr):
-        raise InputError(f'{name} must be finite, got {arr.tolist()}')
-    arr.setflags(write=False)
-    return arr
-
-
-def _finite(name, value):
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f'{name} must be a number, got {value!r}') from None
-    if not math.isfinite(value):
-        raise InputError(f'{name} must be finite, got {value}')
-    return value
+    return _frozen_array(name, value, dtype, n, order='')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -161,7 +145,7 @@ class TickInput:
         if abs(norm - 1.0) > 1e-3:
             raise InputError(f'orientation must be a unit quaternion [x, y, z, w], norm {norm:g}')
         for name in ('height_above_ground', 'terrain_height'):
-            object.__setattr__(self, name, _finite(name, getattr(self, name)))
+            object.__setattr__(self, name, _scalar(name, getattr(self, name)))
         if self.servo is not None and not isinstance(self.servo, ServoSample):
             raise InputError(f'servo must be a ServoSample or None, got {type(self.servo)}')
 
@@ -356,7 +340,7 @@ class ModeMachine:
     # -- the tick -----------------------------------------------------------------------------
     def tick(self, now, inputs):
         """Advance to simulation time ``now`` (s) with ``inputs`` (TickInput) -> TickOutput."""
-        now = _finite('now', now)
+        now = _scalar('now', now)
         if self._now is not None and now < self._now:
             raise InputError(f'now = {now:.9f} s is before the previous tick ({self._now:.9f} s); '
                              'time must not go backwards')

@@ -89,10 +89,12 @@ def _all_finite(arr):
     return all(map(math.isfinite, arr.tolist()))
 
 
-def _frozen_array(name, value, dtype):
+def _frozen_array(name, value, dtype, n=4, order=' (FL, FR, RL, RR)'):
+    """A read-only copy of value as an (n,) array of dtype, finite if float; InputError naming
+    the field (and the element order, if given) otherwise."""
     arr = np.array(value, dtype=dtype)
-    if arr.shape != (4,):
-        raise InputError(f'{name} must have shape (4,) (FL, FR, RL, RR), got {arr.shape}')
+    if arr.shape != (n,):
+        raise InputError(f'{name} must have shape ({n},){order}, got {arr.shape}')
     if dtype is float and not _all_finite(arr):
         raise InputError(f'{name} must be finite, got {arr.tolist()}')
     arr.setflags(write=False)

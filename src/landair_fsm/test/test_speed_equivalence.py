@@ -225,8 +225,7 @@ def mission_history():
 
 def with_references(monkeypatch):
     monkeypatch.setattr(machine_mod, '_norm', ref_norm)
-    monkeypatch.setattr(seq_mod, '_all_finite', ref_all_finite)
-    monkeypatch.setattr(machine_mod, '_all_finite', ref_all_finite)   # imported from sequencer
+    monkeypatch.setattr(seq_mod, '_all_finite', ref_all_finite)   # machine's arrays use it too
     monkeypatch.setattr(machine_mod, 'classify_arms', ref_classify_arms)
     monkeypatch.setattr(ServoSample, 'contradiction', ref_contradiction)
     monkeypatch.setattr(TransformSequencer, 'hold_command', ref_hold_command)
