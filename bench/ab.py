@@ -26,6 +26,7 @@ import tempfile
 import time
 
 from landair_common.process import ManagedProcess
+from benchio import write_json
 
 
 def overlay(root):
@@ -114,9 +115,7 @@ def main(argv=None):
               f'B/A median of {len(ratios)} pairs {s["median_ratio_b_over_a"]}')
     doc = {'a': roots['A'], 'b': roots['B'], 'command': command, 'pairs': opts.pairs,
            'load_average_end': list(os.getloadavg()), 'summary': summary, 'runs': runs}
-    if opts.json:
-        with open(opts.json, 'w', encoding='utf-8') as f:
-            json.dump(doc, f, indent=1)
+    write_json(opts.json, doc)
     return 0
 
 

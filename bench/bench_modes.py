@@ -24,6 +24,7 @@ import tempfile
 import time
 
 from landair_common.testing import DomainLease
+from benchio import write_json
 
 
 def compose(sim_seconds, physics_hz=1000.0, control_hz=250.0, warmup=100, wall_timeout=None):
@@ -152,9 +153,7 @@ def main(argv=None):
     else:
         result = pure(opts.scenario or 'slope_landing_10', opts.controller, repeats=opts.repeats)
     print(json.dumps(result, indent=1))
-    if opts.json:
-        with open(opts.json, 'w', encoding='utf-8') as f:
-            json.dump(result, f, indent=1)
+    write_json(opts.json, result)
     return 0 if result.get('rtf') else 1
 
 

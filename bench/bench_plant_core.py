@@ -13,7 +13,6 @@ do not inflate). Prints a table; writes JSON only with --json PATH.
     python bench/bench_plant_core.py [--repeats 5] [--seconds 2] [--json out.json]
 """
 import argparse
-import json
 import os
 import platform
 import statistics
@@ -24,6 +23,7 @@ from landair_model.params import PlantParams
 from landair_sim.plant import (DRIVE_WHEEL_SPEED, ActuatorInput, Disturbance, Plant,
                                ServoInput)
 from landair_model.terrain import Terrain, TerrainParams
+from benchio import write_json
 
 
 def case_setup(name, params):
@@ -97,10 +97,8 @@ def main(argv=None):
         print(f'  {name:12s} median {med:8.0f} steps/s wall, {med_cpu:8.0f} steps/s CPU '
               f'({1e6 / med_cpu:5.1f} us/step CPU; wall min {min(wall):.0f} max '
               f'{max(wall):.0f})  target 20000: {"met" if med_cpu >= 2e4 else "MISSED"}')
-    if args.json:
-        with open(args.json, 'w', encoding='utf-8') as stream:
-            json.dump({'repeats': args.repeats, 'seconds': args.seconds, 'load_average': load,
-                       'results': results}, stream, indent=2)
+    write_json(args.json, {'repeats': args.repeats, 'seconds': args.seconds,
+                           'load_average': load, 'results': results}, indent=2)
     return 0
 
 

@@ -11,7 +11,6 @@ window's per-second rates is not used: the factor is total sim time over total w
     python bench/bench_plant_node.py [--seconds 8] [--json out.json]
 """
 import argparse
-import json
 import os
 import platform
 import sys
@@ -27,6 +26,7 @@ from landair_common import qos, topics
 from landair_common.messages import time_of
 from landair_common.process import ManagedProcess, executable_path
 from landair_common.testing import DomainLease
+from benchio import write_json
 
 
 def measure(mode, seconds, lease, logdir):
@@ -90,9 +90,7 @@ def main(argv=None):
           'real time')
     print(f"plant node + answering peer, lockstep: {results['plant_node_rtf_lockstep']:6.2f} x "
           'real time')
-    if args.json:
-        with open(args.json, 'w') as f:
-            json.dump(results, f, indent=2)
+    write_json(args.json, results, indent=2)
     return 0
 
 

@@ -25,6 +25,7 @@ import time
 
 from landair_common.process import ManagedProcess, executable_path, wait_until
 from landair_common.testing import DomainLease
+from benchio import write_json
 
 MAX_LEVELS = 12
 MAX_SECONDS = 10.0
@@ -292,9 +293,7 @@ def main(argv=None):
         print(f'highest rate held with zero drops: {results["highest_rate_held"]} steps/s '
               f'({results["throughput_messages_per_s"] or 0:.0f} msg/s, '
               f'{results["throughput_MB_per_s"] or 0:.2f} MB/s)')
-        if opts.json:
-            with open(opts.json, 'w') as f:
-                json.dump(results, f, indent=1)
+        write_json(opts.json, results)
     return 0
 
 

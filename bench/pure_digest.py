@@ -21,6 +21,7 @@ import hashlib
 import json
 import sys
 import time
+from benchio import write_json
 
 DEFAULT_RUNS = (
     ('slope_landing_10', 'fusion', 0), ('slope_landing_10', 'pid', 0),
@@ -90,9 +91,7 @@ def main(argv=None):
         out[run.run_id] = digest(run)
         print(run.run_id, json.dumps(out[run.run_id]), file=sys.stderr, flush=True)
     print(json.dumps(out, indent=1))
-    if opts.json:
-        with open(opts.json, 'w', encoding='utf-8') as f:
-            json.dump(out, f, indent=1)
+    write_json(opts.json, out)
     return 0
 
 
