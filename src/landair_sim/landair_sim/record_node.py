@@ -52,6 +52,7 @@ from landair_sim.recorder import (CHUNK_INTERVAL_RANGE, CHUNK_SIZE_RANGE, COMPRE
                                   QueuedRecorder, RecorderConfig, RecorderConfigError,
                                   RecorderError, adapt_qos, clock_ns, is_stack_topic, qos_dict,
                                   qos_yaml, resolve_output, write_text_atomic)
+from landair_sim.tool_signals import ToolSignals
 
 NODE_NAME = 'record'
 DRAIN_MAX = 64
@@ -477,8 +478,7 @@ def main(args=None):
         return 2
     node = None
     status = 0
-    previous = {sig: signal.getsignal(sig)
-                for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    signals = ToolSignals((signal.SIGINT, signal.SIGTERM, signal.SIGHUP))
     try:
         node = RecordNode(parameter_overrides=parameter_overrides(opts))
         wake = node.create_guard_condition(lambda: None)
@@ -488,8 +488,7 @@ def main(args=None):
             if not node.done.done():
                 node.done.set_result(0)
             wake.trigger()
-        for sig in previous:
-            signal.signal(sig, stop)
+        signals.catch(stop)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while not node.done.done():
@@ -505,18 +504,14 @@ def main(args=None):
         status = 2 if node is None else 1   # refused at start, or the writer failed later
     finally:
         # A second signal must not cut the summary short; finishing is bounded by the drain.
-        for sig in previous:
-            signal.signal(sig, signal.SIG_IGN)
+        signals.ignore()
         if node is not None:
             try:
                 node.finish()
             except RecorderError as exc:
                 print(f'record: error: {exc}', file=sys.stderr)
                 status = 1
-            node.destroy_node()
-        rclpy.try_shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        signals.close(node)
     return status
 
 

@@ -34,6 +34,7 @@ from landair_common import topics as stack_topics
 from landair_sim.bag_reader import BagError, BagReader, ReplaySchedule
 from landair_sim.msgdefs import DefinitionError, import_type
 from landair_sim.recorder import clock_cdr
+from landair_sim.tool_signals import ToolSignals
 
 NODE_NAME = 'replay'
 ACK_TIMEOUT = 5.0
@@ -221,7 +222,7 @@ def main(args=None):
         return 2
     node = None
     status = 0
-    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    signals = ToolSignals((signal.SIGINT, signal.SIGTERM))
     try:
         node = ReplayNode(bag, opts.topics, opts.rate, opts.loop, opts.start_offset,
                           not opts.no_clock, opts.queue_depth)
@@ -229,8 +230,7 @@ def main(args=None):
 
         def on_signal(signum, _frame):
             stop.set()
-        signal.signal(signal.SIGINT, on_signal)
-        signal.signal(signal.SIGTERM, on_signal)
+        signals.catch(on_signal)
         node.get_logger().info(
             f'replaying {bag.path} at rate {opts.rate:g}: {len(node.channels)} topic(s), '
             f'{sum(c.message_count for c in node.channels)} messages')
@@ -244,14 +244,9 @@ def main(args=None):
         print(f'replay: error: {exc}', file=sys.stderr)
         status = 2
     finally:
-        for sig in previous:
-            signal.signal(sig, signal.SIG_IGN)
+        signals.ignore()
         bag.close()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        signals.close(node)
     return status
 
 
