@@ -21,7 +21,7 @@ from rclpy.action import ActionClient
 from landair_common import qos, topics
 from landair_sim.conversions import FOLD_JOINTS, LOCK_JOINTS
 from landair_common.process import ManagedProcess, executable_path
-from support.rosprobe import Probe
+from landair_common.testing import Probe
 
 MOVE_EPS = 0.02   # rad: an arm counts as having left a position beyond this
 

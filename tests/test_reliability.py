@@ -33,7 +33,7 @@ from landair_bringup.orchestra import pid_alive
 from landair_common import qos, topics
 from landair_common.process import ManagedProcess, executable_path, wait_until
 from landair_common.process import run as run_child
-from support.rosprobe import Probe
+from landair_common.testing import Probe
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 import rclpy
 from geometry_msgs.msg import Point
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
 from landair_control.planner import planner_config_for
@@ -30,7 +29,7 @@ from landair_model.params import load_plant_params
 from landair_common.params_ros import ConfigError
 from landair_sim.plant import Plant
 from landair_model.terrain import Terrain, TerrainParams
-from landair_common.testing import spin_for, spin_until
+from landair_common.testing import NodeHarness
 
 PARAMS = load_plant_params()
 TOUCHDOWN = (2.0, 0.0, 0.0)
@@ -58,16 +57,14 @@ def mode_msg(step, mode, goal_id, target, slope=0.0):
     return msg
 
 
-class Harness:
+class Harness(NodeHarness):
+    """A planner or controller node (``tested``) and a probe node that plays the rest of the
+    stack, in one private context and executor."""
+
     def __init__(self, node_cls):
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        self.node = None
-        self.probe = rclpy.create_node('control_test_probe', context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.probe)
+        super().__init__('control_test_probe')
         self.got = {'traj': [], 'status': [], 'cmd': []}
-        p = self.probe
+        p = self.node
         p.create_subscription(Trajectory, topics.TRAJECTORY, self.got['traj'].append,
                               qos.LATCHED)
         p.create_subscription(PlannerStatus, topics.PLANNER_STATUS, self.got['status'].append,
@@ -78,27 +75,12 @@ class Harness:
         self.pub_mode = p.create_publisher(ModeMsg, topics.MODE, qos.LATCHED)
         self.pub_status = p.create_publisher(PlannerStatus, topics.PLANNER_STATUS, qos.COMMAND)
         self.pub_traj = p.create_publisher(Trajectory, topics.TRAJECTORY, qos.LATCHED)
-        self.node = node_cls(context=self.context)
-        self.executor.add_node(self.node)
-
-    def spin_until(self, predicate, timeout, what):
-        return spin_until(self.executor, predicate, timeout, what)
-
-    def spin_for(self, seconds):
-        """Spin for a wall-time budget (where the absence of something is the check)."""
-        spin_for(self.executor, seconds)
+        self.tested = self.add(node_cls(context=self.context))
 
     def connect(self, publishers, subscribed):
         self.spin_until(lambda: all(pub.get_subscription_count() >= 1 for pub in publishers)
-                        and all(self.probe.count_publishers(t) >= 1 for t in subscribed),
+                        and all(self.node.count_publishers(t) >= 1 for t in subscribed),
                         20.0, 'discovery')
-
-    def close(self):
-        self.executor.shutdown()
-        if self.node is not None:
-            self.node.destroy_node()
-        self.probe.destroy_node()
-        rclpy.try_shutdown(context=self.context)
 
 
 @pytest.fixture
@@ -221,7 +203,7 @@ def test_controller_answers_non_finite_state_with_the_safe_command(controller_ha
     h.spin_until(lambda: h.got['cmd'], 10.0, 'command 0')
     cmd = h.got['cmd'][-1]
     assert list(cmd.rotor_speed) == [0.0] * 4 and cmd.brake == 1.0
-    assert h.node.refused == 1
+    assert h.tested.refused == 1
 
 
 def test_bad_parameters_raise_config_error_naming_them():

@@ -92,6 +92,71 @@ def spin_for(executor, seconds):
         executor.spin_once(timeout_sec=0.01)
 
 
+class NodeHarness:
+    """A test-side node (``node``) with one SingleThreadedExecutor in a private rclpy context:
+    the frame of the in-process node tests and of the system tests' probe. ``add(node)`` spins a
+    node under test with it; ``close()`` shuts the executor down, destroys the nodes added, then
+    its own, and shuts the context down. rclpy is imported on construction, not with this
+    module."""
+
+    def __init__(self, name):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._added = []
+
+    def add(self, node):
+        self.executor.add_node(node)
+        self._added.append(node)
+        return node
+
+    def spin_until(self, predicate, timeout, what):
+        return spin_until(self.executor, predicate, timeout, what)
+
+    def spin_for(self, seconds):
+        """Spin for a wall-time budget (where the absence of something is the check)."""
+        spin_for(self.executor, seconds)
+
+    def close(self):
+        import rclpy
+        self.executor.shutdown()
+        for node in self._added:
+            node.destroy_node()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class Probe(NodeHarness):
+    """A test-side node that talks to real executables: ``collect`` subscribes and appends every
+    message to ``received[topic]``; it publishes through ``node``; it spins until a predicate
+    holds or a deadline passes (TimeoutError naming what was awaited)."""
+
+    def __init__(self, name='probe'):
+        super().__init__(name)
+        self.received = {}
+
+    def collect(self, msg_type, topic, qos, callback=None):
+        """Subscribe; messages are appended to self.received[topic] (and passed to callback)."""
+        box = self.received.setdefault(topic, [])
+
+        def on_msg(msg):
+            box.append(msg)
+            if callback is not None:
+                callback(msg)
+        self.node.create_subscription(msg_type, topic, on_msg, qos)
+        return box
+
+
 _BLOCK_RCLPY = """
 import importlib, sys
 class Block:

@@ -24,7 +24,6 @@ from landair_msgs.action import Mission
 from landair_msgs.msg import Mode as ModeMsg
 from landair_msgs.msg import PlantState, ServoCommand, ServoFeedback
 from rclpy.action import ActionClient
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
 from landair_fsm.fsm_node import FsmNode
@@ -32,7 +31,7 @@ from landair_fsm.goals import GoalType
 from landair_fsm.servo_model import KinematicRobot, ServoModel
 from landair_common import qos, topics
 from landair_common.messages import time_msg, time_of
-from landair_common.testing import spin_until
+from landair_common.testing import NodeHarness
 
 DT = 0.02
 
@@ -68,18 +67,13 @@ def servo_feedback(k, servo, engaged=None):
     return msg
 
 
-class Harness:
+class Harness(NodeHarness):
     """The fsm node and a test node in one private context and executor."""
 
     def __init__(self, folded=True, **params):
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
+        super().__init__('fsm_node_test')
         overrides = [Parameter(k, value=v) for k, v in params.items()]
-        self.fsm = FsmNode(context=self.context, parameter_overrides=overrides)
-        self.node = rclpy.create_node('fsm_node_test', context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.fsm)
-        self.executor.add_node(self.node)
+        self.fsm = self.add(FsmNode(context=self.context, parameter_overrides=overrides))
         self.pub_state = self.node.create_publisher(PlantState, topics.PLANT_STATE, qos.STATE)
         self.pub_feedback = self.node.create_publisher(ServoFeedback, topics.SERVO_FEEDBACK,
                                                        qos.STATE)
@@ -94,9 +88,6 @@ class Harness:
         self.spin_until(lambda: self.fsm.count_subscribers(topics.SERVO_COMMAND) >= 1
                         and self.pub_state.get_subscription_count() >= 1
                         and self.client.server_is_ready(), 20.0, 'discovery')
-
-    def spin_until(self, predicate, timeout, what):
-        return spin_until(self.executor, predicate, timeout, what)
 
     def answer(self, k):
         """Spin until the Mode and ServoCommand of step k have arrived; return them."""
@@ -130,10 +121,7 @@ class Harness:
 
     def close(self):
         self.client.destroy()
-        self.executor.shutdown()
-        self.fsm.destroy_node()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
+        super().close()
 
 
 @pytest.fixture

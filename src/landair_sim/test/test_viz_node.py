@@ -20,7 +20,6 @@ import pytest
 import rclpy
 import yaml
 from geometry_msgs.msg import Point
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from scipy.spatial.transform import Rotation
 from visualization_msgs.msg import Marker, MarkerArray
@@ -34,32 +33,23 @@ from landair_model.params import PlantParams
 from landair_common.params_ros import ConfigError
 from landair_model.terrain import Terrain, TerrainParams
 from landair_sim.viz_node import PARAMS as VIZ_PARAMS, VizNode
-from landair_common.testing import spin_until
+from landair_common.testing import NodeHarness
 
 PARAMS = PlantParams()
 FOLDED = np.array(PARAMS.folded_angles)
 SLOPE = dict(slope_deg=12.0, slope_heading=0.4, slope_start=3.0)
 
 
-class Harness:
+class Harness(NodeHarness):
     """A private context with the viz node, a feeder/collector node and one executor."""
 
     def __init__(self, overrides):
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        self.viz = None
-        self.node = rclpy.create_node('viz_test_feeder', context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
+        super().__init__('viz_test_feeder')
         self.arrays = []
         self.node.create_subscription(MarkerArray, topics.MARKERS, self.arrays.append, qos.STATE)
         self.pub = self.node.create_publisher(PlantState, topics.PLANT_STATE, qos.STATE)
-        self.viz = VizNode(context=self.context, parameter_overrides=[
-            Parameter(k, value=v) for k, v in overrides.items()])
-        self.executor.add_node(self.viz)
-
-    def spin_until(self, predicate, timeout, what):
-        return spin_until(self.executor, predicate, timeout, what)
+        self.viz = self.add(VizNode(context=self.context, parameter_overrides=[
+            Parameter(k, value=v) for k, v in overrides.items()]))
 
     def connect(self):
         self.spin_until(lambda: self.pub.get_subscription_count() >= 1
@@ -71,13 +61,6 @@ class Harness:
         self.pub.publish(msg)
         self.spin_until(lambda: self.viz.states_received > before, 10.0,
                         f'viz to receive state {msg.step}')
-
-    def close(self):
-        self.executor.shutdown()
-        if self.viz is not None:
-            self.viz.destroy_node()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
 
 
 @pytest.fixture

@@ -22,9 +22,9 @@ from landair_common import qos, topics
 from landair_common.messages import time_of
 from landair_sim.conversions import FOLD_JOINTS, LOCK_JOINTS
 from landair_common.process import ManagedProcess, executable_path, wait_until
-from support.rosprobe import Probe
+from landair_common.testing import Probe
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..', '..'))
 
 STREAMS = {
     topics.CLOCK: (Clock, qos.CLOCK, lambda m: time_of(m.clock)),
