@@ -51,9 +51,9 @@ Laws by mode (kind 'fusion' or 'pid'):
   gravity moment about them exceeds the differential thrust), so the downhill axle still hits
   rotating at ~1.6 rad/s. pid touchdown therefore needs all four wheels in contact *and* a
   roll/pitch rate below ``pid_touchdown_rate`` (PX4's land detector rule): until then the rate
-  loop brakes the rotation; cutting the rotors at the first four-wheel contact let the robot
-  rotate on over the downhill axle (12.8 deg past the slope instead of 8.2). At touchdown the
-  rotors go to idle, latched until the goal or the mode changes.
+  loop brakes the rotation (why, and what cutting the rotors earlier did: control README,
+  "Landing on 30 deg"). At touchdown the rotors go to idle, latched until the goal or the mode
+  changes.
 - Brake: ``hold_brake`` whenever the wheels are not driven (flight, landing, touchdown,
   parked; below the lock-up of a loaded wheel on 30 deg, see ControllerConfig); the safe
   command applies the full brake.
@@ -170,51 +170,33 @@ class ControllerConfig:
     s (collective ramp-down after the first contact); pid_contact_collective (fraction of the
     hover collective the pid keeps while wheels are still in the air); pid_lowering_rate rad/s
     (rate at which it lowers them); pid_touchdown_rate rad/s (pid: all four wheels in contact
-    count as touchdown only once the roll/pitch rate is below it, like PX4's land detector with
-    its LNDMC_ROT_MAX of 20 deg/s); fusion_contact_collective (fraction of the hover weight
-    m g the fusion collective ramps down to in fusion_contact_ramp_time after the first
-    contact and keeps, with the LQR's attitude authority, until the robot has settled);
-    fusion_touchdown_rate rad/s and fusion_settle_time s (fusion has settled once all four
-    wheels touch and the roll/pitch rate stays below the rate for the settle time: PX4's land
-    detector rule); fusion_release_time s (then the collective ramps from the contact level
-    to zero, the LQR still on, before rotors idle); fusion_settle_speed m/s (the rotors idle,
-    touchdown, only once the CoM is also slower than this: a robot still sliding across the
-    slope on its tires keeps the LQR's differential thrust, at zero collective so that the
-    tires carry the whole weight, against the roll their lateral forces give; idling one at
-    1.9 m/s let it roll over, issue 18; PX4's land detector bounds the velocity too);
-    overrun_time s and overrun_fade s (behaviour past the trajectory's end); feedforward_lead
-    s (the acceleration and jerk feedforward are taken this far ahead on the trajectory, for
-    the motor and attitude lag); fusion_observer_time s (time constant of fusion's
-    disturbance-force observer, see ``Controller.external_force``; 0 = off; 0.3: with 0.1 a
-    force setting in with the plan's run-up asked more tilt than the attitude loop has
-    authority for); hold_brake (brake command, fraction of the
-    plant's brake_torque_max, whenever the wheels are not driven: in flight, at touchdown and
-    parked; the safe command keeps the full brake). A locked tire slides at ~0.65 of its peak
-    friction (the magic formula at slip -1), which on 30 deg barely exceeds the slope's pull
-    (0.59 m g cos(30) vs 0.5 m g): a robot that touches down moving and locks its wheels
-    slides on to the foot of the slope. 0.75 x 8 N m = 6 N m is what the most loaded
-    (downhill) wheel on 30 deg takes at its peak friction without locking (0.9 x 69 N x 0.1
-    m); four wheels at it still hold the robot on 35 deg (11.6 N m needed);
-    fusion_attitude_blend s (from 2 x this before the plan's end fusion's horizontal feedback
-    fades out linearly, and over the last this long of the plan and past its end there is
-    none, so the thrust direction, and the attitude, lag and all, reach the plan's touchdown
-    attitude, the slope's, at the touchdown instant: a velocity error of 0.1 m/s alone tilts
-    the body 2-3 deg off the slope through the velocity loop. 0.3 s: the plans end in a 0.4 s
-    zero-jerk settle segment at the touchdown attitude, and the LQR's attitude lags its
-    reference by 0.1-0.15 s. 0 = never; the disturbance observer's compensation stays);
-    fusion_blend_max_slope rad (the fade only on slopes up to this: in the air, thrust along
-    the slope normal accelerates the robot down the slope at g sin(angle), so without feedback
-    a touchdown 0.1 s late arrives sliding at 0.1 g sin(angle); locked tires stop a slide at
-    g (0.59 cos(angle) - sin(angle)) (the magic formula at slip -1, mu 0.9), at least the
-    slope's own pull g sin(angle) up to tan(angle) = 0.295, 16 deg: 0.28 rad. On steeper slopes
-    the horizontal loops keep the tangential velocity in check until contact);
-    fusion_lean_release s (on those steeper slopes, over the plan's last this long, the
-    observer's compensation of the cross-slope part of the force fades out linearly: leaning
-    into a force across the slope, the robot touched down on one wheel and was pushed across
-    the slope on its lightly loaded tires until all four were down, 2 m/s at 80 N; letting go
-    of the lean puts the four wheels down together at the slope's roll, and the tires take up
-    the sideways drift of the last 0.3 s. The along-slope part is kept: without it the robot
-    arrives sliding down the slope, which locked tires barely stop on 30 deg. 0 = never)."""
+    count as touchdown only once the roll/pitch rate is below it, PX4's land detector rule);
+    fusion_contact_collective (fraction of the hover weight m g the fusion collective ramps down
+    to in fusion_contact_ramp_time after the first contact and keeps, with the LQR's attitude
+    authority, until the robot has settled); fusion_touchdown_rate rad/s and fusion_settle_time
+    s (fusion has settled once all four wheels have touched and the roll/pitch rate stays below
+    the rate for the settle time); fusion_release_time s (then the collective ramps from the
+    contact level to zero, the LQR still on, before rotors idle); fusion_settle_speed m/s (the
+    rotors idle, touchdown, only once the CoM is also slower than this; until then the LQR
+    stays on at zero collective); overrun_time s and overrun_fade s (behaviour past the
+    trajectory's end); feedforward_lead s (the acceleration and jerk feedforward are taken this
+    far ahead on the trajectory, for the motor and attitude lag); fusion_observer_time s (time
+    constant of fusion's disturbance-force observer, see ``Controller.external_force``; 0 =
+    off); hold_brake (brake command, fraction of the plant's brake_torque_max, whenever the
+    wheels are not driven: in flight, at touchdown and parked; the safe command keeps the full
+    brake); fusion_attitude_blend s (from 2 x this before the plan's end fusion's horizontal
+    feedback fades out linearly, and over the last this long of the plan and past its end there
+    is none, so the thrust direction and the attitude reach the plan's touchdown attitude at the
+    touchdown instant; 0 = never; the disturbance observer's compensation stays);
+    fusion_blend_max_slope rad (that fade only on slopes up to this; on steeper ones the
+    horizontal loops stay on until contact); fusion_lean_release s (on those steeper slopes,
+    over the plan's last this long, the observer's compensation of the cross-slope part of the
+    force fades out linearly; the along-slope and vertical parts are kept; 0 = never).
+
+    Why these rules and defaults (the settled-touchdown rule, the brake below lock-up, the
+    observer's 0.3 s, the settle speed, the fade and its slope limit, the lean release) and what
+    each changed in the experiments: landair_control README, "Landing on 30 deg" and the three
+    "Issue 18" sections."""
 
     kind: str = 'fusion'
     cascade: CascadeConfig = field(default_factory=CascadeConfig)

@@ -1,5 +1,5 @@
 """When the landing planner (re)plans, and from which state: one decision shared by the planner
-node (planner_node.PlannerNode) and the pure-core loop (scripts/landair_bringup/pure_loop.py),
+node (planner_node.PlannerNode) and the pure-core loop (landair_bringup.pure_loop),
 so both make the same plans at the same steps. Pure: no rclpy.
 
 ``LandingReplanner(planner, config).step(step, mode, setpoint, state) -> ReplanDecision``, once
@@ -21,13 +21,8 @@ per lockstep step k, with Mode k and PlantState k:
   ``min_remaining`` s (the settle segment and the LQR handover) are flown as planned. The
   replan instants are step counts, never wall time: deterministic in lockstep.
 
-  Measured (issue 18, seeds 100-102, 40-80 N): replanning every 0.1 s from the measured state
-  with the time-optimal rule made every replan a new, shorter manoeuvre with its own back-off
-  and zeroed the tracking feedback (the error starts at zero on each new plan); with the
-  family, the preferred duration and the error bound it still lost the 30 deg approach (a level
-  touchdown on 30 deg needs a ~2.4 m/s run-up, and a robot pushed off near the slope gets a new
-  back-off from every replan): 3 of 9 disturbed 30 deg runs landed, 7 of 9 on 10 deg (without
-  replanning 15 of 15 on 10 deg, seeds 100-104). Hence the default of 0.
+  Off by default (``period_steps`` 0): what replanning did to the disturbed landings is in the
+  control README ("Issue 18: landing faster than the PID").
 
 A first plan is in force when feasible (revision + 1, published even when infeasible, with its
 reason). A replan replaces the plan in force only when it is feasible; an infeasible replan is

@@ -67,8 +67,7 @@ NODE_PARAMS = (
     Param('pin_retracted_threshold', 0.0,
           'plant_state source: pin travel at or below which a pin counts as retracted, 1 (the '
           "plant's own pin_retracted is travel <= 0)", 0.0, 0.5),
-    # 10 s, not 2: in lockstep the plant re-sends state k every 0.5 s while it waits, and a
-    # loaded 2-core machine (seven stack processes) was seen to starve the stream for 2.2 s.
+    # Why 10 s: the fsm README, "Stream loss".
     Param('state_timeout', 10.0,
           'wall seconds without a PlantState before the stream counts as lost', 0.05, 3600.0),
     Param('feedback_period', 0.1,
