@@ -13,17 +13,16 @@ import json
 import os
 import signal
 import socket
-import subprocess
 import sys
 import threading
 import time
 
 import pytest
 
-from landair_common.lifeline import child_popen_kwargs
 from landair_common.process import run as run_child
 from landair_common.process import wait_until
 from landair_common.testing import DomainLease
+from support.children import reaped_child
 
 SCRIPT = ['-m', 'landair_bringup.experiments']
 # The scheduler's HTTP server (health, metrics; no dashboard) on a free loopback port.
@@ -150,11 +149,8 @@ def test_a_sweep_survives_a_worker_killed_mid_run(tmp_path, cluster):
     cl, client, lease = cluster
     scenario = _scenario(tmp_path, slopes=(8.0, 10.0))
     out = str(tmp_path / 'killed')
-    proc = subprocess.Popen([sys.executable, *SCRIPT, '--scenarios', scenario, '--scheduler',
-                             cl.scheduler_address, '--out', out],
-                            env=lease.env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True, **child_popen_kwargs())
-    try:
+    with reaped_child([sys.executable, *SCRIPT, '--scenarios', scenario, '--scheduler',
+                       cl.scheduler_address, '--out', out], lease.env()) as proc:
         def busy_worker():
             for addr, keys in client.processing().items():
                 if any(str(k).startswith('landair-') for k in keys):
@@ -165,10 +161,6 @@ def test_a_sweep_survives_a_worker_killed_mid_run(tmp_path, cluster):
         time.sleep(0.5)                    # inside its run (a run takes seconds)
         os.kill(pid, signal.SIGKILL)
         stdout, _ = proc.communicate(timeout=600)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
     assert proc.returncode == 0, stdout[-3000:]
     assert not _alive(pid)
     lines = [line for line in stdout.splitlines() if line.startswith('[')]
@@ -225,23 +217,16 @@ def test_ctrl_c_cancels_the_outstanding_tasks_and_ends_the_local_cluster(tmp_pat
     scenario = _scenario(tmp_path, slopes=(6.0, 8.0, 10.0))
     out = tmp_path / 'interrupted'
     with DomainLease() as lease:
-        proc = subprocess.Popen([sys.executable, *SCRIPT, '--scenarios', scenario,
-                                 '--scheduler', 'local', '--workers', '1', '--out', str(out)],
-                                env=lease.env(), stdout=subprocess.PIPE,
-                                stderr=subprocess.STDOUT, text=True, **child_popen_kwargs())
-        seen = []
-        reader = threading.Thread(target=lambda: seen.extend(proc.stdout), daemon=True)
-        reader.start()
-        try:
+        with reaped_child([sys.executable, *SCRIPT, '--scenarios', scenario, '--scheduler',
+                           'local', '--workers', '1', '--out', str(out)], lease.env()) as proc:
+            seen = []
+            reader = threading.Thread(target=lambda: seen.extend(proc.stdout), daemon=True)
+            reader.start()
             wait_until(lambda: any(line.startswith('[1/6]') for line in seen), 300.0,
                        'the first run of the sweep reported', 0.1)
             os.kill(proc.pid, signal.SIGINT)
             proc.wait(timeout=180)
             reader.join(timeout=30.0)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
         stdout = ''.join(seen)
     assert proc.returncode == 130, stdout[-3000:]
     lines = [line for line in stdout.splitlines() if line.startswith('[')]

@@ -8,14 +8,13 @@ process that could start rclpy runs loopback-only in an explicit domain).
 """
 import json
 import os
-import subprocess
 import sys
 
 import pytest
 
-from landair_common.lifeline import child_popen_kwargs
 from landair_common.process import run as run_child
 from landair_common.testing import DomainLease
+from support.children import reaped_child
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCRIPT = ['-m', 'landair_bringup.experiments']
@@ -109,12 +108,10 @@ def test_a_serving_worker_killed_mid_run_fails_that_run_only(tmp_path):
     import time
     out = str(tmp_path / 'killed')
     with DomainLease() as lease:
-        proc = subprocess.Popen(
-            [sys.executable, *SCRIPT, '--scenarios', 'slope_landing_10', 'slope_landing_30',
-             '--controllers', 'fusion', 'pid', '--pure', '--workers', '1', '--out', out],
-            env=lease.env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-            **child_popen_kwargs())
-        try:
+        with reaped_child(
+                [sys.executable, *SCRIPT, '--scenarios', 'slope_landing_10', 'slope_landing_30',
+                 '--controllers', 'fusion', 'pid', '--pure', '--workers', '1', '--out', out],
+                lease.env()) as proc:
             deadline = time.monotonic() + 120.0
             workers = []
             while not workers and time.monotonic() < deadline and proc.poll() is None:
@@ -124,10 +121,6 @@ def test_a_serving_worker_killed_mid_run_fails_that_run_only(tmp_path):
             time.sleep(1.0)                     # it is inside its first run now
             os.kill(workers[0], signal.SIGKILL)
             stdout, _ = proc.communicate(timeout=600)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
     assert proc.returncode == 1, stdout[-3000:]
     lines = [line for line in stdout.splitlines() if line.startswith('[')]
     assert len(lines) == 4

@@ -19,16 +19,14 @@ import os
 import sys
 
 import pytest
-import yaml
 
 from landair_common.process import run as run_child
 from landair_bringup.metrics import (MODE_NAMES, drop_report, fold_events,
                                      fold_order_violations, lock_violations, read_bag,
                                      run_metrics)
 from landair_bringup.orchestra import RunOutcome, pid_alive
-from support.mission_runs import SLOPE_DEG, mission_run
+from support.mission_runs import SLOPE_DEG, drive_scenario_file, mission_run
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SPEC_ORDER = ['DRIVE', 'TRANSFORM', 'TAKEOFF', 'FLYING', 'HOVERING', 'TRAJECTORY_PLANNING',
               'LANDING']
 
@@ -113,23 +111,13 @@ def test_zero_dropped_messages(mission):
     assert n > 5000, f'only {n} steps recorded'
 
 
-def _kill_scenario(tmp_path):
-    data = yaml.safe_load(open(os.path.join(ROOT, 'config', 'scenarios', 'full_mission.yaml')))
-    data['name'] = 'kill_test'
-    data['kind'] = 'driving'
-    data['controllers'] = ['fusion']
-    data['mission'] = [{'goal': 'DRIVE_TO', 'target': [6.0, 0.0], 'speed': 1.0}]
-    path = tmp_path / 'kill.yaml'
-    path.write_text(yaml.safe_dump(data))
-    return path
-
-
 @pytest.mark.parametrize('victim', ['planner', 'record'])
 def test_killing_a_node_mid_run_fails_naming_it_and_leaves_no_process(tmp_path, victim):
     out = tmp_path / 'runs'
+    scenario = drive_scenario_file(tmp_path / 'kill.yaml', 'kill_test', 6.0)
     proc = run_child(
         [sys.executable, '-m', 'landair_bringup.run', '--scenario',
-         str(_kill_scenario(tmp_path)), '--out', str(out), '--kill', f'{victim}@1.5'],
+         str(scenario), '--out', str(out), '--kill', f'{victim}@1.5'],
         capture_output=True, text=True, timeout=600)
     text = proc.stdout + proc.stderr
     assert proc.returncode == 1, text

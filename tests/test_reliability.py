@@ -34,6 +34,7 @@ from landair_common import qos, topics
 from landair_common.process import ManagedProcess, executable_path, wait_until
 from landair_common.process import run as run_child
 from landair_common.testing import Probe
+from support.mission_runs import drive_scenario_file
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -127,22 +128,11 @@ def _cmdline(pid):
         return ''
 
 
-def _drive_scenario(tmp_path):
-    with open(os.path.join(ROOT, 'config', 'scenarios', 'full_mission.yaml')) as f:
-        data = yaml.safe_load(f)
-    data['name'] = 'orphan_test'
-    data['kind'] = 'driving'
-    data['controllers'] = ['fusion']
-    data['mission'] = [{'goal': 'DRIVE_TO', 'target': [60.0, 0.0], 'speed': 1.0}]
-    path = tmp_path / 'drive.yaml'
-    path.write_text(yaml.safe_dump(data))
-    return path
-
-
 @pytest.mark.parametrize('sig', [signal.SIGKILL, signal.SIGHUP])
 def test_killing_run_py_ends_every_node_it_started(tmp_path, ros_domain, sig):
+    scenario = drive_scenario_file(tmp_path / 'drive.yaml', 'orphan_test', 60.0)
     run = ManagedProcess('run', [sys.executable, '-m', 'landair_bringup.run', '--scenario',
-                                 str(_drive_scenario(tmp_path)), '--out', str(tmp_path / 'runs'),
+                                 str(scenario), '--out', str(tmp_path / 'runs'),
                                  '--no-viz'], env=ros_domain.env(),
                          log_path=str(tmp_path / 'run.log')).start()
     nodes = []

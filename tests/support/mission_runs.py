@@ -4,6 +4,8 @@
 distances: drive 2 m, unfold and take off to 2 m, fly 2.5 m towards the slope, hover 0.5 s,
 land 0.5 m up the slope, fold and drive 0.8 m on. ``mission_run(controller, root)`` runs it once
 per controller with the real executables as separate processes (cached for the session).
+``drive_scenario_file(path, name, target_x)`` writes a one-goal variant (fusion only, DRIVE_TO
+(target_x, 0) at 1 m/s) for the tests that kill or orphan a running stack.
 """
 import copy
 import functools
@@ -32,6 +34,19 @@ def short_mission():
     ]
     data['limits'] = {'max_sim_time_s': 90.0, 'stall_timeout_s': 30.0, 'tail_s': 1.0}
     return parse_scenario(data, 'tests/support/mission_runs.py')
+
+
+def drive_scenario_file(path, name, target_x):
+    """Write full_mission.yaml as a driving scenario ``name`` with the one goal DRIVE_TO
+    (target_x, 0) m at 1 m/s, fusion only, to path (a pathlib.Path); return path."""
+    with open(os.path.join(scenario_dir(), 'full_mission.yaml'), encoding='utf-8') as f:
+        data = yaml.safe_load(f)
+    data['name'] = name
+    data['kind'] = 'driving'
+    data['controllers'] = ['fusion']
+    data['mission'] = [{'goal': 'DRIVE_TO', 'target': [target_x, 0.0], 'speed': 1.0}]
+    path.write_text(yaml.safe_dump(data))
+    return path
 
 
 @functools.lru_cache(maxsize=None)
