@@ -9,7 +9,6 @@ import math
 
 import numpy as np
 import pytest
-import rclpy
 from geometry_msgs.msg import Point
 from rclpy.parameter import Parameter
 
@@ -29,7 +28,7 @@ from landair_model.params import load_plant_params
 from landair_common.params_ros import ConfigError
 from landair_sim.plant import Plant
 from landair_model.terrain import Terrain, TerrainParams
-from landair_common.testing import NodeHarness
+from landair_common.testing import NodeHarness, private_context
 
 PARAMS = load_plant_params()
 TOUCHDOWN = (2.0, 0.0, 0.0)
@@ -207,9 +206,7 @@ def test_controller_answers_non_finite_state_with_the_safe_command(controller_ha
 
 
 def test_bad_parameters_raise_config_error_naming_them():
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    try:
+    with private_context() as context:
         with pytest.raises(ConfigError, match='mode'):
             ControllerNode(context=context, parameter_overrides=[
                 Parameter('mode', value='lqr')])
@@ -219,5 +216,3 @@ def test_bad_parameters_raise_config_error_naming_them():
         with pytest.raises(ConfigError, match='max_jerk_xy'):
             PlannerNode(context=context, parameter_overrides=[
                 Parameter('max_jerk_xy', value=-1.0)])
-    finally:
-        rclpy.try_shutdown(context=context)

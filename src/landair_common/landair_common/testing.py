@@ -9,6 +9,7 @@ experiment workers never see each other.
 This module imports neither rclpy nor pytest at import time (pytest is a test dependency only:
 ``session_domain_fixture`` imports it when a conftest asks for the fixture).
 """
+import contextlib
 import fcntl
 import os
 import subprocess
@@ -90,6 +91,19 @@ def spin_for(executor, seconds):
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.01)
+
+
+@contextlib.contextmanager
+def private_context():
+    """An initialised rclpy Context of its own for the block (nodes built in it, e.g. to check
+    that a bad parameter stops one), shut down on leaving. rclpy is imported on entry."""
+    import rclpy
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        yield context
+    finally:
+        rclpy.try_shutdown(context=context)
 
 
 class NodeHarness:

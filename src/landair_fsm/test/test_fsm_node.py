@@ -18,7 +18,6 @@ import math
 
 import numpy as np
 import pytest
-import rclpy
 from action_msgs.msg import GoalStatus
 from landair_msgs.action import Mission
 from landair_msgs.msg import Mode as ModeMsg
@@ -31,7 +30,7 @@ from landair_fsm.goals import GoalType
 from landair_fsm.servo_model import KinematicRobot, ServoModel
 from landair_common import qos, topics
 from landair_common.messages import time_msg, time_of
-from landair_common.testing import NodeHarness
+from landair_common.testing import NodeHarness, private_context
 
 DT = 0.02
 
@@ -304,21 +303,15 @@ def test_cancel_through_the_action_stops_the_drive(harness):
 ])
 def test_bad_parameters_stop_the_node_naming_the_parameter(overrides, words, ros_domain):
     from landair_common.params_ros import ConfigError
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    try:
+    with private_context() as context:
         with pytest.raises(ConfigError) as info:
             FsmNode(context=context, parameter_overrides=[Parameter(k, value=v)
                                                           for k, v in overrides.items()])
         assert words in str(info.value), str(info.value)
-    finally:
-        rclpy.try_shutdown(context=context)
 
 
 def test_sim_time_by_default_unless_overridden(ros_domain):
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    try:
+    with private_context() as context:
         default = FsmNode(context=context)
         assert default.get_parameter('use_sim_time').value is True
         default.destroy_node()
@@ -326,8 +319,6 @@ def test_sim_time_by_default_unless_overridden(ros_domain):
                        parameter_overrides=[Parameter('use_sim_time', value=False)])
         assert wall.get_parameter('use_sim_time').value is False
         wall.destroy_node()
-    finally:
-        rclpy.try_shutdown(context=context)
 
 
 def test_a_failed_goal_after_a_succeeded_one_keeps_the_node_alive(harness):

@@ -17,7 +17,6 @@ import os
 
 import numpy as np
 import pytest
-import rclpy
 import yaml
 from geometry_msgs.msg import Point
 from rclpy.parameter import Parameter
@@ -33,7 +32,7 @@ from landair_model.params import PlantParams
 from landair_common.params_ros import ConfigError
 from landair_model.terrain import Terrain, TerrainParams
 from landair_sim.viz_node import PARAMS as VIZ_PARAMS, VizNode
-from landair_common.testing import NodeHarness
+from landair_common.testing import NodeHarness, private_context
 
 PARAMS = PlantParams()
 FOLDED = np.array(PARAMS.folded_angles)
@@ -187,25 +186,17 @@ def test_bad_state_is_skipped_and_the_node_keeps_going(harness):
 @pytest.mark.parametrize('name,value', [('rate_hz', 0.0), ('slope_deg', 40.0),
                                         ('roughness_class', 'Z'), ('terrain_period', -1.0)])
 def test_bad_parameter_raises_config_error_naming_it(name, value):
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    try:
+    with private_context() as context:
         with pytest.raises(ConfigError, match=name):
             VizNode(context=context, parameter_overrides=[Parameter(name, value=value)])
-    finally:
-        rclpy.try_shutdown(context=context)
 
 
 def test_oversized_terrain_mesh_is_a_config_error():
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    try:
+    with private_context() as context:
         with pytest.raises(ConfigError, match='terrain_resolution'):
             VizNode(context=context, parameter_overrides=[
                 Parameter('roughness_class', value='A'), Parameter('terrain_extent', value=100.0),
                 Parameter('terrain_resolution', value=0.05)])
-    finally:
-        rclpy.try_shutdown(context=context)
 
 
 def test_config_file_holds_the_built_in_defaults():
