@@ -1,8 +1,10 @@
 """A minimal, bounded launcher of the whole stack for benchmarks and profiling (not a test).
 
-Separate processes, each started and stopped by PID (landair_common.process.ManagedProcess) in one
-leased, loopback-only ROS domain: record (first, with a JSON stats file), then plant (lockstep,
-``duration`` bounds the simulated time), fsm, planner and controller. The robot rests folded on
+Separate processes in one leased, loopback-only ROS domain, started and stopped (by PID, in
+order, the recorder last, no orphan left) by the stack's own orchestration
+(landair_bringup.orchestra.Orchestra, without its ROS-side monitor): record (first, with a JSON
+stats file), then plant (lockstep, ``duration`` bounds the simulated time), fsm, planner and
+controller. The robot rests folded on
 flat ground in STATIC with no goal: every node runs its full lockstep cycle each control step
 (plant -> fsm -> planner -> controller -> plant, the chain this measures), the laws are the idle
 ones. This process starts no rclpy: the real-time factor is read from the recorder's stats file
@@ -20,7 +22,9 @@ import sys
 import tempfile
 import time
 
-from landair_common.process import ManagedProcess, executable_path
+from benchio import write_json
+from landair_bringup.orchestra import NodeExited, NodeSpec, Orchestra
+from landair_common.process import executable_path
 from landair_common.testing import DomainLease
 
 # name, package, executable, module
@@ -86,31 +90,33 @@ def run_stack(lease, workdir, sim_seconds=20.0, physics_hz=1000.0, control_hz=25
         'planner': [],
         'controller': ['--ros-args', '-p', f'mode:={controller}'],
     }
-    procs = {}
+    specs = []
+    for name, package, exe, module in NODES:
+        if profile_dir:
+            argv = [sys.executable, '-m', 'cProfile', '-o',
+                    os.path.join(profile_dir, f'{name}.prof'), '-m', module]
+        elif module_path:
+            argv = [sys.executable, '-m', module]
+        else:
+            argv = [executable_path(package, exe)]
+        specs.append(NodeSpec(name, tuple(argv + args[name])))
+    orchestra = Orchestra(specs, env, workdir)
+    procs = orchestra.procs
+    error = None
+    samples = []
+    cpu0 = cpu1 = None
     try:
-        for name, package, exe, module in NODES:
-            if profile_dir:
-                argv = [sys.executable, '-m', 'cProfile', '-o',
-                        os.path.join(profile_dir, f'{name}.prof'), '-m', module]
-            elif module_path:
-                argv = [sys.executable, '-m', module]
-            else:
-                argv = [executable_path(package, exe)]
-            procs[name] = ManagedProcess(name, argv + args[name], env=env,
-                                         log_path=os.path.join(workdir, f'{name}.log')).start()
-            if name == 'record':
-                # The recorder must be discovering before any publisher exists.
-                deadline = time.monotonic() + 30.0
-                while _read_stats(stats) is None and time.monotonic() < deadline:
-                    if not procs['record'].running():
-                        break
-                    time.sleep(0.05)
+        # The recorder must be discovering before any publisher exists.
+        orchestra.start(['record'])
+        try:
+            orchestra.spin_until(lambda: _read_stats(stats) is not None, 30.0,
+                                 "the recorder's stats file")
+        except TimeoutError:
+            pass                       # the loop below reports a recorder that never wrote
+        orchestra.start([n for n, *_ in NODES if n != 'record'])
         total = int(round(sim_seconds * control_hz))
-        samples = []
         deadline = time.monotonic() + wall_timeout
-        error = None
         last_change = time.monotonic()
-        cpu0 = cpu1 = None
         while True:
             dead = [n for n, p in procs.items() if not p.running()]
             if dead:
@@ -136,11 +142,10 @@ def run_stack(lease, workdir, sim_seconds=20.0, physics_hz=1000.0, control_hz=25
                 error = f'stalled at step {samples[-1][1]}'
                 break
             time.sleep(0.05)
+    except NodeExited as exc:          # the recorder died before it wrote its stats
+        error = f'{exc.node} exited with {procs[exc.node].poll()}'
     finally:
-        status = {}
-        for name in ('controller', 'planner', 'fsm', 'plant', 'record'):
-            if name in procs:
-                status[name] = procs[name].stop()
+        status = orchestra.shutdown(order=('controller', 'planner', 'fsm', 'plant', 'record'))
     result = {'sim_seconds': sim_seconds, 'physics_hz': physics_hz, 'control_hz': control_hz,
               'controller': controller, 'exit_status': status, 'error': error}
     steady = [s for s in samples if s[1] >= warmup_steps and s[1] < total]
@@ -169,7 +174,7 @@ def run_stack(lease, workdir, sim_seconds=20.0, physics_hz=1000.0, control_hz=25
                       last_state_step=state.get('last_step'),
                       messages=final[1].get('message_count'))
     if error:
-        result['log_tail'] = {n: p.read_log()[-1500:] for n, p in procs.items()}
+        result['log_tail'] = {n: orchestra.read_log(n)[-1500:] for n in procs}
     return result
 
 
@@ -192,9 +197,7 @@ def main(argv=None):
         result = run_stack(lease, tmp, opts.seconds, opts.physics_hz, opts.control_hz,
                            opts.controller, opts.profile, module_path=opts.module_path)
     result['domain_id'] = lease.domain_id
-    if opts.json:
-        with open(opts.json, 'w', encoding='utf-8') as f:
-            json.dump(result, f, indent=1)
+    write_json(opts.json, result)
     print(json.dumps({k: v for k, v in result.items() if k != 'log_tail'}, indent=1))
     if result.get('error'):
         print(result.get('log_tail'), file=sys.stderr)
