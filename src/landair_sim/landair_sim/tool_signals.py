@@ -1,6 +1,6 @@
-"""Signals and teardown of the bag tools (``record``, ``replay``): a ROS adapter used by their
-``main``. They spin their own loop (not landair_common.shutdown's guard), so a signal sets their
-own stop flag.
+"""Signals and teardown of the bag tools (``record``, ``replay``), used by their ``main``
+(rclpy is imported by ``close`` only, so the module imports without it). The tools spin their
+own loop (not landair_common.shutdown's guard), so a signal sets their own stop flag.
 
 ``ToolSignals(signals)`` keeps the handlers in force before; ``catch(handler)`` installs the
 tool's; ``ignore()`` holds off a second signal while the tool finishes its file (finishing is
@@ -8,8 +8,6 @@ bounded by the tool itself); ``close(node)`` destroys the node (if any), shuts r
 puts the previous handlers back.
 """
 import signal
-
-import rclpy
 
 
 class ToolSignals:
@@ -27,6 +25,7 @@ class ToolSignals:
             signal.signal(sig, signal.SIG_IGN)
 
     def close(self, node):
+        import rclpy
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
