@@ -13,6 +13,8 @@ import math
 
 import numpy as np
 
+from landair_model import rotations
+
 E_Z = np.array([0.0, 0.0, 1.0])
 
 
@@ -83,12 +85,8 @@ def rotation_from_thrust(z_b, yaw):
 
 
 def quat_to_matrix(q):
-    """Rotation matrix (3, 3) of a unit quaternion [x, y, z, w]."""
-    x, y, z, w = map(float, q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    """Rotation matrix (3, 3) of a unit quaternion [x, y, z, w] (landair_model.rotations)."""
+    return np.array(rotations.rotation(*map(float, q))).reshape(3, 3)
 
 
 def matrix_to_quat(r):

@@ -37,6 +37,7 @@ from landair_fsm.config import TIME_EPS
 from landair_fsm.errors import GoalRefused, InputError, TransitionError
 from landair_fsm.goals import GoalOutcome, GoalStatus, GoalType, validate_goal
 from landair_fsm.land_detector import LandDetector, LandStage, _scalar
+from landair_model import rotations
 from landair_model.modes import AIRBORNE_MODES, ArmConfiguration, Mode
 from landair_fsm.sequencer import (ARM_NAMES, Direction, SeqStatus, ServoSample,
                                    TransformSequencer, _frozen_array)
@@ -151,8 +152,7 @@ class TickInput:
 
     @property
     def yaw(self):
-        x, y, z, w = self.orientation
-        return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        return rotations.yaw(*self.orientation)
 
 
 @dataclasses.dataclass(frozen=True)

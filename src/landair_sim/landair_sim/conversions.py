@@ -3,7 +3,6 @@
 Everything here is "arrays in, message out" or the reverse, with no physics. The plant node,
 the pure-core/ROS equivalence test and the metrics reader use the same functions.
 """
-import math
 from array import array
 
 import numpy as np
@@ -213,11 +212,3 @@ def servo_feedback_msg(out, stamp=None):
     msg._pin_engaged = [bool(b) for b in out.pin_engaged]
     msg._pin_retracted = [bool(b) for b in out.pin_retracted]
     return msg
-
-
-def quaternion_to_rpy(x, y, z, w):
-    """Unit quaternion -> (roll, pitch, yaw) rad, ZYX convention."""
-    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
-    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-    return roll, pitch, yaw

@@ -1,19 +1,10 @@
-"""The rigid body with the four strut strokes: rotation matrix, the coupled accelerations
-(the strokes eliminated exactly, see landair_sim.plant's module docstring) and the attitude
-update. Pure: no rclpy; plain floats.
+"""The rigid body with the four strut strokes: rotation matrix (landair_model.rotations), the
+coupled accelerations (the strokes eliminated exactly, see landair_sim.plant's module docstring)
+and the attitude update. Pure: no rclpy; plain floats.
 """
 import math
 
-
-def rotation(qx, qy, qz, qw):
-    """9-tuple (r00, r01, r02, r10, r11, r12, r20, r21, r22), the rotation matrix body ->
-    world (rows) of the unit quaternion [x, y, z, w]."""
-    xx, yy, zz = qx * qx, qy * qy, qz * qz
-    xy, xz, yz = qx * qy, qx * qz, qy * qz
-    xw, yw, zw = qx * qw, qy * qw, qz * qw
-    return (1.0 - 2.0 * (yy + zz), 2.0 * (xy - zw), 2.0 * (xz + yw),
-            2.0 * (xy + zw), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - xw),
-            2.0 * (xz - yw), 2.0 * (yz + xw), 1.0 - 2.0 * (xx + yy))
+from landair_model.rotations import rotation  # noqa: F401 (the plant takes it from here)
 
 
 def loads(r, v, w, dist_f, dist_t, drag):
