@@ -18,13 +18,11 @@ import math
 
 import numpy as np
 import pytest
-import rclpy
 from action_msgs.msg import GoalStatus
 from landair_msgs.action import Mission
 from landair_msgs.msg import Mode as ModeMsg
 from landair_msgs.msg import PlantState, ServoCommand, ServoFeedback
 from rclpy.action import ActionClient
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
 from landair_fsm.fsm_node import FsmNode
@@ -32,7 +30,7 @@ from landair_fsm.goals import GoalType
 from landair_fsm.servo_model import KinematicRobot, ServoModel
 from landair_common import qos, topics
 from landair_common.messages import time_msg, time_of
-from landair_common.testing import spin_until
+from landair_common.testing import NodeHarness, private_context
 
 DT = 0.02
 
@@ -68,18 +66,13 @@ def servo_feedback(k, servo, engaged=None):
     return msg
 
 
-class Harness:
+class Harness(NodeHarness):
     """The fsm node and a test node in one private context and executor."""
 
     def __init__(self, folded=True, **params):
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
+        super().__init__('fsm_node_test')
         overrides = [Parameter(k, value=v) for k, v in params.items()]
-        self.fsm = FsmNode(context=self.context, parameter_overrides=overrides)
-        self.node = rclpy.create_node('fsm_node_test', context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.fsm)
-        self.executor.add_node(self.node)
+        self.fsm = self.add(FsmNode(context=self.context, parameter_overrides=overrides))
         self.pub_state = self.node.create_publisher(PlantState, topics.PLANT_STATE, qos.STATE)
         self.pub_feedback = self.node.create_publisher(ServoFeedback, topics.SERVO_FEEDBACK,
                                                        qos.STATE)
@@ -94,9 +87,6 @@ class Harness:
         self.spin_until(lambda: self.fsm.count_subscribers(topics.SERVO_COMMAND) >= 1
                         and self.pub_state.get_subscription_count() >= 1
                         and self.client.server_is_ready(), 20.0, 'discovery')
-
-    def spin_until(self, predicate, timeout, what):
-        return spin_until(self.executor, predicate, timeout, what)
 
     def answer(self, k):
         """Spin until the Mode and ServoCommand of step k have arrived; return them."""
@@ -130,10 +120,7 @@ class Harness:
 
     def close(self):
         self.client.destroy()
-        self.executor.shutdown()
-        self.fsm.destroy_node()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
+        super().close()
 
 
 @pytest.fixture
@@ -316,21 +303,15 @@ def test_cancel_through_the_action_stops_the_drive(harness):
 ])
 def test_bad_parameters_stop_the_node_naming_the_parameter(overrides, words, ros_domain):
     from landair_common.params_ros import ConfigError
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    try:
+    with private_context() as context:
         with pytest.raises(ConfigError) as info:
             FsmNode(context=context, parameter_overrides=[Parameter(k, value=v)
                                                           for k, v in overrides.items()])
         assert words in str(info.value), str(info.value)
-    finally:
-        rclpy.try_shutdown(context=context)
 
 
 def test_sim_time_by_default_unless_overridden(ros_domain):
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    try:
+    with private_context() as context:
         default = FsmNode(context=context)
         assert default.get_parameter('use_sim_time').value is True
         default.destroy_node()
@@ -338,8 +319,6 @@ def test_sim_time_by_default_unless_overridden(ros_domain):
                        parameter_overrides=[Parameter('use_sim_time', value=False)])
         assert wall.get_parameter('use_sim_time').value is False
         wall.destroy_node()
-    finally:
-        rclpy.try_shutdown(context=context)
 
 
 def test_a_failed_goal_after_a_succeeded_one_keeps_the_node_alive(harness):

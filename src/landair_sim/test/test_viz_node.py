@@ -18,10 +18,8 @@ import os
 
 import numpy as np
 import pytest
-import rclpy
 import yaml
 from geometry_msgs.msg import Point
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from scipy.spatial.transform import Rotation
 from visualization_msgs.msg import Marker, MarkerArray
@@ -35,32 +33,23 @@ from landair_model.params import PlantParams
 from landair_common.params_ros import ConfigError
 from landair_model.terrain import Terrain, TerrainParams
 from landair_sim.viz_node import PARAMS as VIZ_PARAMS, VizNode
-from landair_common.testing import spin_until
+from landair_common.testing import NodeHarness, private_context
 
 PARAMS = PlantParams()
 FOLDED = np.array(PARAMS.folded_angles)
 SLOPE = dict(slope_deg=12.0, slope_heading=0.4, slope_start=3.0)
 
 
-class Harness:
+class Harness(NodeHarness):
     """A private context with the viz node, a feeder/collector node and one executor."""
 
     def __init__(self, overrides):
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        self.viz = None
-        self.node = rclpy.create_node('viz_test_feeder', context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
+        super().__init__('viz_test_feeder')
         self.arrays = []
         self.node.create_subscription(MarkerArray, topics.MARKERS, self.arrays.append, qos.STATE)
         self.pub = self.node.create_publisher(PlantState, topics.PLANT_STATE, qos.STATE)
-        self.viz = VizNode(context=self.context, parameter_overrides=[
-            Parameter(k, value=v) for k, v in overrides.items()])
-        self.executor.add_node(self.viz)
-
-    def spin_until(self, predicate, timeout, what):
-        return spin_until(self.executor, predicate, timeout, what)
+        self.viz = self.add(VizNode(context=self.context, parameter_overrides=[
+            Parameter(k, value=v) for k, v in overrides.items()]))
 
     def connect(self):
         self.spin_until(lambda: self.pub.get_subscription_count() >= 1
@@ -72,13 +61,6 @@ class Harness:
         self.pub.publish(msg)
         self.spin_until(lambda: self.viz.states_received > before, 10.0,
                         f'viz to receive state {msg.step}')
-
-    def close(self):
-        self.executor.shutdown()
-        if self.viz is not None:
-            self.viz.destroy_node()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
 
 
 @pytest.fixture
@@ -208,25 +190,17 @@ def test_bad_state_is_skipped_and_the_node_keeps_going(harness):
 @pytest.mark.parametrize('name,value', [('rate_hz', 0.0), ('slope_deg', 40.0),
                                         ('roughness_class', 'Z'), ('terrain_period', -1.0)])
 def test_bad_parameter_raises_config_error_naming_it(name, value):
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    try:
+    with private_context() as context:
         with pytest.raises(ConfigError, match=name):
             VizNode(context=context, parameter_overrides=[Parameter(name, value=value)])
-    finally:
-        rclpy.try_shutdown(context=context)
 
 
 def test_oversized_terrain_mesh_is_a_config_error():
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    try:
+    with private_context() as context:
         with pytest.raises(ConfigError, match='terrain_resolution'):
             VizNode(context=context, parameter_overrides=[
                 Parameter('roughness_class', value='A'), Parameter('terrain_extent', value=100.0),
                 Parameter('terrain_resolution', value=0.05)])
-    finally:
-        rclpy.try_shutdown(context=context)
 
 
 def test_config_file_holds_the_built_in_defaults():
