@@ -228,6 +228,8 @@ def _bad_config_cases(tmp_path):
         'run.py --kill unknown node': ([*run, '--kill', 'plnt@3'], 'NODE is one of'),
         'run.py --kill negative time': ([*run, '--kill', 'plant@-3'], 'finite and >= 0'),
         'run.py --kill nan': ([*run, '--kill', 'plant@nan'], 'finite and >= 0'),
+        'unknown LANDAIR_EXECUTOR': (['env', 'LANDAIR_EXECUTOR=bogus', fsm],
+                                     "LANDAIR_EXECUTOR='bogus': must be one of events, single"),
     }
 
 
@@ -235,7 +237,7 @@ CASES = ('binary plant_config', 'missing params file', 'non-YAML params file',
          'binary params file', "another node's params file", 'mistyped node key',
          'unknown parameter', 'bad --ros-args', 'record output dir missing',
          'record unknown parameter', 'run.py binary scenario', 'run.py --kill unknown node',
-         'run.py --kill negative time', 'run.py --kill nan')
+         'run.py --kill negative time', 'run.py --kill nan', 'unknown LANDAIR_EXECUTOR')
 
 
 @pytest.mark.parametrize('case', CASES)

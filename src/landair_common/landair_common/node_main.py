@@ -3,7 +3,8 @@
 ``run_node(factory, name)``: loopback by default (landair_common.loopback, before rclpy.init),
 the parameter files checked (landair_common.params_files), rclpy.init, build the node, spin
 until a signal or an external shutdown (landair_common.shutdown: one clean path for every
-node, bounded by a deadline), then destroy the node and shut rclpy down.
+node, bounded by a deadline; rclpy's EventsExecutor unless LANDAIR_EXECUTOR=single), then
+destroy the node and shut rclpy down.
 
 ``-h`` / ``--help`` (before any ``--ros-args``) prints the node's help (``help``: a callable
 returning the text, landair_common.interface.help_text of the node's own tables) and exits 0
@@ -24,7 +25,7 @@ from landair_common import loopback
 from landair_common.interface import wants_help
 from landair_common.params_files import ParamsFileError, check_params_files
 from landair_common.params_ros import ConfigError
-from landair_common.shutdown import ShutdownGuard, exit_message
+from landair_common.shutdown import ShutdownGuard, executor_choice, exit_message
 
 
 def _init(args, name):
@@ -52,6 +53,10 @@ def run_node(factory, name, args=None, config_errors=(ConfigError,), spin=None,
         loopback.apply_default()
         try:
             check_params_files(args, name)
+            try:
+                executor_choice()
+            except ValueError as exc:
+                raise ConfigError(str(exc)) from None
             _init(args, name)
         except (ConfigError, ParamsFileError) as exc:
             exit_message(name, f'bad configuration: {exc}')

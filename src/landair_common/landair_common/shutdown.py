@@ -12,10 +12,11 @@ the clean shutdown overruns ``deadline`` wall seconds after the first signal, a 
 ends the process with status 1 and one line on stderr, so a node never needs a SIGKILL (and a child
 whose parent died, which gets SIGTERM from landair_common.lifeline, is gone within the deadline).
 
-``spin(node)`` is the loop: a SingleThreadedExecutor's spin_once until the guard trips or the
-context ends (ExternalShutdownException included); an error raised by a callback *after* the
-stop was requested is shutdown noise and ends the loop; before it, ``on_error(exc)`` decides
-(default: re-raise).
+``spin(node)`` is the loop: the executor's spin_once (``default_executor``: rclpy's
+EventsExecutor, or its SingleThreadedExecutor with LANDAIR_EXECUTOR=single) until the guard
+trips or the context ends (ExternalShutdownException included); an error raised by a callback
+*after* the stop was requested is shutdown noise and ends the loop; before it,
+``on_error(exc)`` decides (default: re-raise).
 """
 import os
 import signal
@@ -103,9 +104,9 @@ class ShutdownGuard:
 
     def spin(self, node, executor=None, on_error=None, poll=0.1):
         """Spin ``node`` until the stop is requested or its context ends."""
-        from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+        from rclpy.executors import ExternalShutdownException
         if executor is None:
-            executor = SingleThreadedExecutor(context=node.context)
+            executor = default_executor(node.context)
             executor.add_node(node)
         context = node.context
         while not self.requested and context.ok():
@@ -119,6 +120,32 @@ class ShutdownGuard:
                 if on_error is None:
                     raise
                 on_error(exc)
+
+
+EXECUTORS = ('events', 'single')
+
+
+def executor_choice():
+    """'events' or 'single' from LANDAIR_EXECUTOR (default 'events'); ValueError naming a value
+    that is neither."""
+    choice = os.environ.get('LANDAIR_EXECUTOR', 'events') or 'events'
+    if choice not in EXECUTORS:
+        raise ValueError(f"LANDAIR_EXECUTOR={choice!r}: must be one of {', '.join(EXECUTORS)}")
+    return choice
+
+
+def default_executor(context):
+    """The executor a node spins on: rclpy's EventsExecutor (``rclpy.experimental``; it waits
+    on rmw event callbacks instead of rebuilding a wait set on every wake-up), unless
+    ``LANDAIR_EXECUTOR=single`` asks for rclpy's SingleThreadedExecutor. In the lockstep stack
+    the events executor costs 0.6-0.8x the CPU per control step of each node (bench/README.md,
+    issue 17) with the same results (tests/test_pure_loop.py: the lockstep run equals the pure
+    loop bit for bit on either). A value not in EXECUTORS raises ValueError naming it."""
+    if executor_choice() == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    from rclpy.executors import SingleThreadedExecutor
+    return SingleThreadedExecutor(context=context)
 
 
 def exit_message(name, text):
