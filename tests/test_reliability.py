@@ -371,6 +371,51 @@ def test_commands_of_another_run_or_source_are_rejected_and_named(lockstep_plant
     assert all(s.lock_pin.min() == 1.0 for s in states)   # the pins never moved
 
 
+def test_malformed_or_garbled_commands_never_move_the_plant(lockstep_plant):
+    """Issue 14.9, malformed CDR: bytes cut short, a sequence length of 0xff.. or an empty
+    payload never reach the plant (rmw_fastrtps fails to deserialize them and drops them
+    without a trace: nothing counted, nothing taken, the plant steps on). A garbled command
+    that does decode (plain CDR relabelled XCDR2: Fast CDR reads other values out of it, here a
+    nonsense step and the run id as source_id) and any command of a step the plant has not
+    reached are rejected (field ``step``) before their values or source are used: the source
+    followed stays the stack's, the pins never move."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    proc, probe, pubs = lockstep_plant
+    states = probe.received[topics.PLANT_STATE]
+    state = probe.spin_until(lambda: next((s for s in states if s.step == 0), None), 60.0,
+                             'state 0')
+    unlock = serialize_message(ServoCommand(step=0, header=state.header, run_id=state.run_id,
+                                            source_id=0xBEEF, lock_engage=[False] * 4))
+    garbled = b'\x00\x07' + unlock[2:]          # encapsulation id CDR_LE -> CDR2_LE
+    decoded = deserialize_message(garbled, ServoCommand)
+    assert decoded.step > 0 and decoded.run_id in (0, state.run_id), decoded
+    assert decoded.source_id not in (0, 0x1234, 0xBEEF), decoded
+    malformed = {'cut short': unlock[:len(unlock) // 2], 'header only': unlock[:4],
+                 'bad lengths': unlock[:4] + b'\xff' * (len(unlock) - 4), 'empty': b''}
+    # One publisher each: an empty payload also stalls the reliable writer that sent it.
+    junk = {name: probe.node.create_publisher(ServoCommand, topics.SERVO_COMMAND, qos.COMMAND)
+            for name in (*malformed, 'garbled', 'ahead')}
+    probe.spin_until(lambda: all(p.get_subscription_count() for p in junk.values()), 60.0,
+                     'the junk publishers to match the plant')
+    for name, data in malformed.items():
+        junk[name].publish(data)
+    junk['garbled'].publish(garbled)
+    junk['ahead'].publish(ServoCommand(step=1000, header=state.header, run_id=state.run_id,
+                                       source_id=0xBEEF, lock_engage=[False] * 4))
+    for k in range(20):
+        _answer(probe, pubs, k)
+    values = probe.spin_until(lambda: (lambda v: v if int(v.get('step', 0)) >= 20 else None)(
+        _diag_values(probe)), 60.0, 'diagnostics of step 20')
+    assert values.get('rejected.servo_command.step') == '2', values
+    assert values['source.servo_command'] == '0x00001234', values
+    # Rejected: the garbled and the early command, nothing else (the malformed ones never
+    # arrived: not as a rejection, not as a failed take).
+    assert values['rejected_total'] == '2', values
+    assert 'rejected.message.take' not in values, values
+    assert all(s.lock_pin.min() == 1.0 for s in states)
+    assert proc.running()
+
+
 def test_a_disturbance_wrench_times_out_like_a_command(lockstep_plant):
     proc, probe, pubs = lockstep_plant
     _answer(probe, pubs, 0)

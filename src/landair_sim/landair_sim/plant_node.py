@@ -26,9 +26,15 @@ simulated seconds after it arrived (0 = until the next one), like a command.
 Run identity and command sources (landair_common.lockstep): every PlantState carries the
 plant's ``run_id`` (random per start unless set). A command stamped with another nonzero run_id
 is rejected (field ``run_id``) and does not answer the step. On each command topic the plant
-follows one source: the first nonzero ``source_id`` that answers (the FSM's or the controller's
-incarnation); any other source, a hand tool's 0 included, is then rejected (field
-``source_id``), counted, and named on /diagnostics with the nodes publishing on the topic. This
+follows one source: the first nonzero ``source_id`` that answers the step in progress (the
+FSM's or the controller's incarnation); any other source, a hand tool's 0 included, is then
+rejected (field ``source_id``), counted, and named on /diagnostics with the nodes publishing on
+the topic. In lockstep a command tagged with a step the plant has not reached is rejected
+(field ``step``) before anything of it is used: no participant can have seen that state, so it
+is a stray or garbled command (e.g. bytes of another CDR encoding, which Fast CDR decodes into
+other values), and it never becomes the input in force nor the source followed. Malformed CDR
+(cut short, a bad length) never reaches the node: rmw_fastrtps fails to deserialize it and
+drops it silently (README, Reliability). This
 stops a second local publisher (a stray tool, a second FSM) from moving the arms or rotors; a
 hostile process that copies the source_id is stopped only by SROS2 access control, which is not
 on the registries here. With ``answer_timeout`` > 0 the lockstep plant exits (status 1) after
@@ -299,6 +305,15 @@ class PlantNode(StackNode):
                                 f'{followed:#010x})', throttle_duration_sec=1.0)
         return True
 
+    def premature(self, topic, msg):
+        """True (rejected, counted, logged) for a lockstep command of a step not reached yet,
+        whatever its run or source: none of it is used (not its values, not its source)."""
+        if self.cfg.stepping != 'lockstep' or int(msg.step) <= self.gate.step:
+            return False
+        self.reject(topic, CommandRejected('step', f'step {int(msg.step)} is ahead of the plant '
+                                           f'(at step {self.gate.step})'))
+        return True
+
     def check_answers(self):
         silent = time.monotonic() - self.last_answer_wall
         if not self.done and silent > self.cfg.answer_timeout:
@@ -319,7 +334,8 @@ class PlantNode(StackNode):
                                   f'{self.gate.step} ({self.plant.time:.6f} s)')
 
     def on_actuator(self, msg):
-        if self.foreign('actuator_command', msg) or self.stale(msg.step):
+        if (self.premature('actuator_command', msg) or self.foreign('actuator_command', msg)
+                or self.stale(msg.step)):
             return
         self.last_answer_wall = time.monotonic()
         try:
@@ -332,7 +348,8 @@ class PlantNode(StackNode):
         self.answer('actuator', msg.step)
 
     def on_servo(self, msg):
-        if self.foreign('servo_command', msg) or self.stale(msg.step):
+        if (self.premature('servo_command', msg) or self.foreign('servo_command', msg)
+                or self.stale(msg.step)):
             return
         self.last_answer_wall = time.monotonic()
         try:
