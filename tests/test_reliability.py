@@ -714,6 +714,47 @@ def test_a_bag_does_not_depend_on_load(tmp_path, ros_domain):
     assert steps == list(range(len(steps))), 'a PlantState step repeated or is missing'
 
 
+def test_the_fsm_diagnostics_follow_simulated_time(tmp_path, ros_domain):
+    """The FSM's /diagnostics came from a wall-time timer, so a bag's count followed the load
+    (229 against 166 in two `make run` bags of one seed). Now: one every diagnostics_period of
+    simulated time, from the tick, however slowly the steps come; nothing between ticks in a
+    clean run."""
+    from landair_common.messages import time_msg, time_of
+    from landair_model.params import load_plant_params
+    from landair_model.terrain import terrain_from_values
+    from landair_sim.conversions import plant_state_msg
+    from landair_sim.plant import Plant
+    fsm = ManagedProcess('fsm', [executable_path('landair_fsm', 'fsm'), '--ros-args', '-p',
+                                 'diagnostics_period:=0.1'], env=ros_domain.env(),
+                         log_path=str(tmp_path / 'fsm.log'))
+    probe = Probe('fsm_diag_test')
+    try:
+        servo = probe.collect(ServoCommand, topics.SERVO_COMMAND, qos.COMMAND)
+        probe.collect(DiagnosticArray, topics.DIAGNOSTICS, qos.EVENTS)
+        pub = probe.node.create_publisher(PlantState, topics.PLANT_STATE, qos.STATE)
+        fsm.start()
+        plant = Plant(load_plant_params(), terrain_from_values({}), physics_rate_hz=1000.0,
+                      control_rate_hz=250.0)
+        plant.reset(position=(0.0, 0.0, None), yaw=0.0, arms='folded', on_ground=True)
+        out = plant.output()
+        probe.spin_until(lambda: pub.get_subscription_count() >= 1, 120.0, 'discovery')
+        for k in range(60):        # 0.236 s simulated, several wall seconds
+            msg = plant_state_msg(out, time_msg(k / 250.0), run_id=0x5EED)
+            msg.step = k
+            probe.spin_until(lambda: (pub.publish(msg) or True)
+                             and any(m.step == k for m in servo), 120.0, f'the answer to {k}')
+            probe.spin_for(0.05)
+        probe.spin_for(1.0)       # no tick now: a clean run publishes nothing off the tick
+
+        def fsm_stamps():
+            return [round(time_of(m.header.stamp), 6) for m in probe.received[topics.DIAGNOSTICS]
+                    if any(st.name == 'landair fsm' for st in m.status)]
+        assert fsm_stamps() == [0.0, 0.1, 0.2], fsm_stamps()
+    finally:
+        assert fsm.stop() == 0, fsm.read_log()
+        probe.close()
+
+
 def test_a_value_just_out_of_range_is_reported_as_it_is():
     # Issue 14.9: 450.0001 was reported as '450 out of range [0, 450]'.
     from landair_sim.command_check import CommandRejected, _in_range

@@ -67,7 +67,9 @@ class StackNode(Node):
         """Before the first step: nothing answered yet (last_step -1, no cached answer). The
         node's lockstep counters (the run followed, states of other runs and stale states
         ignored) go to /diagnostics at most every ``diagnostics_period`` wall seconds, and only
-        when they changed: a clean run publishes none (its bags stay the same)."""
+        when they changed: a clean run publishes none (its bags stay the same). Wall time on
+        purpose: those states arrive between steps, possibly while the lockstep is stalled,
+        when simulated time stands still and a sim-time timer would never report them."""
         self._pub_lockstep_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                         qos.EVENTS)
         self.create_timer(diagnostics_period, self.publish_lockstep_diagnostics,

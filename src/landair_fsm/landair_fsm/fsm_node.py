@@ -1,7 +1,8 @@
 """The `fsm` executable: the mode state machine as a ROS 2 node taking part in the lockstep.
 
 Wiring only: parameters -> one frozen config -> the core ModeMachine -> publishers,
-subscriptions, the Mission action server and two steady-clock timers. The logic is in
+subscriptions, the Mission action server and two steady-clock timers (stream watchdog,
+diagnostics between ticks). The logic is in
 landair_fsm.machine, .sequencer, .land_detector and .goals.
 
 Lockstep part: every PlantState with step k (sim time t_k in its stamp) is one tick at t_k; the
@@ -25,6 +26,13 @@ or not allowed in the state it starts in) is finished at once with action status
 result outcome REFUSED with the reason; the FSM state is unchanged. Results of the other
 outcomes: SUCCEEDED (status succeeded), FAILED and ABORTED (status aborted, or canceled after a
 cancel request).
+
+Diagnostics: /diagnostics every ``diagnostics_period`` simulated seconds, from the tick (and
+at a tick whose fault changed), so a clean run's bag holds the same number of them whatever the
+machine load (a wall-time period made the count follow the load: 229 against 166 in two
+recordings of one seed). What changes between ticks (states of another run or stale ones, a
+lost stream: the lockstep may be stalled then, and simulated time with it) is published from a
+steady-clock check every ``diagnostics_period`` wall seconds, only when it changed.
 
 Stream loss: a steady-clock timer checks that PlantState messages keep arriving; after
 ``state_timeout`` wall seconds without one (while a goal exists or after the first state) the
@@ -74,7 +82,9 @@ NODE_PARAMS = (
     Param('feedback_period', 0.1,
           'simulated seconds between Mission feedback messages (and on every mode change)', 0.0,
           3600.0),
-    Param('diagnostics_period', 1.0, 'wall seconds between /diagnostics messages', 0.05, 3600.0),
+    Param('diagnostics_period', 1.0,
+          'simulated seconds between /diagnostics messages (wall seconds between checks for '
+          'changes off the tick)', 0.05, 3600.0),
 )
 
 
@@ -129,7 +139,11 @@ class FsmNode(StackNode):
         self._started_wall = time.monotonic()
         self._last_state_wall = None
         self._stream_lost = False
+        self._stream_fault = ''
         self._next_feedback = 0.0
+        self._next_diagnostics = 0.0   # simulated s of the next periodic /diagnostics
+        # _diag_state() of the last /diagnostics; a clean start says nothing off the tick
+        self._diag_published = ('', 0, 0)
         self._next_key = 1
         self._handles = {}           # key -> ServerGoalHandle
         self._keys = {}              # goal uuid bytes -> key
@@ -150,7 +164,7 @@ class FsmNode(StackNode):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(min(0.25, self.cfg.state_timeout / 4.0), self.check_stream,
                           clock=steady)
-        self.create_timer(self.cfg.diagnostics_period, self.publish_diagnostics, clock=steady)
+        self.create_timer(self.cfg.diagnostics_period, self.check_diagnostics, clock=steady)
         self.get_logger().info(
             f'fsm up: servo feedback from {self.cfg.servo_feedback_source}, initial mode '
             f'{self.cfg.core.mission.initial_mode}, state timeout {self.cfg.state_timeout:g} s')
@@ -208,6 +222,10 @@ class FsmNode(StackNode):
             self.get_logger().info(f'{tr.text} at t={tr.time:.3f} s: {tr.reason}')
         self._publish_feedback(out)
         self._finish_events(out.events)
+        if now >= self._next_diagnostics or self._diag_state() != self._diag_published:
+            if now >= self._next_diagnostics:
+                self._next_diagnostics = now + self.cfg.diagnostics_period
+            self.publish_diagnostics()
 
     def _sample_for(self, msg, now):
         if self.cfg.servo_feedback_source == 'servo_feedback':
@@ -231,6 +249,7 @@ class FsmNode(StackNode):
         reason = (f'plant state stream {what}: no PlantState for {silent:.1f} s (wall, '
                   f'state_timeout {self.cfg.state_timeout:g} s)')
         self.get_logger().error(reason)
+        self._stream_fault = reason
         out, events = self.machine.external_fault(reason)
         if out is not None:
             self._last_out = out
@@ -302,10 +321,24 @@ class FsmNode(StackNode):
             distance_to_target=fb.distance_to_target, elapsed=fb.elapsed))
 
     # -- diagnostics --------------------------------------------------------------------------
+    def _diag_state(self):
+        """What a /diagnostics message must not leave unsaid for long: the fault and the
+        counts of states ignored (not the re-sends, which follow the load)."""
+        fault = self._last_out.fault if self._last_out is not None else self._stream_fault
+        return fault, self._run.foreign, self._stale_states
+
+    def check_diagnostics(self):
+        """Steady clock: publish what changed off the tick (the lockstep may be stalled)."""
+        if self._diag_state() != self._diag_published:
+            self.publish_diagnostics()
+
     def publish_diagnostics(self):
         out = self._last_out
+        self._diag_published = self._diag_state()
         status = DiagnosticStatus(name='landair fsm', hardware_id='landair_fsm')
-        if out is None:
+        if out is None and self._stream_fault:
+            status.level, status.message = DiagnosticStatus.ERROR, self._stream_fault
+        elif out is None:
             status.level, status.message = DiagnosticStatus.WARN, 'no plant state yet'
         elif out.fault:
             status.level, status.message = DiagnosticStatus.ERROR, out.fault
