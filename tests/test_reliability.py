@@ -434,6 +434,87 @@ def test_a_disturbance_wrench_times_out_like_a_command(lockstep_plant):
     assert 120 <= max(on) - min(on) + 1 <= 127
 
 
+def test_a_rogue_that_unlocks_the_pins_in_flight_then_stops_leaves_the_rotors_idle(
+        tmp_path, ros_domain):
+    """Issue 14.4 at ROS level, on the real plant, fsm, planner and controller. A rogue that
+    copies the FSM's run_id and source_id off /landair/servo_command (what the plant's source
+    check cannot stop; only SROS2 would) answers every step a second time with the pins out,
+    after the FSM's answer and before the controller's (which waits for the FSM and the
+    planner). It unlocks the pins in the hover at 2 m; the FSM latches rotors_held_idle and the
+    robot falls. Once the rogue stops and the pins are back in, the FSM (still HOVERING, no
+    goal) used to spin the rotors up and climb: now every command keeps them idle and the
+    robot stays on the ground."""
+    from landair_msgs.action import Mission
+    from landair_msgs.msg import Mode
+    from rclpy.action import ActionClient
+    from landair_common.messages import time_of
+    names = (('plant', 'landair_sim', ['-p', 'initial_arms:=unfolded']),
+             ('fsm', 'landair_fsm', []), ('planner', 'landair_control', []),
+             ('controller', 'landair_control', []))
+    procs = [ManagedProcess(n, [executable_path(p, n), '--ros-args', *args],
+                            env=ros_domain.env(), log_path=str(tmp_path / f'{n}.log'))
+             for n, p, args in names]
+    probe = Probe('rogue_test')
+    try:
+        rogue = probe.node.create_publisher(ServoCommand, topics.SERVO_COMMAND, qos.COMMAND)
+        on = {'rogue': False, 'sent': 0}
+
+        def copy_with_pins_out(msg):
+            if on['rogue'] and msg.source_id and all(msg.lock_engage):
+                rogue.publish(ServoCommand(header=msg.header, step=msg.step, run_id=msg.run_id,
+                                           source_id=msg.source_id, fold_target=msg.fold_target,
+                                           lock_engage=[False] * 4))
+                on['sent'] += 1
+        probe.collect(ServoCommand, topics.SERVO_COMMAND, qos.COMMAND, copy_with_pins_out)
+        states = probe.collect(PlantState, topics.PLANT_STATE, qos.STATE)
+        modes = probe.collect(Mode, topics.MODE, qos.LATCHED)
+        act = probe.collect(ActuatorCommand, topics.ACTUATOR_COMMAND, qos.COMMAND)
+        probe.collect(DiagnosticArray, topics.DIAGNOSTICS, qos.EVENTS)
+        for p in procs:
+            p.start()
+
+        def alive():
+            dead = [p.name for p in procs if not p.running()]
+            assert not dead, f'{dead} exited early'
+            return True
+        client = ActionClient(probe.node, Mission, topics.MISSION_ACTION)
+        probe.spin_until(lambda: alive() and client.server_is_ready() and states, 180.0,
+                         'the stack and the mission action server')
+        future = client.send_goal_async(Mission.Goal(type=Mission.Goal.TAKEOFF, altitude=2.0))
+        probe.spin_until(future.done, 60.0, 'the TAKEOFF goal to be accepted')
+        probe.spin_until(lambda: alive() and modes and modes[-1].mode == Mode.HOVERING
+                         and states[-1].pose.position.z > 1.5, 300.0, 'the hover at 2 m')
+        on['rogue'] = True
+        arm_fault = 'HOVERING: arms not unfolded and locked'
+        probe.spin_until(lambda: alive() and modes[-1].fault.startswith(arm_fault), 120.0,
+                         'the FSM to see the pins come out')
+        on['rogue'] = False
+        fault_step = next(m.step for m in modes if m.fault.startswith(arm_fault))
+        stop = states[-1]
+        t_stop = time_of(stop.header.stamp)
+        probe.spin_until(lambda: alive() and time_of(states[-1].header.stamp) > t_stop + 3.0,
+                         300.0, '3 s of simulated time after the rogue stopped')
+        after = [s for s in states if s.step > stop.step]
+        assert on['sent'] > 0 and any(s.lock_pin.min() < 1.0 for s in states), 'no unlock'
+        assert after[-1].lock_pin.min() == 1.0, 'the pins did not come back in'
+        # The FSM holds: still HOVERING without a goal, the fault says what it does...
+        later = [m for m in modes if m.step >= fault_step]
+        assert all(m.rotors_held_idle and m.mode == Mode.HOVERING for m in later), later[-1]
+        assert later[-1].fault.endswith('rotors held at idle until a new goal'), later[-1]
+        # ... the controller obeys: idle rotors in every command, no spin-up, no climb.
+        assert all(max(m.rotor_speed) == 0.0 for m in act if m.step > fault_step)
+        assert max(max(s.rotor_speed) for s in after) <= max(stop.rotor_speed)
+        assert max(s.pose.position.z for s in after) <= stop.pose.position.z + 0.05
+        assert all(after[-1].wheel_contact) and after[-1].height_above_ground < 0.5, (
+            'the robot did not stay down')
+        # The copied source_id passed the plant's source check (the documented limit).
+        assert 'rogue_sources.servo_command' not in _diag_values(probe)
+    finally:
+        probe.close()
+        statuses = {p.name: p.stop() for p in reversed(procs)}
+        assert all(s == 0 for s in statuses.values()), statuses
+
+
 def test_a_stray_plant_state_does_not_stall_the_participants(tmp_path, ros_domain):
     """The real fsm, planner and controller follow the run of the first PlantState they take;
     a stray state of another run with a higher step (a second plant, a replay) used to be
