@@ -9,7 +9,11 @@ A recorder killed by SIGKILL (or a power cut, or a copy cut short) leaves ``<nam
 without summary, index or footer, possibly ending in half a chunk. ``recover`` then reads it record
 by record from the start, keeps every complete record (schemas, channels, metadata, attachments and
 every chunk whose CRC and decompression check out; a damaged chunk in the middle is skipped, not
-fatal), stops at the first cut-off record, and writes a new file with summary and index.
+fatal), stops at the first cut-off record, and writes a new file with summary and index. A record
+length that cannot be right (past the end of the file, or an opcode no writer uses) is damage,
+not the end: a chunk whose own fields give a length that checks out (CRC) is kept whole with that
+length ("length repaired"); anything else is skipped up to the next chunk that checks out (the
+bytes in between are counted), and only when there is none is the rest cut off.
 
 It never writes over its input: by default ``x.mcap.part`` becomes ``x.mcap`` and any other
 ``x.mcap`` becomes ``x.recovered.mcap``; ``--output`` chooses the name, ``--in-place`` replaces
@@ -22,7 +26,9 @@ import collections
 import dataclasses
 import io
 import json
+import mmap
 import os
+import struct
 import sys
 
 import zstandard
@@ -58,6 +64,8 @@ class RecoveryReport:
     chunks_damaged: int = 0
     orphan_messages: int = 0     # messages of a channel whose record was lost
     truncated_bytes: int = 0     # bytes after the last complete record
+    lengths_repaired: int = 0    # chunks with a bad record length, kept (own fields, CRC)
+    skipped_bytes: int = 0       # damaged bytes skipped up to the next chunk that checks out
     input_complete: bool = False  # the input already had its data-end record
     profile: str = ''
     from_summary: bool = False   # rebuilt from the input's intact summary and chunk index
@@ -78,6 +86,10 @@ class RecoveryReport:
         out.append(f'chunks kept: {self.chunks_kept}, damaged and skipped: '
                    f'{self.chunks_damaged}; bytes cut off at the end: {self.truncated_bytes}; '
                    f'messages without channel: {self.orphan_messages}')
+        if self.lengths_repaired or self.skipped_bytes:
+            out.append(f'bad record lengths: {self.lengths_repaired} chunks kept with the length '
+                       f'of their own fields; {self.skipped_bytes} damaged bytes skipped to the '
+                       'next good chunk')
         if self.from_summary:
             out.append('read through the input\'s intact summary and chunk index'
                        + (' (its damaged chunks skipped)' if self.chunks_damaged else ''))
@@ -98,50 +110,118 @@ def _read(body, cls):
     return cls.read(ReadDataStream(io.BytesIO(body)))
 
 
+# Opcodes an MCAP writer uses (0x80 and up are private records, skipped as the spec says).
+_OPCODES = frozenset(int(op) for op in Opcode)
+_CHUNK_FIXED = struct.Struct('<QQQII')   # start, end, uncompressed size, CRC, compression length
+_COMPRESSION_NAMES = (b'', b'zstd', b'lz4')
+
+
+def _chunk_length(buf, pos):
+    """Length of the chunk record body at ``pos`` (its opcode byte) from the chunk's own
+    fields, or None when they are not those of a chunk that fits in ``buf``."""
+    at = pos + 9
+    if at + _CHUNK_FIXED.size > len(buf):
+        return None
+    n = _CHUNK_FIXED.unpack_from(buf, at)[4]
+    at += _CHUNK_FIXED.size
+    if n > 4 or bytes(buf[at:at + n]) not in _COMPRESSION_NAMES or at + n + 8 > len(buf):
+        return None
+    records = int.from_bytes(buf[at + n:at + n + 8], 'little')
+    length = _CHUNK_FIXED.size + n + 8 + records
+    return length if pos + 9 + length <= len(buf) else None
+
+
+def _good_chunk(buf, pos, length):
+    """The records of the chunk at ``pos`` with body ``length`` if its CRC and decompression
+    check out, else None."""
+    if length is None:
+        return None
+    records = list(_chunk_records(bytes(buf[pos + 9:pos + 9 + length])))
+    return records if records[0][0] == 'chunk_ok' else None
+
+
+def _next_good_chunk(buf, start):
+    """(offset, records) of the first chunk at or after ``start`` whose declared length is
+    that of its own fields and whose CRC checks out, or None."""
+    at = buf.find(b'\x06', start)
+    while at >= 0:
+        length = _chunk_length(buf, at)
+        if length is not None and int.from_bytes(buf[at + 1:at + 9], 'little') == length:
+            records = _good_chunk(buf, at, length)
+            if records is not None:
+                return at, length, records
+        at = buf.find(b'\x06', at + 1)
+    return None
+
+
 def scan(path):
     """Yield ``(kind, record)`` for every complete record of the data section of ``path``.
 
     kind: 'header', 'schema', 'channel', 'message', 'metadata', 'attachment',
-    'chunk_ok', 'chunk_damaged', 'data_end', 'truncated' (record: number of bytes left over).
+    'chunk_ok', 'chunk_damaged', 'length_repaired' (a chunk kept with the length of its own
+    fields), 'skipped' (record: damaged bytes skipped to the next good chunk), 'data_end',
+    'truncated' (record: number of bytes left over).
     """
-    size = os.path.getsize(path)
     with open(path, 'rb') as f:
         if f.read(len(MAGIC)) != MAGIC:
             raise RecoverError(f'{path}: not an MCAP file (bad magic at the start)')
-        pos = len(MAGIC)
-        while True:
-            head = f.read(9)
-            if len(head) < 9:
+        with mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as buf:
+            yield from _scan(buf)
+
+
+def _scan(buf):
+    size = len(buf)
+    pos = len(MAGIC)
+    while True:
+        if size - pos < 9:
+            yield 'truncated', size - pos
+            return
+        opcode = buf[pos]
+        length = int.from_bytes(buf[pos + 1:pos + 9], 'little')
+        if opcode == Opcode.CHUNK:
+            # A record length that is not the chunk's own: kept whole if its fields check out.
+            own = _chunk_length(buf, pos)
+            records = _good_chunk(buf, pos, own) if own not in (None, length) else None
+            if records is not None:
+                yield 'length_repaired', None
+                yield from records
+                pos += 9 + own
+                continue
+        if length > size - pos - 9 or not (opcode in _OPCODES or opcode >= 0x80):
+            # Damage, or the cut-off end of a .part file: skip to the next good chunk; the end
+            # only if there is none.
+            found = _next_good_chunk(buf, pos + 1)
+            if found is None:
                 yield 'truncated', size - pos
                 return
-            opcode = head[0]
-            length = int.from_bytes(head[1:], 'little')
-            if length > size - pos - 9:
-                yield 'truncated', size - pos
+            at, length, records = found
+            yield 'skipped', at - pos
+            yield from records
+            pos = at + 9 + length
+            continue
+        body = bytes(buf[pos + 9:pos + 9 + length])
+        pos += 9 + length
+        try:
+            if opcode == Opcode.HEADER:
+                yield 'header', _read(body, Header)
+            elif opcode == Opcode.SCHEMA:
+                yield 'schema', _read(body, Schema)
+            elif opcode == Opcode.CHANNEL:
+                yield 'channel', _read(body, Channel)
+            elif opcode == Opcode.MESSAGE:
+                yield 'message', Message.read(ReadDataStream(io.BytesIO(body)), length)
+            elif opcode == Opcode.METADATA:
+                yield 'metadata', _read(body, Metadata)
+            elif opcode == Opcode.ATTACHMENT:
+                yield 'attachment', _read(body, Attachment)
+            elif opcode == Opcode.CHUNK:
+                yield from _chunk_records(body)
+            elif opcode in (Opcode.DATA_END, Opcode.FOOTER):
+                yield 'data_end', None
                 return
-            body = f.read(length)
-            pos += 9 + length
-            try:
-                if opcode == Opcode.HEADER:
-                    yield 'header', _read(body, Header)
-                elif opcode == Opcode.SCHEMA:
-                    yield 'schema', _read(body, Schema)
-                elif opcode == Opcode.CHANNEL:
-                    yield 'channel', _read(body, Channel)
-                elif opcode == Opcode.MESSAGE:
-                    yield 'message', Message.read(ReadDataStream(io.BytesIO(body)), length)
-                elif opcode == Opcode.METADATA:
-                    yield 'metadata', _read(body, Metadata)
-                elif opcode == Opcode.ATTACHMENT:
-                    yield 'attachment', _read(body, Attachment)
-                elif opcode == Opcode.CHUNK:
-                    yield from _chunk_records(body)
-                elif opcode in (Opcode.DATA_END, Opcode.FOOTER):
-                    yield 'data_end', None
-                    return
-            except _CHUNK_ERRORS:
-                # A complete record whose content does not parse: skip it, keep going.
-                yield 'chunk_damaged', None
+        except _CHUNK_ERRORS:
+            # A complete record whose content does not parse: skip it, keep going.
+            yield 'chunk_damaged', None
 
 
 def _chunk_records(body):
@@ -257,6 +337,10 @@ def recover(input_path, output=None, in_place=False, overwrite=False,
                     report.chunks_damaged += 1
                 elif kind == 'truncated':
                     report.truncated_bytes = rec
+                elif kind == 'length_repaired':
+                    report.lengths_repaired += 1
+                elif kind == 'skipped':
+                    report.skipped_bytes += rec
                 elif kind == 'data_end':
                     report.input_complete = True
             report.messages = {t: counts.get(t, 0) for t in topics.values()}

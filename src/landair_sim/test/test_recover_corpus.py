@@ -5,8 +5,9 @@ a zeroed range, or a bad record length, at each record kind (header, first chunk
 chunk, data end, summary, footer). With an intact summary and chunk index, recover rebuilds
 from them and loses exactly the damaged chunk (damage in the first chunk, where the schema and
 channel records sit, used to cost most of the file, or all of it with a bad length); with a
-damaged or missing summary it scans the data section and keeps every complete chunk before the
-damage. ``replay`` on damaged channel metadata exits 2 with the recover hint, no traceback.
+damaged or missing summary it scans the data section: a bad record length there (a killed
+recorder's .part) is repaired from the chunk's own fields or skipped to the next good chunk, so
+it costs at most the damaged chunk (it used to end the scan). ``replay`` on damaged channel metadata exits 2 with the recover hint, no traceback.
 """
 import pytest
 from landair_msgs.msg import Mode, PlantState
@@ -71,6 +72,7 @@ def _case(name, bag):
     first, mid = chunks[0], chunks[len(chunks) // 2]
     all_but = {'first': total - first[2], 'mid': total - mid[2]}
     huge = (2 ** 40).to_bytes(8, 'little')
+    part = data[:data_end]       # a killed recorder's file: no data end, no summary
     cases = {
         # Intact summary and index: exactly the damaged chunk is lost.
         'flipped byte in the first chunk': (_flip(data, first[0] + first[1] - 5),
@@ -89,17 +91,43 @@ def _case(name, bag):
         'zeroed footer': (_set(data, len(data) - 28, bytes(20)), (False, total, 0)),
         'cut in the middle': (data[:mid[0] + mid[1] // 2],
                               (False, sum(n for s, ln, n in chunks if s + ln <= mid[0]), 0)),
-        # Without a summary a bad length cannot be skipped: the scan stops there (documented).
+        # Without a summary (a killed recorder's .part: no summary, no data end) a bad length
+        # is damage, not the end: a chunk whose own fields check out keeps its messages (the
+        # first chunk holds the schemas and channels: everything used to be lost), garbage
+        # in a chunk's header costs that chunk, the scan going on at the next good chunk.
         'cut file, bad length of the first chunk': (
-            _set(data[:summary_start], first[0] + 1, huge), (False, 0, 0)),
+            _set(data[:summary_start], first[0] + 1, huge), (False, total, 0)),
+        '.part, bad length of the first chunk': (
+            _set(part, first[0] + 1, huge), (False, total, 0)),
+        '.part, too short a length of a middle chunk': (
+            _set(part, mid[0] + 1, (mid[1] - 100).to_bytes(8, 'little')), (False, total, 0)),
+        '.part, zeroed middle chunk header': (
+            _set(part, mid[0], bytes(60)), (False, all_but['mid'], 0)),
+        '.part, bad length of the index after a middle chunk': (
+            _set(part, mid[0] + mid[1] + 1, huge), (False, total, 0)),
+        '.part, bad opcode after a middle chunk': (
+            _set(part, mid[0] + mid[1], b'\x42'), (False, total, 0)),
     }
     return cases[name]
+
+
+# What each .part case repairs: (lengths repaired, damaged bytes skipped > 0).
+REPAIRS = {'cut file, bad length of the first chunk': (1, False),
+           '.part, bad length of the first chunk': (1, False),
+           '.part, too short a length of a middle chunk': (1, False),
+           '.part, zeroed middle chunk header': (0, True),
+           '.part, bad length of the index after a middle chunk': (0, True),
+           '.part, bad opcode after a middle chunk': (0, True)}
 
 
 CASES = ('flipped byte in the first chunk', 'bad length of the first chunk', 'zeroed middle chunk',
          'bad length of a middle chunk', 'flipped header opcode', 'bad length of data end',
          'flipped byte in the summary', 'cut in the footer', 'cut at the summary',
-         'zeroed footer', 'cut in the middle', 'cut file, bad length of the first chunk')
+         'zeroed footer', 'cut in the middle', 'cut file, bad length of the first chunk',
+         '.part, bad length of the first chunk', '.part, too short a length of a middle chunk',
+         '.part, zeroed middle chunk header',
+         '.part, bad length of the index after a middle chunk',
+         '.part, bad opcode after a middle chunk')
 
 
 @pytest.mark.parametrize('name', CASES)
@@ -111,6 +139,9 @@ def test_damaged_file_corpus(bag, tmp_path, name):
     assert report.from_summary is from_summary, report.lines()
     assert report.total == kept, report.lines()
     assert report.chunks_damaged == damaged_chunks, report.lines()
+    repaired, skipped = REPAIRS.get(name, (0, False))
+    assert report.lengths_repaired == repaired, report.lines()
+    assert (report.skipped_bytes > 0) is skipped, report.lines()
     with open(tmp_path / 'out.mcap', 'rb') as f:     # the output is a complete, indexed file
         assert sum(1 for _ in make_reader(f).iter_messages()) == kept
 
