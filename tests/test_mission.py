@@ -113,6 +113,39 @@ def test_zero_dropped_messages(mission):
     assert n > 5000, f'only {n} steps recorded'
 
 
+def test_the_bag_does_not_depend_on_load(mission):
+    """Issue 14.8 on the whole stack: every count in the bag is a function of the steps run,
+    not of the wall time they took. One message per step on every lockstep topic (no re-sent
+    PlantState or /clock: a make run bag held ~240 of each), /clock strictly increasing, and
+    the FSM's /diagnostics once per simulated second (a wall-time timer made their number
+    follow the load)."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    _, result, data = mission
+    steps = data.steps['/landair/plant_state']
+    n = len(steps)
+    assert steps == list(range(n)), 'a PlantState step repeated or is missing'
+    assert data.counts['/clock'] == n, (data.counts['/clock'], n)
+    # Sent once per step: the plant's outputs of step 0 may go out before the recorder matched
+    # them (PlantState and /clock are re-sent until answered), the last state may go unanswered.
+    for topic in ('/landair/odom', '/landair/imu', '/landair/joint_states',
+                  '/landair/servo_feedback', '/landair/mode', '/landair/servo_command',
+                  '/landair/planner_status', '/landair/actuator_command'):
+        assert n - 1 <= data.counts[topic] <= n, (topic, data.counts[topic], n)
+    clock, fsm = [], []
+    with open(result.bag, 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _, channel, _, msg in reader.iter_decoded_messages(topics=['/clock',
+                                                                       '/diagnostics']):
+            if channel.topic == '/clock':
+                clock.append(msg.clock.sec * 1_000_000_000 + msg.clock.nanosec)
+            elif any(st.name == 'landair fsm' for st in msg.status):
+                fsm.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+    assert all(b > a for a, b in zip(clock, clock[1:])), 'the bag /clock went back or repeated'
+    assert fsm == [float(k) for k in range(len(fsm))], fsm
+    assert len(fsm) >= int(clock[-1] * 1e-9), (len(fsm), clock[-1])
+
+
 def _kill_scenario(tmp_path):
     data = yaml.safe_load(open(os.path.join(ROOT, 'config', 'scenarios', 'full_mission.yaml')))
     data['name'] = 'kill_test'
