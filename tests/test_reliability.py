@@ -587,6 +587,23 @@ def test_a_stray_plant_state_does_not_stall_the_participants(tmp_path, ros_domai
         probe.close()
 
 
+def test_a_plant_left_alone_exits_with_one_line(tmp_path, ros_domain):
+    """Every participant gone (or never there): after answer_timeout wall seconds without a
+    command the lockstep plant exits 1 with one fatal line, it never spins on alone (the
+    default is 300 s; 2 s here)."""
+    proc = ManagedProcess('plant', [executable_path('landair_sim', 'plant'), '--ros-args',
+                                    '-p', 'answer_timeout:=2.0'], env=ros_domain.env(),
+                          log_path=str(tmp_path / 'plant.log')).start()
+    try:
+        assert proc.proc.wait(timeout=120) == 1, proc.read_log()
+        log = proc.read_log()
+        fatal = [ln for ln in log.splitlines() if '[FATAL]' in ln]
+        assert len(fatal) == 1 and 'answer_timeout 2 s' in fatal[0], log
+        assert 'Traceback' not in log, log
+    finally:
+        proc.stop()
+
+
 # -- (e) loopback by default ----------------------------------------------------------------------
 def _sockets(pid):
     """[(proto, local ip, port)] of the sockets process ``pid`` holds (Linux /proc)."""
