@@ -7,7 +7,8 @@ from them and loses exactly the damaged chunk (damage in the first chunk, where 
 channel records sit, used to cost most of the file, or all of it with a bad length); with a
 damaged or missing summary it scans the data section: a bad record length there (a killed
 recorder's .part) is repaired from the chunk's own fields or skipped to the next good chunk, so
-it costs at most the damaged chunk (it used to end the scan). ``replay`` on damaged channel metadata exits 2 with the recover hint, no traceback.
+it costs at most the damaged chunk (it used to end the scan). ``replay`` on damaged channel
+metadata exits 2 with the recover hint, no traceback.
 """
 import pytest
 from landair_msgs.msg import Mode, PlantState
