@@ -397,20 +397,31 @@ def test_malformed_or_garbled_commands_never_move_the_plant(lockstep_plant):
             for name in (*malformed, 'garbled', 'ahead')}
     probe.spin_until(lambda: all(p.get_subscription_count() for p in junk.values()), 60.0,
                      'the junk publishers to match the plant')
-    for name, data in malformed.items():
-        junk[name].publish(data)
-    junk['garbled'].publish(garbled)
-    junk['ahead'].publish(ServoCommand(step=1000, header=state.header, run_id=state.run_id,
-                                       source_id=0xBEEF, lock_engage=[False] * 4))
-    for k in range(20):
+    ahead = ServoCommand(step=1000, header=state.header, run_id=state.run_id, source_id=0xBEEF,
+                         lock_engage=[False] * 4)
+
+    def rejected_step():
+        return int(_diag_values(probe).get('rejected.servo_command.step', 0))
+    # Sent with every step until the garbled, then the early command is counted (a writer the
+    # plant's reader has not matched yet loses what it sends), the malformed ones with them.
+    k = 0
+    for name, msg in (('garbled', garbled), ('ahead', ahead)):
+        before = rejected_step()
+        while rejected_step() <= before:
+            assert k < 500, f'the {name} command was never counted: {_diag_values(probe)}'
+            for bad, data in malformed.items():
+                junk[bad].publish(data)
+            junk[name].publish(msg)
+            _answer(probe, pubs, k)
+            k += 1
+    for k in range(k, k + 10):
         _answer(probe, pubs, k)
-    values = probe.spin_until(lambda: (lambda v: v if int(v.get('step', 0)) >= 20 else None)(
-        _diag_values(probe)), 60.0, 'diagnostics of step 20')
-    assert values.get('rejected.servo_command.step') == '2', values
+    values = probe.spin_until(lambda: (lambda v: v if int(v.get('step', 0)) >= k - 4 else None)(
+        _diag_values(probe)), 60.0, f'diagnostics of step {k - 4}')
     assert values['source.servo_command'] == '0x00001234', values
-    # Rejected: the garbled and the early command, nothing else (the malformed ones never
-    # arrived: not as a rejection, not as a failed take).
-    assert values['rejected_total'] == '2', values
+    # Rejected: the garbled and the early commands (each copy that arrived), nothing else: the
+    # malformed ones never reached the node, not as a rejection, not as a failed take.
+    assert int(values['rejected_total']) == int(values['rejected.servo_command.step']) >= 2, values
     assert 'rejected.message.take' not in values, values
     assert all(s.lock_pin.min() == 1.0 for s in states)
     assert proc.running()
@@ -508,7 +519,8 @@ def test_a_rogue_that_unlocks_the_pins_in_flight_then_stops_leaves_the_rotors_id
         assert all(after[-1].wheel_contact) and after[-1].height_above_ground < 0.5, (
             'the robot did not stay down')
         # The copied source_id passed the plant's source check (the documented limit).
-        assert 'rogue_sources.servo_command' not in _diag_values(probe)
+        plant_diag = _diag_values(probe)
+        assert plant_diag and 'rogue_sources.servo_command' not in plant_diag, plant_diag
     finally:
         probe.close()
         statuses = {p.name: p.stop() for p in reversed(procs)}
