@@ -371,6 +371,62 @@ def test_commands_of_another_run_or_source_are_rejected_and_named(lockstep_plant
     assert all(s.lock_pin.min() == 1.0 for s in states)   # the pins never moved
 
 
+def test_malformed_or_garbled_commands_never_move_the_plant(lockstep_plant):
+    """Issue 14.9, malformed CDR: bytes cut short, a sequence length of 0xff.. or an empty
+    payload never reach the plant (rmw_fastrtps fails to deserialize them and drops them
+    without a trace: nothing counted, nothing taken, the plant steps on). A garbled command
+    that does decode (plain CDR relabelled XCDR2: Fast CDR reads other values out of it, here a
+    nonsense step and the run id as source_id) and any command of a step the plant has not
+    reached are rejected (field ``step``) before their values or source are used: the source
+    followed stays the stack's, the pins never move."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    proc, probe, pubs = lockstep_plant
+    states = probe.received[topics.PLANT_STATE]
+    state = probe.spin_until(lambda: next((s for s in states if s.step == 0), None), 60.0,
+                             'state 0')
+    unlock = serialize_message(ServoCommand(step=0, header=state.header, run_id=state.run_id,
+                                            source_id=0xBEEF, lock_engage=[False] * 4))
+    garbled = b'\x00\x07' + unlock[2:]          # encapsulation id CDR_LE -> CDR2_LE
+    decoded = deserialize_message(garbled, ServoCommand)
+    assert decoded.step > 0 and decoded.run_id in (0, state.run_id), decoded
+    assert decoded.source_id not in (0, 0x1234, 0xBEEF), decoded
+    malformed = {'cut short': unlock[:len(unlock) // 2], 'header only': unlock[:4],
+                 'bad lengths': unlock[:4] + b'\xff' * (len(unlock) - 4), 'empty': b''}
+    # One publisher each: an empty payload also stalls the reliable writer that sent it.
+    junk = {name: probe.node.create_publisher(ServoCommand, topics.SERVO_COMMAND, qos.COMMAND)
+            for name in (*malformed, 'garbled', 'ahead')}
+    probe.spin_until(lambda: all(p.get_subscription_count() for p in junk.values()), 60.0,
+                     'the junk publishers to match the plant')
+    ahead = ServoCommand(step=1000, header=state.header, run_id=state.run_id, source_id=0xBEEF,
+                         lock_engage=[False] * 4)
+
+    def rejected_step():
+        return int(_diag_values(probe).get('rejected.servo_command.step', 0))
+    # Sent with every step until the garbled, then the early command is counted (a writer the
+    # plant's reader has not matched yet loses what it sends), the malformed ones with them.
+    k = 0
+    for name, msg in (('garbled', garbled), ('ahead', ahead)):
+        before = rejected_step()
+        while rejected_step() <= before:
+            assert k < 500, f'the {name} command was never counted: {_diag_values(probe)}'
+            for bad, data in malformed.items():
+                junk[bad].publish(data)
+            junk[name].publish(msg)
+            _answer(probe, pubs, k)
+            k += 1
+    for k in range(k, k + 10):
+        _answer(probe, pubs, k)
+    values = probe.spin_until(lambda: (lambda v: v if int(v.get('step', 0)) >= k - 4 else None)(
+        _diag_values(probe)), 60.0, f'diagnostics of step {k - 4}')
+    assert values['source.servo_command'] == '0x00001234', values
+    # Rejected: the garbled and the early commands (each copy that arrived), nothing else: the
+    # malformed ones never reached the node, not as a rejection, not as a failed take.
+    assert int(values['rejected_total']) == int(values['rejected.servo_command.step']) >= 2, values
+    assert 'rejected.message.take' not in values, values
+    assert all(s.lock_pin.min() == 1.0 for s in states)
+    assert proc.running()
+
+
 def test_a_disturbance_wrench_times_out_like_a_command(lockstep_plant):
     proc, probe, pubs = lockstep_plant
     _answer(probe, pubs, 0)
@@ -387,6 +443,88 @@ def test_a_disturbance_wrench_times_out_like_a_command(lockstep_plant):
     assert on and forces[max(forces)] == 0.0, forces
     # In force from its arrival for 0.5 s of simulated time (125 steps at 250 Hz), then off.
     assert 120 <= max(on) - min(on) + 1 <= 127
+
+
+def test_a_rogue_that_unlocks_the_pins_in_flight_then_stops_leaves_the_rotors_idle(
+        tmp_path, ros_domain):
+    """Issue 14.4 at ROS level, on the real plant, fsm, planner and controller. A rogue that
+    copies the FSM's run_id and source_id off /landair/servo_command (what the plant's source
+    check cannot stop; only SROS2 would) answers every step a second time with the pins out,
+    after the FSM's answer and before the controller's (which waits for the FSM and the
+    planner). It unlocks the pins in the hover at 2 m; the FSM latches rotors_held_idle and the
+    robot falls. Once the rogue stops and the pins are back in, the FSM (still HOVERING, no
+    goal) used to spin the rotors up and climb: now every command keeps them idle and the
+    robot stays on the ground."""
+    from landair_msgs.action import Mission
+    from landair_msgs.msg import Mode
+    from rclpy.action import ActionClient
+    from landair_common.messages import time_of
+    names = (('plant', 'landair_sim', ['-p', 'initial_arms:=unfolded']),
+             ('fsm', 'landair_fsm', []), ('planner', 'landair_control', []),
+             ('controller', 'landair_control', []))
+    procs = [ManagedProcess(n, [executable_path(p, n), '--ros-args', *args],
+                            env=ros_domain.env(), log_path=str(tmp_path / f'{n}.log'))
+             for n, p, args in names]
+    probe = Probe('rogue_test')
+    try:
+        rogue = probe.node.create_publisher(ServoCommand, topics.SERVO_COMMAND, qos.COMMAND)
+        on = {'rogue': False, 'sent': 0}
+
+        def copy_with_pins_out(msg):
+            if on['rogue'] and msg.source_id and all(msg.lock_engage):
+                rogue.publish(ServoCommand(header=msg.header, step=msg.step, run_id=msg.run_id,
+                                           source_id=msg.source_id, fold_target=msg.fold_target,
+                                           lock_engage=[False] * 4))
+                on['sent'] += 1
+        probe.collect(ServoCommand, topics.SERVO_COMMAND, qos.COMMAND, copy_with_pins_out)
+        states = probe.collect(PlantState, topics.PLANT_STATE, qos.STATE)
+        modes = probe.collect(Mode, topics.MODE, qos.LATCHED)
+        act = probe.collect(ActuatorCommand, topics.ACTUATOR_COMMAND, qos.COMMAND)
+        probe.collect(DiagnosticArray, topics.DIAGNOSTICS, qos.EVENTS)
+        for p in procs:
+            p.start()
+
+        def alive():
+            dead = [p.name for p in procs if not p.running()]
+            assert not dead, f'{dead} exited early'
+            return True
+        client = ActionClient(probe.node, Mission, topics.MISSION_ACTION)
+        probe.spin_until(lambda: alive() and client.server_is_ready() and states, 180.0,
+                         'the stack and the mission action server')
+        future = client.send_goal_async(Mission.Goal(type=Mission.Goal.TAKEOFF, altitude=2.0))
+        probe.spin_until(future.done, 60.0, 'the TAKEOFF goal to be accepted')
+        probe.spin_until(lambda: alive() and modes and modes[-1].mode == Mode.HOVERING
+                         and states[-1].pose.position.z > 1.5, 300.0, 'the hover at 2 m')
+        on['rogue'] = True
+        arm_fault = 'HOVERING: arms not unfolded and locked'
+        probe.spin_until(lambda: alive() and modes[-1].fault.startswith(arm_fault), 120.0,
+                         'the FSM to see the pins come out')
+        on['rogue'] = False
+        fault_step = next(m.step for m in modes if m.fault.startswith(arm_fault))
+        stop = states[-1]
+        t_stop = time_of(stop.header.stamp)
+        probe.spin_until(lambda: alive() and time_of(states[-1].header.stamp) > t_stop + 3.0,
+                         300.0, '3 s of simulated time after the rogue stopped')
+        after = [s for s in states if s.step > stop.step]
+        assert on['sent'] > 0 and any(s.lock_pin.min() < 1.0 for s in states), 'no unlock'
+        assert after[-1].lock_pin.min() == 1.0, 'the pins did not come back in'
+        # The FSM holds: still HOVERING without a goal, the fault says what it does...
+        later = [m for m in modes if m.step >= fault_step]
+        assert all(m.rotors_held_idle and m.mode == Mode.HOVERING for m in later), later[-1]
+        assert later[-1].fault.endswith('rotors held at idle until a new goal'), later[-1]
+        # ... the controller obeys: idle rotors in every command, no spin-up, no climb.
+        assert all(max(m.rotor_speed) == 0.0 for m in act if m.step > fault_step)
+        assert max(max(s.rotor_speed) for s in after) <= max(stop.rotor_speed)
+        assert max(s.pose.position.z for s in after) <= stop.pose.position.z + 0.05
+        assert all(after[-1].wheel_contact) and after[-1].height_above_ground < 0.5, (
+            'the robot did not stay down')
+        # The copied source_id passed the plant's source check (the documented limit).
+        plant_diag = _diag_values(probe)
+        assert plant_diag and 'rogue_sources.servo_command' not in plant_diag, plant_diag
+    finally:
+        probe.close()
+        statuses = {p.name: p.stop() for p in reversed(procs)}
+        assert all(s == 0 for s in statuses.values()), statuses
 
 
 def test_a_stray_plant_state_does_not_stall_the_participants(tmp_path, ros_domain):
@@ -459,6 +597,23 @@ def test_a_stray_plant_state_does_not_stall_the_participants(tmp_path, ros_domai
         for p in procs:
             p.stop()
         probe.close()
+
+
+def test_a_plant_left_alone_exits_with_one_line(tmp_path, ros_domain):
+    """Every participant gone (or never there): after answer_timeout wall seconds without a
+    command the lockstep plant exits 1 with one fatal line, it never spins on alone (the
+    default is 300 s; 2 s here)."""
+    proc = ManagedProcess('plant', [executable_path('landair_sim', 'plant'), '--ros-args',
+                                    '-p', 'answer_timeout:=2.0'], env=ros_domain.env(),
+                          log_path=str(tmp_path / 'plant.log')).start()
+    try:
+        assert proc.proc.wait(timeout=120) == 1, proc.read_log()
+        log = proc.read_log()
+        fatal = [ln for ln in log.splitlines() if '[FATAL]' in ln]
+        assert len(fatal) == 1 and 'answer_timeout 2 s' in fatal[0], log
+        assert 'Traceback' not in log, log
+    finally:
+        proc.stop()
 
 
 # -- (e) loopback by default ----------------------------------------------------------------------
@@ -667,6 +822,47 @@ def test_a_bag_does_not_depend_on_load(tmp_path, ros_domain):
         assert abs(counts_a[topic] - counts_b[topic]) <= 1, (topic, counts_a, counts_b)
     assert all(b > a for a, b in zip(clock, clock[1:])), 'the bag /clock went back or repeated'
     assert steps == list(range(len(steps))), 'a PlantState step repeated or is missing'
+
+
+def test_the_fsm_diagnostics_follow_simulated_time(tmp_path, ros_domain):
+    """The FSM's /diagnostics came from a wall-time timer, so a bag's count followed the load
+    (229 against 166 in two `make run` bags of one seed). Now: one every diagnostics_period of
+    simulated time, from the tick, however slowly the steps come; nothing between ticks in a
+    clean run."""
+    from landair_common.messages import time_msg, time_of
+    from landair_model.params import load_plant_params
+    from landair_model.terrain import terrain_from_values
+    from landair_sim.conversions import plant_state_msg
+    from landair_sim.plant import Plant
+    fsm = ManagedProcess('fsm', [executable_path('landair_fsm', 'fsm'), '--ros-args', '-p',
+                                 'diagnostics_period:=0.1'], env=ros_domain.env(),
+                         log_path=str(tmp_path / 'fsm.log'))
+    probe = Probe('fsm_diag_test')
+    try:
+        servo = probe.collect(ServoCommand, topics.SERVO_COMMAND, qos.COMMAND)
+        probe.collect(DiagnosticArray, topics.DIAGNOSTICS, qos.EVENTS)
+        pub = probe.node.create_publisher(PlantState, topics.PLANT_STATE, qos.STATE)
+        fsm.start()
+        plant = Plant(load_plant_params(), terrain_from_values({}), physics_rate_hz=1000.0,
+                      control_rate_hz=250.0)
+        plant.reset(position=(0.0, 0.0, None), yaw=0.0, arms='folded', on_ground=True)
+        out = plant.output()
+        probe.spin_until(lambda: pub.get_subscription_count() >= 1, 120.0, 'discovery')
+        for k in range(60):        # 0.236 s simulated, several wall seconds
+            msg = plant_state_msg(out, time_msg(k / 250.0), run_id=0x5EED)
+            msg.step = k
+            probe.spin_until(lambda: (pub.publish(msg) or True)
+                             and any(m.step == k for m in servo), 120.0, f'the answer to {k}')
+            probe.spin_for(0.05)
+        probe.spin_for(1.0)       # no tick now: a clean run publishes nothing off the tick
+
+        def fsm_stamps():
+            return [round(time_of(m.header.stamp), 6) for m in probe.received[topics.DIAGNOSTICS]
+                    if any(st.name == 'landair fsm' for st in m.status)]
+        assert fsm_stamps() == [0.0, 0.1, 0.2], fsm_stamps()
+    finally:
+        assert fsm.stop() == 0, fsm.read_log()
+        probe.close()
 
 
 def test_a_value_just_out_of_range_is_reported_as_it_is():
