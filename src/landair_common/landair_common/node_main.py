@@ -79,7 +79,8 @@ def run_node(factory, name, args=None, config_errors=(ConfigError,), spin=None,
             if node is not None:
                 node.destroy_node()
             rclpy.try_shutdown()
-        return 0
+        status = getattr(node, 'exit_status', None)    # StackNode.request_exit
+        return 0 if status is None else status
     finally:
         # The signals stay blocked (taken by the guard's thread) until the process exits: a
         # late SIGTERM after the clean shutdown must not turn exit 0 into death by signal.

@@ -109,7 +109,7 @@ class ShutdownGuard:
             executor = default_executor(node.context)
             executor.add_node(node)
         context = node.context
-        while not self.requested and context.ok():
+        while not self.requested and context.ok() and getattr(node, 'exit_status', None) is None:
             try:
                 executor.spin_once(timeout_sec=poll)
             except ExternalShutdownException:

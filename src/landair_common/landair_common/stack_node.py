@@ -39,6 +39,15 @@ QUIET_SUBSCRIPTION = SubscriptionEventCallbacks(use_default_callbacks=False)
 class StackNode(Node):
     """rclpy Node whose publishers and subscriptions have no event handlers by default."""
 
+    exit_status = None     # set by request_exit: run_node's spin ends and returns it
+
+    def request_exit(self, status):
+        """End the node with exit status ``status`` once the running callback returns
+        (landair_common.node_main.run_node: the spin loop stops, the node is destroyed as after
+        a signal). A callback must not raise SystemExit: rclpy's EventsExecutor reports any
+        exception of a callback as an error, with its traceback."""
+        self.exit_status = int(status)
+
     def create_publisher(self, msg_type, topic, *args, event_callbacks=None, **kwargs):
         return super().create_publisher(msg_type, topics.relative(topic), *args,
                                         event_callbacks=event_callbacks or QUIET_PUBLISHER,

@@ -319,7 +319,7 @@ class PlantNode(StackNode):
         if not self.done and silent > self.cfg.answer_timeout:
             self.get_logger().fatal(f'no lockstep command for {silent:.0f} s (answer_timeout '
                                     f'{self.cfg.answer_timeout:g} s): exiting')
-            raise SystemExit(1)
+            self.request_exit(1)
 
     def check_stamp(self, msg):
         """Lockstep: a stamped command answering step k must carry t_k (a stale or future
@@ -465,7 +465,8 @@ class PlantNode(StackNode):
             values[f'rogue_sources.{topic}'] = ', '.join(f'{r:#010x}' for r in sorted(rogues))
             nodes = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
                            for i in self.get_publishers_info_by_topic(
-                               self.resolve_topic_name(getattr(topics, topic.upper()))))
+                               self.resolve_topic_name(topics.relative(
+                                   getattr(topics, topic.upper())))))
             values[f'publishers.{topic}'] = ', '.join(nodes)
             if status.level == DiagnosticStatus.WARN:
                 status.message += f'; {topic} from foreign sources rejected'
