@@ -230,6 +230,10 @@ def _bad_config_cases(tmp_path):
         'run.py --kill nan': ([*run, '--kill', 'plant@nan'], 'finite and >= 0'),
         'unknown LANDAIR_EXECUTOR': (['env', 'LANDAIR_EXECUTOR=bogus', fsm],
                                      "LANDAIR_EXECUTOR='bogus': must be one of events, single"),
+        'run.py --namespaces relative': ([*run, '--namespaces', 'fusion', '/pid'],
+                                         "namespace 'fusion' must be absolute"),
+        'run.py --namespaces one for two runs': ([*run, '--namespaces', '/a'],
+                                                 '1 namespaces for 2 run(s): give one per run'),
     }
 
 
@@ -237,7 +241,8 @@ CASES = ('binary plant_config', 'missing params file', 'non-YAML params file',
          'binary params file', "another node's params file", 'mistyped node key',
          'unknown parameter', 'bad --ros-args', 'record output dir missing',
          'record unknown parameter', 'run.py binary scenario', 'run.py --kill unknown node',
-         'run.py --kill negative time', 'run.py --kill nan', 'unknown LANDAIR_EXECUTOR')
+         'run.py --kill negative time', 'run.py --kill nan', 'unknown LANDAIR_EXECUTOR',
+         'run.py --namespaces relative', 'run.py --namespaces one for two runs')
 
 
 @pytest.mark.parametrize('case', CASES)
