@@ -184,6 +184,11 @@ def robot_prefix(topic_names, path='the bag'):
     return found[0] if found else ''
 
 
+def _own(topic, prefix):
+    """``topic`` without the robot's ``prefix`` (robot_prefix), None if it is not under it."""
+    return topic[len(prefix):] if topic.startswith(prefix + '/') else None
+
+
 def read_bag(path):
     """Read a finished MCAP (file, or a rosbag2 folder holding one) into BagData, by the
     root-namespace topic names whatever namespace its robot ran in (``robot_prefix``)."""
@@ -203,8 +208,8 @@ def read_bag(path):
             prefix = '' if summary is None else robot_prefix(
                 [ch.topic for ch in summary.channels.values()], path)
             if summary is not None and summary.statistics is not None:
-                names = {cid: ch.topic[len(prefix):] for cid, ch in summary.channels.items()
-                         if ch.topic.startswith(prefix + '/')}
+                names = {cid: _own(ch.topic, prefix) for cid, ch in summary.channels.items()
+                         if _own(ch.topic, prefix)}
                 counts = {names[cid]: n for cid, n in
                           summary.statistics.channel_message_counts.items() if cid in names}
             # Only the topics the metrics need are decoded.
@@ -222,8 +227,7 @@ def read_bag(path):
     if not raw[PLANT_STATE]:
         raise MetricsError(f'{path}: no {PLANT_STATE} messages')
     if prefix and stats is not None and isinstance(stats.get('topics'), dict):
-        stats = dict(stats, topics={t[len(prefix):] if t.startswith(prefix + '/') else t: v
-                                    for t, v in stats['topics'].items()})
+        stats = dict(stats, topics={_own(t, prefix) or t: v for t, v in stats['topics'].items()})
     steps = {}
     for topic in STEP_TOPICS:
         if raw[topic]:

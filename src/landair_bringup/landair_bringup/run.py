@@ -129,34 +129,36 @@ def main(argv=None):
     from landair_bringup.progress import RunsProgress
     bar = RunsProgress(len(runs))
 
+    def say_for(i):
+        """The progress printer of run i: its lines prefixed with its controller (and its
+        namespace with --namespaces)."""
+        prefix = f'[{namespaces[i]} ' if namespaces else '['
+        prefix += f'{runs[i].controller}] '
+        return lambda text: bar.write(prefix + text)
+
     def outcomes():
-        """(run, row, data, result) of each run as it ends: one after the other, or with
+        """(index, row, data, result) of each run as it ends: one after the other, or with
         --namespaces all at the same time in one domain."""
         if namespaces:
             from landair_bringup.execute import execute_together
-
-            def say_for(i):
-                return lambda text: bar.write(f'[{namespaces[i]} {runs[i].controller}] {text}')
             done = execute_together(runs, [os.path.join(out_dir, r.run_id) for r in runs],
                                     namespaces, say_for, with_viz=not opts.no_viz)
-            yield from ((run, *got) for run, got in zip(runs, done))
+            yield from ((i, *got) for i, got in enumerate(done))
             return
-        for run in runs:
-            def say(text, prefix=f'[{run.controller}] '):
-                bar.write(prefix + text)
-            say(f'--- {run.run_id}')
-            yield (run, *execute_run(run, os.path.join(out_dir, run.run_id), opts.backend,
-                                     say=say, with_viz=not opts.no_viz, kill=kill))
+        for i, run in enumerate(runs):
+            say_for(i)(f'--- {run.run_id}')
+            yield (i, *execute_run(run, os.path.join(out_dir, run.run_id), opts.backend,
+                                   say=say_for(i), with_viz=not opts.no_viz, kill=kill))
     results = outcomes()
     while True:
         try:
-            run, row, data, result = next(results)
+            i, row, data, result = next(results)
         except StopIteration:
             break
         except KeyboardInterrupt:
             interrupted = True
             break
-        say = (lambda text, prefix=f'[{run.controller}] ': bar.write(prefix + text))
+        run = runs[i]
         rows.append(row)
         bar.run_done(f'{run.run_id}: {row["outcome"]}')
         if data is not None:
@@ -165,7 +167,7 @@ def main(argv=None):
             interrupted = True
             break
         if not row['success']:
-            say(f'FAILED: {row.get("error") or "; ".join(row.get("problems") or [])}')
+            say_for(i)(f'FAILED: {row.get("error") or "; ".join(row.get("problems") or [])}')
     bar.close()
     if rows:
         from landair_bringup.scenario import terrain_of
