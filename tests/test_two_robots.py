@@ -33,13 +33,13 @@ NAMESPACES = ('/fusion', '/pid')
 TARGET_X = 2.0
 
 
-def _scenario(tmp_path, target_x=TARGET_X):
+def _scenario(tmp_path, target_x=TARGET_X, max_sim_s=30.0):
     with open(os.path.join(ROOT, 'config', 'scenarios', 'full_mission.yaml'),
               encoding='utf-8') as f:
         data = yaml.safe_load(f)
     data.update(name='two_robots', kind='driving', controllers=['fusion', 'pid'])
     data['mission'] = [{'goal': 'DRIVE_TO', 'target': [target_x, 0.0], 'speed': 1.0}]
-    data['limits'] = {'max_sim_time_s': 30.0, 'stall_timeout_s': 60.0, 'tail_s': 0.5}
+    data['limits'] = {'max_sim_time_s': max_sim_s, 'stall_timeout_s': 60.0, 'tail_s': 0.5}
     path = tmp_path / 'two_robots.yaml'
     path.write_text(yaml.safe_dump(data))
     return path
@@ -114,7 +114,8 @@ def test_ctrl_c_stops_both_robots_with_their_results_and_bags(tmp_path):
     out = tmp_path / 'runs'
     log = tmp_path / 'run.log'
     argv = [sys.executable, '-m', 'landair_bringup.run', '--scenario',
-            str(_scenario(tmp_path, target_x=20.0)), '--out', str(out), '--no-viz',
+            str(_scenario(tmp_path, target_x=500.0, max_sim_s=900.0)), '--out', str(out),
+            '--no-viz',
             '--namespaces', *NAMESPACES]
     with ManagedProcess('run', argv, log_path=str(log)) as proc:
         deadline = time.monotonic() + 600.0
