@@ -45,14 +45,26 @@ def run_node(factory, name, args=None, config_errors=(ConfigError,), spin=None,
     spin: None (the guard's loop) or ``spin(node, guard)``, which must return once
     ``guard.requested``; on_error: ``on_error(node, exc)`` for an exception a callback raised
     while running (default: it ends the node with a traceback)."""
+    return run_nodes([factory], name, args, config_errors, spin, on_error, help, hosts=(name,))
+
+
+def run_nodes(factories, name, args=None, config_errors=(ConfigError,), spin=None,
+              on_error=None, help=None, hosts=None):
+    """run_node for a process of several nodes (a container): each of ``factories`` builds one,
+    in order, all spun on one executor and destroyed in reverse order. ``name``: the process's
+    name in its messages; ``hosts``: the node names whose parameter-file keys are checked
+    (default: ``name``). ``spin(nodes, guard)`` and ``on_error(nodes, exc)`` get the list
+    (run_node passes its single node)."""
     if help is not None and wants_help(sys.argv if args is None else args):
         sys.stdout.write(help())
         return 0
+    single = len(factories) == 1
     guard = ShutdownGuard(name).install()
     try:
         loopback.apply_default()
         try:
-            check_params_files(args, name)
+            for host in hosts or (name,):
+                check_params_files(args, host)
             try:
                 executor_choice()
             except ValueError as exc:
@@ -61,14 +73,16 @@ def run_node(factory, name, args=None, config_errors=(ConfigError,), spin=None,
         except (ConfigError, ParamsFileError) as exc:
             exit_message(name, f'bad configuration: {exc}')
             return 2
-        node = None
+        nodes = []
         try:
-            node = factory()
+            for factory in factories:
+                nodes.append(factory())
+            target = nodes[0] if single else nodes
             if spin is not None:
-                spin(node, guard)
+                spin(target, guard)
             else:
-                guard.spin(node, on_error=None if on_error is None else (
-                    lambda exc: on_error(node, exc)))
+                guard.spin(target, on_error=None if on_error is None else (
+                    lambda exc: on_error(target, exc)))
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         except config_errors as exc:
@@ -76,11 +90,11 @@ def run_node(factory, name, args=None, config_errors=(ConfigError,), spin=None,
             rclpy.logging.get_logger(name).fatal(f'bad configuration: {text}')
             return 2
         finally:
-            if node is not None:
+            for node in reversed(nodes):
                 node.destroy_node()
             rclpy.try_shutdown()
-        status = getattr(node, 'exit_status', None)    # StackNode.request_exit
-        return 0 if status is None else status
+        statuses = [getattr(n, 'exit_status', None) for n in nodes]   # StackNode.request_exit
+        return next((s for s in statuses if s is not None), 0)
     finally:
         # The signals stay blocked (taken by the guard's thread) until the process exits: a
         # late SIGTERM after the clean shutdown must not turn exit 0 into death by signal.

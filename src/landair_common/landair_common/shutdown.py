@@ -103,13 +103,17 @@ class ShutdownGuard:
             signal.signal(sig, signal.SIG_IGN)
 
     def spin(self, node, executor=None, on_error=None, poll=0.1):
-        """Spin ``node`` until the stop is requested or its context ends."""
+        """Spin ``node`` (or a list of nodes of one context, on one executor) until the stop is
+        requested, their context ends or one of them asks to exit (StackNode.request_exit)."""
         from rclpy.executors import ExternalShutdownException
+        nodes = list(node) if isinstance(node, (list, tuple)) else [node]
         if executor is None:
-            executor = default_executor(node.context)
-            executor.add_node(node)
-        context = node.context
-        while not self.requested and context.ok() and getattr(node, 'exit_status', None) is None:
+            executor = default_executor(nodes[0].context)
+            for n in nodes:
+                executor.add_node(n)
+        context = nodes[0].context
+        while not self.requested and context.ok() and all(
+                getattr(n, 'exit_status', None) is None for n in nodes):
             try:
                 executor.spin_once(timeout_sec=poll)
             except ExternalShutdownException:

@@ -27,9 +27,10 @@ from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import qos_policy_name_from_kind
+from rclpy.qos import QoSProfile, qos_policy_name_from_kind
 
 from landair_common import qos, topics
+from landair_common.intra import LocalPublisher, LocalSubscription
 from landair_common.lockstep import RunFollower, incarnation
 
 QUIET_PUBLISHER = PublisherEventCallbacks(use_default_callbacks=False)
@@ -41,6 +42,12 @@ class StackNode(Node):
 
     exit_status = None     # set by request_exit: run_node's spin ends and returns it
 
+    def __init__(self, node_name, *args, intra=None, **kwargs):
+        """rclpy Node ``node_name``; intra: the container's landair_common.intra.IntraProcess
+        when the node shares a process with other stack nodes (None: a node of its own)."""
+        self._intra = intra     # before Node.__init__, which creates its first publishers
+        super().__init__(node_name, *args, **kwargs)
+
     def request_exit(self, status):
         """End the node with exit status ``status`` once the running callback returns
         (landair_common.node_main.run_node: the spin loop stops, the node is destroyed as after
@@ -48,15 +55,39 @@ class StackNode(Node):
         exception of a callback as an error, with its traceback."""
         self.exit_status = int(status)
 
-    def create_publisher(self, msg_type, topic, *args, event_callbacks=None, **kwargs):
-        return super().create_publisher(msg_type, topics.relative(topic), *args,
-                                        event_callbacks=event_callbacks or QUIET_PUBLISHER,
-                                        **kwargs)
+    def create_publisher(self, msg_type, topic, qos_profile, *args, event_callbacks=None,
+                         **kwargs):
+        pub = super().create_publisher(msg_type, topics.relative(topic), qos_profile, *args,
+                                       event_callbacks=event_callbacks or QUIET_PUBLISHER,
+                                       **kwargs)
+        if self._intra is None:
+            return pub
+        return self._intra.publisher(msg_type, pub.topic_name, _profile(pub.qos_profile), pub)
 
-    def create_subscription(self, msg_type, topic, *args, event_callbacks=None, **kwargs):
-        return super().create_subscription(msg_type, topics.relative(topic), *args,
-                                           event_callbacks=event_callbacks or
-                                           QUIET_SUBSCRIPTION, **kwargs)
+    def destroy_publisher(self, publisher):
+        if isinstance(publisher, LocalPublisher):
+            publisher.detach()
+            publisher = publisher.wrapped
+        return super().destroy_publisher(publisher)
+
+    def create_subscription(self, msg_type, topic, callback, qos_profile, *args,
+                            event_callbacks=None, **kwargs):
+        def create(cb):
+            return super(StackNode, self).create_subscription(
+                msg_type, name, cb, qos_profile, *args,
+                event_callbacks=event_callbacks or QUIET_SUBSCRIPTION, **kwargs)
+        name = topics.relative(topic)
+        if self._intra is None:
+            return create(callback)
+        resolved = self.resolve_topic_name(name)
+        return self._intra.subscription(msg_type, resolved, _profile(qos_profile), callback,
+                                        create)
+
+    def destroy_subscription(self, subscription):
+        if isinstance(subscription, LocalSubscription):
+            subscription.destroy()
+            return True
+        return super().destroy_subscription(subscription)
 
     def incompatible_qos_warning(self, topic):
         """SubscriptionEventCallbacks with only rclpy's incompatible-QoS warning for ``topic``."""
@@ -143,3 +174,8 @@ class StackNode(Node):
         publisher.publish(msg)
         self.cache = msg
         self.last_step = step
+
+
+def _profile(qos_profile):
+    """A QoSProfile of what create_subscription accepts (a profile or a history depth)."""
+    return qos_profile if isinstance(qos_profile, QoSProfile) else QoSProfile(depth=qos_profile)
