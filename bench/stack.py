@@ -23,7 +23,7 @@ import tempfile
 import time
 
 from benchio import write_json
-from landair_bringup.orchestra import NodeExited, NodeSpec, Orchestra
+from landair_bringup.orchestra import NodeExited, NodeSpec, Orchestra, write_params_file
 from landair_common.process import executable_path
 from landair_common.testing import DomainLease
 
@@ -33,6 +33,10 @@ NODES = (('record', 'landair_sim', 'record', 'landair_sim.record_node'),
          ('fsm', 'landair_fsm', 'fsm', 'landair_fsm.fsm_node'),
          ('planner', 'landair_control', 'planner', 'landair_control.planner_node'),
          ('controller', 'landair_control', 'controller', 'landair_control.controller_node'))
+# --layout container: the fsm, planner and controller nodes in one process
+CONTAINER_NODES = (NODES[0], NODES[1], ('control', 'landair_bringup', 'control_container',
+                                        'landair_bringup.control_container'))
+LAYOUTS = ('separate', 'container')
 STATE_TOPIC = '/landair/plant_state'
 MAX_SIM_SECONDS = 600.0
 MAX_WALL_SECONDS = 900.0
@@ -65,8 +69,11 @@ def _cpu_seconds(pid):
 
 def run_stack(lease, workdir, sim_seconds=20.0, physics_hz=1000.0, control_hz=250.0,
               controller='fusion', profile_dir=None, warmup_steps=100, wall_timeout=None,
-              module_path=None):
+              module_path=None, layout='separate'):
     """Run the stack once for ``sim_seconds`` of simulated time; return the figures (dict).
+
+    layout: 'separate' (five processes) or 'container' (record, plant and the
+    control_container hosting fsm, planner and controller: three processes).
 
     Keys: rtf (simulated s per wall s over the steady window), window_steps, window_wall_s,
     drops (lost + step gaps summed over topics), lost, step_gaps, first_state_step,
@@ -90,8 +97,16 @@ def run_stack(lease, workdir, sim_seconds=20.0, physics_hz=1000.0, control_hz=25
         'planner': [],
         'controller': ['--ros-args', '-p', f'mode:={controller}'],
     }
+    if layout not in LAYOUTS:
+        raise ValueError(f'layout must be one of {", ".join(LAYOUTS)}, got {layout!r}')
+    nodes = NODES if layout == 'separate' else CONTAINER_NODES
+    if layout == 'container':
+        # one file, one key per hosted node (a -p would reach all three)
+        params = os.path.join(workdir, 'control.yaml')
+        write_params_file(params, {'fsm': {}, 'planner': {}, 'controller': {'mode': controller}})
+        args['control'] = ['--ros-args', '--params-file', params]
     specs = []
-    for name, package, exe, module in NODES:
+    for name, package, exe, module in nodes:
         if profile_dir:
             argv = [sys.executable, '-m', 'cProfile', '-o',
                     os.path.join(profile_dir, f'{name}.prof'), '-m', module]
@@ -113,7 +128,7 @@ def run_stack(lease, workdir, sim_seconds=20.0, physics_hz=1000.0, control_hz=25
                                  "the recorder's stats file")
         except TimeoutError:
             pass                       # the loop below reports a recorder that never wrote
-        orchestra.start([n for n, *_ in NODES if n != 'record'])
+        orchestra.start([n for n, *_ in nodes if n != 'record'])
         total = int(round(sim_seconds * control_hz))
         deadline = time.monotonic() + wall_timeout
         last_change = time.monotonic()
@@ -145,9 +160,10 @@ def run_stack(lease, workdir, sim_seconds=20.0, physics_hz=1000.0, control_hz=25
     except NodeExited as exc:          # the recorder died before it wrote its stats
         error = f'{exc.node} exited with {procs[exc.node].poll()}'
     finally:
-        status = orchestra.shutdown(order=('controller', 'planner', 'fsm', 'plant', 'record'))
+        status = orchestra.shutdown(order=('controller', 'planner', 'fsm', 'control', 'plant',
+                                           'record'))
     result = {'sim_seconds': sim_seconds, 'physics_hz': physics_hz, 'control_hz': control_hz,
-              'controller': controller, 'exit_status': status, 'error': error}
+              'controller': controller, 'layout': layout, 'exit_status': status, 'error': error}
     steady = [s for s in samples if s[1] >= warmup_steps and s[1] < total]
     if cpu0 and cpu1 and cpu1[1] > cpu0[1]:
         n = cpu1[1] - cpu0[1]
@@ -188,6 +204,8 @@ def main(argv=None):
     ap.add_argument('--module-path', metavar='DIR',
                     help='run the node modules from this directory (python -m) instead of '
                     'the installed ones, e.g. a copy of the packages before a change')
+    ap.add_argument('--layout', default='separate', choices=LAYOUTS,
+                    help='five processes, or fsm/planner/controller in one control_container')
     ap.add_argument('--json', metavar='PATH')
     opts = ap.parse_args(argv)
     if opts.profile:
@@ -195,7 +213,8 @@ def main(argv=None):
         opts.profile = os.path.abspath(opts.profile)
     with DomainLease() as lease, tempfile.TemporaryDirectory() as tmp:
         result = run_stack(lease, tmp, opts.seconds, opts.physics_hz, opts.control_hz,
-                           opts.controller, opts.profile, module_path=opts.module_path)
+                           opts.controller, opts.profile, module_path=opts.module_path,
+                           layout=opts.layout)
     result['domain_id'] = lease.domain_id
     write_json(opts.json, result)
     print(json.dumps({k: v for k, v in result.items() if k != 'log_tail'}, indent=1))

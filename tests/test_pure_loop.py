@@ -1,10 +1,12 @@
 """The pure-core loop reproduces a lockstep ROS run, and the pure modules need no rclpy.
 
 The ROS run is the short full mission with the fusion controller (tests/support/mission_runs.py,
-shared with test_mission.py: it runs once per session). The pure loop runs the same RunSpec with
-the same core objects; every recorded PlantState of the ROS run (each step once) must equal the
-pure loop's state of that step bit for bit (float64 goes through CDR unchanged and lockstep makes
-the run deterministic), and so must the FSM modes and the controller's commands.
+shared with test_mission.py: it runs once per session), in both process layouts: every node its
+own process, and fsm, planner and controller in one control container. The pure loop runs the
+same RunSpec with the same core objects; every recorded PlantState of the ROS run (each step
+once) must equal the pure loop's state of that step bit for bit (float64 goes through CDR
+unchanged and lockstep makes the run deterministic), and so must the FSM modes and the
+controller's commands.
 """
 import dataclasses
 import os
@@ -26,12 +28,18 @@ FIELDS = ('position', 'quaternion', 'velocity_world', 'angular_velocity', 'arm_f
 
 
 @pytest.fixture(scope='module')
-def both(tmp_path_factory):
+def pure_run():
+    return run_pure(short_mission().runs(controllers=['fusion'])[0], say=lambda text: None)
+
+
+@pytest.fixture(scope='module', params=['separate', 'container'])
+def both(request, tmp_path_factory, pure_run):
+    """The ROS run in each process layout (every node its own process; fsm, planner and
+    controller in the control container, passing messages as objects) against one pure run."""
     root = str(tmp_path_factory.getbasetemp() / 'missions')
-    run, result = mission_run('fusion', root)
+    run, result = mission_run('fusion', root, request.param)
     assert result.bag, result.error
-    pure = run_pure(run, say=lambda text: None)
-    return run, result, pure
+    return run, result, pure_run
 
 
 def _pure_series(pure):

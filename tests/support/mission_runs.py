@@ -3,7 +3,8 @@
 ``short_mission()`` is config/scenarios/full_mission.yaml on a 10 deg slope with shorter
 distances: drive 2 m, unfold and take off to 2 m, fly 2.5 m towards the slope, hover 0.5 s,
 land 0.5 m up the slope, fold and drive 0.8 m on. ``mission_run(controller, root)`` runs it once
-per controller with the real executables as separate processes (cached for the session).
+per controller with the real executables as separate processes, or with fsm, planner and
+controller in the control container (cached for the session).
 ``drive_scenario_file(path, name, target_x)`` writes a one-goal variant (fusion only, DRIVE_TO
 (target_x, 0) at 1 m/s) for the tests that kill or orphan a running stack.
 """
@@ -50,9 +51,11 @@ def drive_scenario_file(path, name, target_x):
 
 
 @functools.lru_cache(maxsize=None)
-def mission_run(controller, root):
-    """(RunSpec, RunResult) of the short mission with ``controller``, processes backend."""
+def mission_run(controller, root, layout='separate'):
+    """(RunSpec, RunResult) of the short mission with ``controller``, processes backend in
+    ``layout`` (mission.LAYOUTS: every node its own process, or the control container)."""
     from landair_bringup.mission import run_stack
     run = short_mission().runs(controllers=[controller])[0]
-    result = run_stack(run, os.path.join(root, run.run_id), say=print)
+    out = os.path.join(root, run.run_id if layout == 'separate' else f'{run.run_id}-{layout}')
+    result = run_stack(run, out, say=print, layout=layout)
     return run, result

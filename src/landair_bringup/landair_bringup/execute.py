@@ -2,6 +2,8 @@
 
 Backends:
 - ``processes`` (default): every node a separate process (mission.run_stack).
+- ``container``: processes too, the fsm, planner and controller nodes in one control container
+  (landair_bringup.control_container; mission.run_stack with layout 'container').
 - ``compose``: every node in one process on one executor (compose.run_composed).
 - ``pure``: the pure-core loop, no ROS at all while simulating (pure_loop.run_pure); its
   messages are then serialized (landair_bringup.cdr.MessageEncoder, no middleware) into an MCAP
@@ -21,7 +23,8 @@ import threading
 from landair_bringup import metrics as bagmetrics
 from landair_bringup.report import summary_row
 
-BACKENDS = ('processes', 'compose', 'pure')
+BACKENDS = ('processes', 'container', 'compose', 'pure')
+PROCESS_BACKENDS = ('processes', 'container')   # mission.run_stack, layout separate / container
 
 
 def undisturbed_touchdown_time(run, say=print):
@@ -57,16 +60,19 @@ def resolve_disturbance(run, say=print):
 def execute_run(run, out_dir, backend='processes', say=print, with_viz=True, kill=None,
                 **placement):
     """(row, data, result) of one run (module docstring). placement: ``namespace``, ``lease``
-    and ``stop`` of mission.run_stack (processes backend only)."""
+    and ``stop`` of mission.run_stack (PROCESS_BACKENDS only)."""
     if backend not in BACKENDS:
         raise ValueError(f'backend {backend!r} is not one of {", ".join(BACKENDS)}')
-    if placement and backend != 'processes':
-        raise ValueError(f'{", ".join(sorted(placement))}: only with the processes backend')
+    if placement and backend not in PROCESS_BACKENDS:
+        raise ValueError(f'{", ".join(sorted(placement))}: only with the '
+                         f'{" or ".join(PROCESS_BACKENDS)} backend')
     os.makedirs(out_dir, exist_ok=True)
     run = resolve_disturbance(run, say)
-    if backend == 'processes':
+    if backend in PROCESS_BACKENDS:
         from landair_bringup.mission import run_stack
-        result = run_stack(run, out_dir, say=say, with_viz=with_viz, kill=kill, **placement)
+        result = run_stack(run, out_dir, say=say, with_viz=with_viz, kill=kill,
+                           layout='container' if backend == 'container' else 'separate',
+                           **placement)
     elif backend == 'compose':
         from landair_bringup.compose import run_composed
         result = run_composed(run, out_dir, say=say, with_viz=with_viz)
@@ -180,11 +186,13 @@ def write_bag(result, path, plant_params=None, tf_every=None):
     return rec.paths.final
 
 
-def execute_together(runs, out_dirs, namespaces, say_for=lambda i: print, with_viz=True):
+def execute_together(runs, out_dirs, namespaces, say_for=lambda i: print, with_viz=True,
+                     backend='processes'):
     """Run ``runs`` at the same time in one ROS domain, run i's robot in ``namespaces[i]``
     (landair_common.topics.namespace_args: its topics, /clock, /tf and its parameter keys moved
-    under the namespace), each separate processes with its own recorder and bag in
-    ``out_dirs[i]``. Returns [(row, data, result)] in the order of ``runs``.
+    under the namespace), each its own processes (``backend``: one of PROCESS_BACKENDS) with its
+    own recorder and bag in ``out_dirs[i]``. Returns [(row, data, result)] in the order of
+    ``runs``.
 
     say_for(i): the progress printer of run i. Each run is watched from a thread of its own
     (its nodes are started from it and carry its parent-death signal, landair_common.lifeline);
@@ -193,6 +201,9 @@ def execute_together(runs, out_dirs, namespaces, say_for=lambda i: print, with_v
     repeated namespace or mismatched lengths."""
     from landair_common import topics
     from landair_common.testing import DomainLease
+    if backend not in PROCESS_BACKENDS:
+        raise ValueError(f'backend {backend!r}: robots in one domain need one of '
+                         f'{", ".join(PROCESS_BACKENDS)}')
     namespaces = [topics.check_namespace(ns) for ns in namespaces]
     if not (len(runs) == len(out_dirs) == len(namespaces)):
         raise ValueError(f'{len(runs)} runs, {len(out_dirs)} output folders and '
@@ -206,7 +217,7 @@ def execute_together(runs, out_dirs, namespaces, say_for=lambda i: print, with_v
     with DomainLease() as lease:
         def work(i):
             try:
-                out[i] = execute_run(runs[i], out_dirs[i], 'processes', say=say_for(i),
+                out[i] = execute_run(runs[i], out_dirs[i], backend, say=say_for(i),
                                      with_viz=with_viz, namespace=namespaces[i], lease=lease,
                                      stop=stop)
             except BaseException as exc:  # noqa: B902 - re-raised in the calling thread

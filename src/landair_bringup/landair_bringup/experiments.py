@@ -73,9 +73,11 @@ def parse_args(argv):
     p.add_argument('--workers', type=int, default=None,
                    help='parallel runs (default: 1 for ROS backends, CPU count for pure); '
                    'with --scheduler local: the LocalCluster\'s worker processes')
-    p.add_argument('--backend', default='pure', choices=('pure', 'processes', 'compose'),
+    p.add_argument('--backend', default='pure',
+                   choices=('pure', 'processes', 'container', 'compose'),
                    help='pure (default): the pure-core loop; processes: the ROS stack, one '
-                   'process per node; compose: the ROS nodes in one process')
+                   'process per node; container: the ROS stack with fsm, planner and '
+                   'controller in one control container; compose: the ROS nodes in one process')
     p.add_argument('--pure', action='store_const', const='pure', dest='backend',
                    help='same as --backend pure (the default)')
     p.add_argument('--ros', action='store_const', const='processes', dest='backend',
@@ -375,7 +377,7 @@ def _plan(opts):
         return 2
     try:
         selected = select_runs(opts)
-        if opts.backend == 'processes':
+        if opts.backend in ('processes', 'container'):
             from landair_bringup.mission import check_parameters
             for scenario, _ in selected:
                 check_parameters(scenario)

@@ -26,6 +26,7 @@ goals, ordered shutdown; returns a ``RunResult``.
 import contextlib
 import dataclasses
 import enum
+import functools
 import json
 import math
 import os
@@ -271,11 +272,22 @@ def stack_heartbeats():
     }
 
 
+# Process layouts of the ROS stack: every node its own process, or the fsm, planner and
+# controller nodes in one control container (landair_bringup.control_container).
+LAYOUTS = ('separate', 'container')
+CONTAINER = 'control'
+CONTAINED = ('fsm', 'planner', 'controller')
+
+
 def stack_specs(run, params_file, bag_path, with_viz=True, stats_path=None,
-                namespace=topics.ROOT):
+                namespace=topics.ROOT, layout='separate'):
     """NodeSpecs of the stack for one run, in start order (recorder first). stats_path: the
     recorder's live stats file (refreshed every 0.2 s; the orchestra reads its counts);
-    namespace: the robot's (every node moved by landair_common.topics.namespace_args)."""
+    namespace: the robot's (every node moved by landair_common.topics.namespace_args);
+    layout: one of LAYOUTS ('container': one process ``control`` hosting CONTAINED, each node
+    still watched by its own heartbeat)."""
+    if layout not in LAYOUTS:
+        raise ValueError(f'layout must be one of {", ".join(LAYOUTS)}, got {layout!r}')
     beats = stack_heartbeats()
     specs = []
     if run.record['enabled']:
@@ -284,14 +296,21 @@ def stack_specs(run, params_file, bag_path, with_viz=True, stats_path=None,
             args += ('--stats', stats_path, '--stats-interval', '0.2')
         specs.append(ros_node('record', 'landair_sim', 'record', params_file, extra_args=args,
                               stop_timeouts=(60.0, 10.0), namespace=namespace))
-    for name, package in (('plant', 'landair_sim'), ('fsm', 'landair_fsm'),
-                          ('planner', 'landair_control')):
-        specs.append(ros_node(name, package, name, params_file, heartbeat=beats[name],
-                              namespace=namespace))
+    specs.append(ros_node('plant', 'landair_sim', 'plant', params_file, heartbeat=beats['plant'],
+                          namespace=namespace))
+    if layout == 'container':
+        specs.append(ros_node(CONTAINER, 'landair_bringup', 'control_container', params_file,
+                              namespace=namespace,
+                              hosted=tuple((n, beats[n]) for n in CONTAINED)))
+    else:
+        for name, package in (('fsm', 'landair_fsm'), ('planner', 'landair_control')):
+            specs.append(ros_node(name, package, name, params_file, heartbeat=beats[name],
+                                  namespace=namespace))
     if with_viz:
         specs.append(ros_node('viz', 'landair_sim', 'viz', params_file, namespace=namespace))
-    specs.append(ros_node('controller', 'landair_control', 'controller', params_file,
-                          heartbeat=beats['controller'], namespace=namespace))
+    if layout == 'separate':
+        specs.append(ros_node('controller', 'landair_control', 'controller', params_file,
+                              heartbeat=beats['controller'], namespace=namespace))
     return specs
 
 
@@ -412,20 +431,25 @@ class RecordingStartMissed(RuntimeError):
     than that node's first messages); the run is restarted (it is deterministic)."""
 
 
-def process_orchestra(run, out_dir, lease, mon, params, params_file, bag, say, with_viz):
-    """The Orchestra of separate processes for one run (run_stack's default), in the monitor's
-    namespace."""
+def process_orchestra(run, out_dir, lease, mon, params, params_file, bag, say, with_viz,
+                      layout='separate'):
+    """The Orchestra of processes for one run (run_stack's default), in the monitor's
+    namespace; layout: one of LAYOUTS (stack_specs)."""
     stats_path = os.path.join(out_dir, 'record_stats.json')
     specs = stack_specs(run, params_file, bag, with_viz, stats_path=stats_path,
-                        namespace=mon.namespace)
+                        namespace=mon.namespace, layout=layout)
     return Orchestra(specs, lease.env(), os.path.join(out_dir, 'logs'), monitor=mon,
                      chain=LOCKSTEP_CHAIN, stall_timeout=run.limits['stall_timeout_s'], say=say,
                      stats_path=stats_path)
 
 
 def run_stack(run, out_dir, say=print, with_viz=True, kill=None, make_orchestra=None,
-              attempts=5, namespace=topics.ROOT, lease=None, stop=None):
+              attempts=5, namespace=topics.ROOT, lease=None, stop=None, layout='separate'):
     """Run one RunSpec with the real nodes (separate processes by default). Returns a RunResult.
+
+    layout: the processes' layout (LAYOUTS: 'separate', or 'container' for the fsm, planner
+    and controller in one control_container process); with a container, kill names its process
+    (CONTAINER), not a node inside it.
 
     namespace: the robot's ROS namespace (landair_common.topics.namespace_args); lease: a held
     DomainLease to run in (several robots in one domain, execute.execute_together), None for a
@@ -440,6 +464,8 @@ def run_stack(run, out_dir, say=print, with_viz=True, kill=None, make_orchestra=
     attempt so far (at most 6 s: a slow DDS discovery is usually a busy machine; the pause is
     wall time only, the run itself is deterministic)."""
     os.makedirs(out_dir, exist_ok=True)
+    if make_orchestra is None:
+        make_orchestra = functools.partial(process_orchestra, layout=layout)
     for attempt in range(1, attempts + 1):
         result = _attempt(run, out_dir, say, with_viz, kill, make_orchestra, namespace, lease,
                           stop)

@@ -118,24 +118,28 @@ class Heartbeat:
 @dataclasses.dataclass(frozen=True)
 class NodeSpec:
     """One child process. argv: the full command line (see ``ros_node``); heartbeat: or None;
-    critical: the run fails when it exits; stop_timeouts: (SIGINT, SIGTERM) deadlines in s."""
+    critical: the run fails when it exits; stop_timeouts: (SIGINT, SIGTERM) deadlines in s;
+    hosted: ((node name, Heartbeat or None), ...) of the nodes a container process hosts, each
+    watched under its own name (a lockstep chain names them, not the process)."""
     name: str
     argv: tuple
     heartbeat: Heartbeat = None
     critical: bool = True
     stop_timeouts: tuple = (10.0, 5.0)
+    hosted: tuple = ()
 
 
 def ros_node(name, package, executable, params_file=None, extra_args=(), heartbeat=None,
-             critical=True, stop_timeouts=(10.0, 5.0), namespace=topics.ROOT):
+             critical=True, stop_timeouts=(10.0, 5.0), namespace=topics.ROOT, hosted=()):
     """NodeSpec of an installed executable (the ros2-run lookup), parameters from a file, the
-    whole node moved into ``namespace`` (landair_common.topics.namespace_args)."""
+    whole node (or every node of a container, ``hosted``) moved into ``namespace``
+    (landair_common.topics.namespace_args)."""
     argv = [executable_path(package, executable), *extra_args]
     ros_args = (['--params-file', params_file] if params_file else []) + topics.namespace_args(
         namespace)
     if ros_args:
         argv += ['--ros-args', *ros_args]
-    return NodeSpec(name, tuple(argv), heartbeat, critical, tuple(stop_timeouts))
+    return NodeSpec(name, tuple(argv), heartbeat, critical, tuple(stop_timeouts), tuple(hosted))
 
 
 def write_params_file(path, params, namespace=topics.ROOT):
@@ -374,8 +378,9 @@ class Orchestra:
         os.makedirs(log_dir, exist_ok=True)
         if monitor is not None:
             for s in specs:
-                if s.heartbeat is not None:
-                    monitor.watch(s.name, s.heartbeat)
+                for name, beat in ((s.name, s.heartbeat), *s.hosted):
+                    if beat is not None:
+                        monitor.watch(name, beat)
 
     def start(self, names):
         """Start the named children (in the given order)."""

@@ -41,8 +41,11 @@ def parse_args(argv):
                    help='controllers to run (default: the scenario\'s)')
     p.add_argument('--seeds', nargs='+', type=int, help='seeds (default: the scenario\'s)')
     p.add_argument('--out', default='runs', help='output root (default %(default)s)')
-    p.add_argument('--backend', default='processes', choices=('processes', 'compose', 'pure'),
-                   help='separate processes (default), one process, or the pure-core loop')
+    p.add_argument('--backend', default='processes',
+                   choices=('processes', 'container', 'compose', 'pure'),
+                   help='separate processes (default), processes with fsm, planner and '
+                        'controller in one control container, one process, or the pure-core '
+                        'loop')
     p.add_argument('--no-viz', action='store_true', help='do not start the viz node')
     p.add_argument('--kill', metavar='NODE@T',
                    help='fault injection: SIGKILL NODE at simulated time T (s)')
@@ -54,7 +57,9 @@ def parse_args(argv):
     return p.parse_args(argv)
 
 
-KILLABLE = ('plant', 'fsm', 'planner', 'controller', 'viz', 'record')
+# The processes --kill can name, per process backend (with the container, its process).
+KILLABLE = {'processes': ('plant', 'fsm', 'planner', 'controller', 'viz', 'record'),
+            'container': ('plant', 'control', 'viz', 'record')}
 
 
 def _kill_arg(text, with_viz=True, backend='processes'):
@@ -67,13 +72,14 @@ def _kill_arg(text, with_viz=True, backend='processes'):
         t = float(at)
     except ValueError:
         raise ScenarioError('--kill', usage) from None
-    nodes = [n for n in KILLABLE if with_viz or n != 'viz']
+    if backend not in KILLABLE:
+        raise ScenarioError('--kill', f'needs --backend {" or ".join(KILLABLE)} (got {backend})')
+    nodes = [n for n in KILLABLE[backend] if with_viz or n != 'viz']
     if not sep or name not in nodes:
-        raise ScenarioError('--kill', f'{usage}; NODE is one of {", ".join(nodes)}')
+        raise ScenarioError('--kill', f'{usage}; NODE is one of {", ".join(nodes)} '
+                            f'(backend {backend})')
     if not math.isfinite(t) or t < 0.0:
         raise ScenarioError('--kill', f'{usage}; SIM_SECONDS must be finite and >= 0, got {at}')
-    if backend != 'processes':
-        raise ScenarioError('--kill', f'needs --backend processes (got {backend})')
     return name, t
 
 
@@ -91,8 +97,9 @@ def _namespaces_arg(names, n_runs, backend='processes', kill=None):
                             'give one per run')
     if len(set(names)) != len(names):
         raise ScenarioError('--namespaces', f'the namespaces must differ, got {names}')
-    if backend != 'processes':
-        raise ScenarioError('--namespaces', f'needs --backend processes (got {backend})')
+    if backend not in KILLABLE:
+        raise ScenarioError('--namespaces', f'needs --backend {" or ".join(KILLABLE)} '
+                            f'(got {backend})')
     if kill is not None:
         raise ScenarioError('--namespaces', 'not with --kill')
     return names
@@ -109,7 +116,7 @@ def main(argv=None):
         runs = scenario.runs(controllers=opts.controllers, seeds=opts.seeds)
         kill = _kill_arg(opts.kill, not opts.no_viz, opts.backend)
         namespaces = _namespaces_arg(opts.namespaces, len(runs), opts.backend, kill)
-        if opts.backend == 'processes':
+        if opts.backend in KILLABLE:
             from landair_bringup.mission import check_parameters
             check_parameters(scenario)
     except ScenarioError as exc:
@@ -142,7 +149,8 @@ def main(argv=None):
         if namespaces:
             from landair_bringup.execute import execute_together
             done = execute_together(runs, [os.path.join(out_dir, r.run_id) for r in runs],
-                                    namespaces, say_for, with_viz=not opts.no_viz)
+                                    namespaces, say_for, with_viz=not opts.no_viz,
+                                    backend=opts.backend)
             yield from ((i, *got) for i, got in enumerate(done))
             return
         for i, run in enumerate(runs):
