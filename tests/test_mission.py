@@ -144,13 +144,18 @@ def test_the_bag_does_not_depend_on_load(mission):
     assert len(fsm) >= int(clock[-1] * 1e-9), (len(fsm), clock[-1])
 
 
-@pytest.mark.parametrize('victim', ['planner', 'record'])
-def test_killing_a_node_mid_run_fails_naming_it_and_leaves_no_process(tmp_path, victim):
+# (victim, backend, processes of the run): the separate layout's planner, the default
+# layout's (control container) recorder and container process
+@pytest.mark.parametrize('victim, backend, n_procs', [('planner', 'processes', 6),
+                                                      ('record', 'container', 4),
+                                                      ('control', 'container', 4)])
+def test_killing_a_node_mid_run_fails_naming_it_and_leaves_no_process(tmp_path, victim,
+                                                                      backend, n_procs):
     out = tmp_path / 'runs'
     scenario = drive_scenario_file(tmp_path / 'kill.yaml', 'kill_test', 6.0)
     proc = run_child(
         [sys.executable, '-m', 'landair_bringup.run', '--scenario',
-         str(scenario), '--out', str(out), '--kill', f'{victim}@1.5'],
+         str(scenario), '--out', str(out), '--kill', f'{victim}@1.5', '--backend', backend],
         capture_output=True, text=True, timeout=600)
     text = proc.stdout + proc.stderr
     assert proc.returncode == 1, text
@@ -159,7 +164,7 @@ def test_killing_a_node_mid_run_fails_naming_it_and_leaves_no_process(tmp_path, 
     with open(run_dir / 'run_result.json', encoding='utf-8') as f:
         result = json.load(f)
     assert result['outcome'] == 'node_failed' and result['failed_node'] == victim
-    assert len(result['pids']) == 6
+    assert len(result['pids']) == n_procs, result['pids']
     alive = [n for n, pid in result['pids'].items() if pid_alive(pid)]
     assert alive == [], f'processes left behind: {alive}'
     assert result['exit_status'][victim] == -9

@@ -21,7 +21,8 @@ NODES = {
     ('landair_control', 'controller'): ('landair_control.controller_node', 'ControllerNode'),
 }
 CLIS = (('landair_sim', 'record'), ('landair_sim', 'replay'), ('landair_sim', 'recover'),
-        ('landair_bringup', 'run'), ('landair_bringup', 'experiments'))
+        ('landair_bringup', 'run'), ('landair_bringup', 'experiments'),
+        ('landair_bringup', 'control_container'))
 # Parameters rclpy declares on every node by itself.
 ROS_OWN = {'use_sim_time', 'start_type_description_service'}
 # Topics rclpy creates on every node by itself.
@@ -134,3 +135,24 @@ def test_every_controller_parameter_says_what_it_is_and_its_unit():
              'cascade.vel_z.out_limit': 'm/s^2', 'cascade.rate_yaw.i_limit': 'rad/s^2',
              'cascade.pos_z.d_tau': 's', 'hold_brake': '-'}
     assert {name: unit_of(table[name]) for name in units} == units
+
+
+def test_the_control_container_refuses_a_bad_parameter_of_a_hosted_node(ros_domain, tmp_path):
+    """Each hosted node checks its own key of the file: a typo in the planner's parameters
+    exits 2 with one line naming it, and a file without the controller's key is refused."""
+    import yaml
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text(yaml.safe_dump({n: {'ros__parameters': {}} for n in ('fsm', 'controller')}
+                                  | {'planner': {'ros__parameters': {'replan_sise': 1}}}))
+    done = run_child([executable_path('landair_bringup', 'control_container'), '--ros-args',
+                      '--params-file', str(bad)], env=ros_domain.env(), capture_output=True,
+                     text=True, timeout=120)
+    assert done.returncode == 2, done.stdout + done.stderr
+    assert 'replan_sise' in done.stdout + done.stderr
+    partial = tmp_path / 'partial.yaml'
+    partial.write_text(yaml.safe_dump({n: {'ros__parameters': {}} for n in ('fsm', 'planner')}))
+    done = run_child([executable_path('landair_bringup', 'control_container'), '--ros-args',
+                      '--params-file', str(partial)], env=ros_domain.env(),
+                     capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2, done.stdout + done.stderr
+    assert "'controller'" in done.stderr, done.stderr

@@ -145,13 +145,14 @@ def test_killing_run_py_ends_every_node_it_started(tmp_path, ros_domain, sig):
                          log_path=str(tmp_path / 'run.log')).start()
     nodes = []
     try:
-        names = ('plant', 'fsm', 'planner', 'controller', 'record')
+        # run.py's default layout: fsm, planner and controller in the control container
+        names = ('plant', 'control_container', 'record')
 
         def all_up():
             kids = {p: _cmdline(p) for p in _children_of(run.pid)}
             up = [p for p, cmd in kids.items() if any(f'/{n} ' in cmd + ' ' for n in names)]
             return up if len(up) == len(names) else None
-        nodes[:] = wait_until(all_up, 180.0, 'the five nodes of run.py')
+        nodes[:] = wait_until(all_up, 180.0, 'the three node processes of run.py')
         # Let the lockstep run a little (the nodes are busy, not idle, when the parent dies).
         wait_until(lambda: 'mode DRIVE' in run.read_log(), 180.0, 'the DRIVE goal to start')
         os.kill(run.pid, sig)

@@ -32,7 +32,10 @@ def node_classes():
 
 
 def container_help():
-    return (__doc__.split('\n\n', 1)[0] + '\n\n' + __doc__.split('\n\n', 1)[1]
+    """The ``control_container --help`` text."""
+    body = __doc__.split('\n\n', 2)[2]
+    return (f'usage: {NAME} [--ros-args --params-file FILE ...]\n\n'
+            + __doc__.split('\n\n', 1)[0] + '\n\n' + body
             + '\nThe nodes\' parameters and topics: fsm --help, planner --help, '
               'controller --help.\n')
 

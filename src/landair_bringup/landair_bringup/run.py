@@ -1,22 +1,27 @@
 """``make run``: the full land-air mission once with each controller, recorded, with a report.
 
     ros2 run landair_bringup run [--scenario NAME|PATH] [--controllers fusion pid] [--seeds N ...]
-                          [--out runs] [--backend processes|compose|pure] [--no-viz]
-                          [--kill NODE@SIM_SECONDS] [--namespaces NS ...]
+                          [--out runs] [--backend container|processes|compose|pure]
+                          [--no-viz] [--kill NODE@SIM_SECONDS] [--namespaces NS ...]
 
 Default: config/scenarios/full_mission.yaml with the fusion controller and the cascade PID, the
-nodes as separate processes (plant, fsm, planner, controller, viz, record), each run in its own
-ROS domain with loopback-only discovery. Writes runs/<timestamp>-<scenario>/ with one folder per
-run (MCAP bag, params.yaml, node logs, run_result.json) and summary.json, report.md and PNG
-plots; prints progress (mode changes, simulation time, real-time factor) and a results table.
+nodes in four processes: record, plant, viz and the control container (fsm, planner and controller
+in one process, landair_bringup.control_container; the fastest layout, bench/README.md), each run
+in its own ROS domain with loopback-only discovery. ``--backend processes`` runs every node as a
+process of its own (plant, fsm, planner, controller, viz, record); the results are the same bit for
+bit (tests/test_pure_loop.py checks both against the pure loop). Writes
+runs/<timestamp>-<scenario>/ with one folder per run (MCAP bag, params.yaml, node logs,
+run_result.json) and summary.json, report.md and PNG plots; prints progress (mode changes,
+simulation time, real-time factor) and a results table.
 
 --namespaces /a /b runs the runs at the same time in one ROS domain, run i's robot in namespace
 i (its topics /a/landair/..., its /clock, /tf, /tf_static, /robot_description and /diagnostics
 moved to /a/...; landair_common.topics.namespace_args), each with its own recorder and bag.
 
---kill NODE@T is fault injection: SIGKILL the node by its PID at simulated time T; the run then
-ends with an error naming the node and a non-zero exit status, the other nodes are stopped in
-order and the bag is finished (recovered if its recorder was the victim).
+--kill NODE@T is fault injection: SIGKILL the node's process by its PID at simulated time T (with
+the container: plant, control, viz or record); the run then ends with an error naming it and a
+non-zero exit status, the other nodes are stopped in order and the bag is finished (recovered if
+its recorder was the victim).
 
 Exit status: 0 when every run ran to its mission result (the table says which missions
 succeeded; with --strict only when all of them did); 1 when a run failed as a run: a node exited
@@ -41,11 +46,11 @@ def parse_args(argv):
                    help='controllers to run (default: the scenario\'s)')
     p.add_argument('--seeds', nargs='+', type=int, help='seeds (default: the scenario\'s)')
     p.add_argument('--out', default='runs', help='output root (default %(default)s)')
-    p.add_argument('--backend', default='processes',
-                   choices=('processes', 'container', 'compose', 'pure'),
-                   help='separate processes (default), processes with fsm, planner and '
-                        'controller in one control container, one process, or the pure-core '
-                        'loop')
+    p.add_argument('--backend', default='container',
+                   choices=('container', 'processes', 'compose', 'pure'),
+                   help='processes with fsm, planner and controller in one control container '
+                        '(default, the fastest), every node a process of its own, every node '
+                        'in one process, or the pure-core loop')
     p.add_argument('--no-viz', action='store_true', help='do not start the viz node')
     p.add_argument('--kill', metavar='NODE@T',
                    help='fault injection: SIGKILL NODE at simulated time T (s)')
