@@ -3,16 +3,17 @@
     python bench/run_all.py [--quick] [--only NAME ...] [--output bench/results.json]
 
 Benchmarks (NAME): plant_core, plant_node, stack (full stack in lockstep, separate processes:
-record, plant, fsm, planner, controller; 250 Hz control, 1 kHz physics), compose (the same nodes
-in one process), pure (the pure-core loop), control (planner replan and controller step
-latencies), recorder (recorder throughput), scaling (the stack with 1, 2 and 4 parallel runs and
-at 500 Hz / 1 kHz / 2 kHz physics), sweep (``make experiments`` with its default options:
-SPEC 5.1-5.3 on the pure backend, one worker per core), gym (the Gymnasium environment: one
-env, SyncVectorEnv and AsyncVectorEnv steps/s, bench_gym.py), sweep_workers (a 28-run pure
-subset with 1, 2 and 4 workers) and dask_sweep (a 16-run pure subset through
-``--scheduler local`` with 1 and 2 Dask workers, and through the local pool with 1 and 2 workers
-in the same invocation); the last two are not in the default set
-(``--only sweep_workers dask_sweep``). The
+record, plant, fsm, planner, controller; 250 Hz control, 1 kHz physics), stack_container (the
+default ``make run`` layout: record, plant and the control container hosting fsm, planner and
+controller), compose (the same nodes in one process), pure (the pure-core loop), control (planner
+replan and controller step latencies), recorder (recorder throughput), scaling (the stack with 1, 2
+and 4 parallel runs and at 500 Hz / 1 kHz / 2 kHz physics), sweep (``make experiments`` with its
+default options: SPEC 5.1-5.3 on the pure backend, one worker per core), gym (the Gymnasium
+environment: one env, SyncVectorEnv and AsyncVectorEnv steps/s, bench_gym.py), sweep_workers (a
+28-run pure subset with 1, 2 and 4 workers) and dask_sweep (a 16-run pure subset through
+``--scheduler local`` with 1 and 2 Dask workers, and through the local pool with 1 and 2 workers in
+the same invocation); the last two are not in the default set (``--only sweep_workers
+dask_sweep``). The
 issue-17 figures are also stored under stable top-level keys (``stable_keys``:
 stack_lockstep_rtf, stack_separate_rtf, pure_loop_rtf, sweep_wall_s), and the issue-16 ones
 (gym_vector_steps_per_s, dask_sweep_wall_s_1w, dask_sweep_wall_s_2w). Each benchmark runs as
@@ -34,8 +35,8 @@ from landair_common.process import ManagedProcess
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
-DEFAULT = ('plant_core', 'plant_node', 'stack', 'compose', 'pure', 'control', 'recorder',
-           'scaling', 'sweep', 'gym')
+DEFAULT = ('plant_core', 'plant_node', 'stack', 'stack_container', 'compose', 'pure', 'control',
+           'recorder', 'scaling', 'sweep', 'gym')
 ALL = DEFAULT + ('sweep_workers', 'dask_sweep')
 # The Dask benchmark's subset: disturbance_sweep with one seed, both controllers (16 runs).
 DASK_SUBSET = ['--pure', '--scenarios', 'disturbance_sweep', '--seeds', '1']
@@ -159,8 +160,9 @@ def run_one(name, quick, workdir):
     if name == 'plant_node':
         return run_json(name, py('bench_plant_node.py', '--seconds', 2 if quick else 6),
                         180, workdir)
-    if name == 'stack':
-        return run_json(name, py('stack.py', '--seconds', 4 if quick else 20),
+    if name in ('stack', 'stack_container'):
+        layout = 'separate' if name == 'stack' else 'container'
+        return run_json(name, py('stack.py', '--seconds', 4 if quick else 20, '--layout', layout),
                         200 if quick else 400, workdir)
     if name == 'compose':
         return run_json(name, py('bench_modes.py', 'compose', '--seconds', 4 if quick else 20),
@@ -203,8 +205,9 @@ def run_one(name, quick, workdir):
 
 def stable_keys(results):
     """The issue-17 figures under stable top-level keys (None when not measured in this run):
-    stack_lockstep_rtf, the default ``make run`` layout in lockstep (today the separate
-    processes: the same measurement as stack_separate_rtf, bench/stack.py); pure_loop_rtf, the
+    stack_lockstep_rtf, the default ``make run`` layout in lockstep (record, plant and the
+    control container: bench/stack.py --layout container); stack_separate_rtf, every node its
+    own process (bench/stack.py); pure_loop_rtf, the
     pure-core loop on slope_landing_10 in a fresh process (pure_loop_rtf_warm: a later run in
     the same process); sweep_wall_s, ``make experiments`` with its default options. Issue 16:
     gym_vector_steps_per_s (SyncVectorEnv, one env per core; gym_async_vector_steps_per_s the
@@ -212,13 +215,14 @@ def stable_keys(results):
     with 1 / 2 workers) and pool_sweep_wall_s_1w / _2w (the same subset, local pool, same
     invocation); a wall time is null unless its sweep exited 0."""
     stack = results.get('stack', {})
+    container = results.get('stack_container', {})
     pure = results.get('pure', {})
     sweep = results.get('sweep', {})
     dask = results.get('dask_sweep', {})
 
     def ok_wall(doc):
         return None if not doc or doc.get('exit_status') != 0 else doc.get('wall_s')
-    return {'stack_lockstep_rtf': stack.get('rtf'), 'stack_separate_rtf': stack.get('rtf'),
+    return {'stack_lockstep_rtf': container.get('rtf'), 'stack_separate_rtf': stack.get('rtf'),
             'gym_vector_steps_per_s': results.get('gym', {}).get('gym_vector_steps_per_s'),
             'gym_async_vector_steps_per_s':
                 results.get('gym', {}).get('gym_async_vector_steps_per_s'),
@@ -249,6 +253,12 @@ def table(results):
     if s:
         rows.append(('full stack lockstep RTF (5 processes, recorder on)',
                      f"{_fmt(s.get('rtf'))} x, drops {s.get('drops')}"))
+    k = results.get('stack_container', {})
+    if k:
+        rows.append(('full stack lockstep RTF, control container (make run layout: 3 processes)',
+                     f"{_fmt(k.get('rtf'))} x, drops {k.get('drops')}"))
+    if s.get('rtf') and k.get('rtf'):
+        rows.append(('ratio container / separate', _fmt(k['rtf'] / s['rtf'])))
     c = results.get('compose', {})
     if c:
         rows.append(('in-process composition RTF', f"{_fmt(c.get('rtf'))} x, "
