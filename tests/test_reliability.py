@@ -12,7 +12,8 @@ fault against the real executables and checks the new behaviour.
   participants; commands of another run or a second source are rejected and named on
   /diagnostics; a /landair/disturbance wrench times out.
 - Loopback: a node started without ROS_AUTOMATIC_DISCOVERY_RANGE runs with LOCALHOST and binds
-  its receiving sockets on 127.0.0.1.
+  its receiving sockets on 127.0.0.1; off loopback only the send sockets of rmw_fastrtps's own
+  UDPv4 transport (0.0.0.0 and the host address, ephemeral ports).
 """
 import ipaddress
 import math
@@ -670,9 +671,18 @@ def test_a_node_without_the_discovery_range_runs_on_loopback(tmp_path, ros_domai
         fixed = [s for s in socks if 7400 + 250 * domain <= s[2] < 7400 + 250 * (domain + 1)]
         assert fixed, socks
         assert all(ipaddress.ip_address(ip).is_loopback for _, ip, _ in fixed), socks
-        others = sorted({ip for _, ip, _ in socks
-                         if not ipaddress.ip_address(ip).is_loopback})
-        print(f'plant sockets: {socks}; not on loopback: {others} (ephemeral send sockets)')
+        # Every socket on another address is a send socket of the UDPv4 transport that
+        # rmw_fastrtps adds itself with LOCALHOST, after the profile's (no allowlist: no XML
+        # setting reaches it; loopback.py): one on 0.0.0.0 and one per other interface address,
+        # each bound to port 0 (an ephemeral port) and never read. Anything more (a receiving
+        # socket on 0.0.0.0, a fixed or unique-flow port off loopback) fails here.
+        with open('/proc/sys/net/ipv4/ip_local_port_range') as f:
+            low, high = (int(v) for v in f.read().split())
+        others = [(ip, port) for _, ip, port in socks
+                  if not ipaddress.ip_address(ip).is_loopback]
+        assert all(low <= port <= high for _, port in others), socks
+        assert len({ip for ip, _ in others}) == len(others), socks   # one per address
+        print(f'plant sockets: {socks}; not on loopback: {others} (the rmw\'s send sockets)')
     finally:
         assert proc.stop() == 0, proc.read_log()
         probe.close()

@@ -7,10 +7,21 @@ a node started the ``ros2 run`` way, without scripts/env.sh, still stays on this
 LOCALHOST (exported or defaulted) and Fast DDS, and no profile file of the user's own, the
 process also gets a Fast DDS profile whose transports are UDPv4 restricted to 127.0.0.1 plus
 shared memory, so its receiving sockets (discovery and data, the fixed ports of the domain) bind
-127.0.0.1 instead of 0.0.0.0. Measured: two ephemeral sending sockets of Fast DDS still bind
-the host address and 0.0.0.0 (no packet leaves loopback with LOCALHOST; what they bind is
-listed by tests/test_reliability.py). Adding unicast locator lists and initial peers to the
-profile made the participant hang at creation, so the profile stays this small.
+127.0.0.1 instead of 0.0.0.0.
+
+What no profile can do (rmw_fastrtps_cpp 8.4.3, Fast DDS 2.14.5): with LOCALHOST the rmw itself
+appends a shared-memory and a UDPv4 transport (no allowlist, ``maxInitialPeersRange`` 32) to
+the transports the profile loaded (rmw_fastrtps_shared_cpp/src/participant.cpp, the LOCALHOST
+case), in code, after the XML. Fast DDS opens the send sockets of a UDPv4 transport without an
+allowlist on 0.0.0.0 and on each other interface address (UDPTransportInterface::
+OpenOutputChannel), so two ephemeral send sockets bind 0.0.0.0 and the host address whatever
+the profile says (traced with strace: the 0.0.0.0 one comes from the no-allowlist branch); its
+receiving sockets try 0.0.0.0 on the ports the profile's transport already holds on 127.0.0.1
+and fail. None is read; nothing leaves loopback (they send only to 127.0.0.1, the 0.0.0.0 one
+a copy of every datagram the profile's socket sends, the other nothing). Locator lists,
+initial peers, socket buffer sizes, an allowlist by interface name, FASTDDS_BUILTIN_TRANSPORTS
+(only read with the builtin transports, which the rmw turns off) change none of it:
+tests/test_reliability.py lists the sockets and fails on anything beyond those two.
 """
 import hashlib
 import os
