@@ -8,12 +8,13 @@ loopback only in the test's domain.
   fails to deserialize it in the take and drops it (no callback, no failed take, no
   message-lost event), so there is nothing to count.
 - A raw subscription (``raw=True``) gets the bytes, and ``rclpy.serialization.
-  deserialize_message`` raises ``RMWError`` naming the type for each, so a plant with raw
-  command subscriptions could count and name them on /diagnostics. An empty payload reaches
+  deserialize_message`` raises ``RMWError`` naming the type for each, so the plant, whose
+  command subscriptions are raw, counts and names them on /diagnostics. An empty payload reaches
   neither.
 - The cost of that, printed (never asserted): the raw take plus deserialize_message against the
   typed take, per message, medians over the same messages in one run (the README gives the
-  figures). It is higher, which is why the plant keeps typed subscriptions (README, Reliability).
+  figures). It is higher, by 10-15 us per command; the plant pays it (its command topics are
+  raw, landair_sim.plant_node) so that malformed CDR is counted (README, Reliability).
 """
 import statistics
 import sys

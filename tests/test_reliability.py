@@ -379,9 +379,10 @@ def test_commands_of_another_run_or_source_are_rejected_and_named(lockstep_plant
 
 
 def test_malformed_or_garbled_commands_never_move_the_plant(lockstep_plant):
-    """Issue 14.9, malformed CDR: bytes cut short, a sequence length of 0xff.. or an empty
-    payload never reach the plant (rmw_fastrtps fails to deserialize them and drops them
-    without a trace: nothing counted, nothing taken, the plant steps on). A garbled command
+    """Issue 14.9, malformed CDR: bytes cut short, a sequence length of 0xff.. are taken raw
+    by the plant, fail to deserialize and are rejected and counted (field ``cdr``: a typed
+    subscription would have them dropped by rmw_fastrtps without a trace); an empty payload
+    never arrives (tests/test_malformed_cdr.py); the plant steps on. A garbled command
     that does decode (plain CDR relabelled XCDR2: Fast CDR reads other values out of it, here a
     nonsense step and the run id as source_id) and any command of a step the plant has not
     reached are rejected (field ``step``) before their values or source are used: the source
@@ -426,9 +427,12 @@ def test_malformed_or_garbled_commands_never_move_the_plant(lockstep_plant):
     values = probe.spin_until(lambda: (lambda v: v if int(v.get('step', 0)) >= k - 4 else None)(
         _diag_values(probe)), 60.0, f'diagnostics of step {k - 4}')
     assert values['source.servo_command'] == '0x00001234', values
-    # Rejected: the garbled and the early commands (each copy that arrived), nothing else: the
-    # malformed ones never reached the node, not as a rejection, not as a failed take.
-    assert int(values['rejected_total']) == int(values['rejected.servo_command.step']) >= 2, values
+    # Rejected: the garbled and the early commands (field step, each copy that arrived) and the
+    # malformed ones (field cdr: the three kinds that arrive, each sent with every step until
+    # the garbled and the early one were counted), nothing else, and no failed take.
+    step, cdr = int(values['rejected.servo_command.step']), int(
+        values.get('rejected.servo_command.cdr', 0))
+    assert step >= 2 and cdr >= 3 and int(values['rejected_total']) == step + cdr, values
     assert 'rejected.message.take' not in values, values
     assert all(s.lock_pin.min() == 1.0 for s in states)
     assert proc.running()

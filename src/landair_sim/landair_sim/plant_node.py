@@ -32,9 +32,10 @@ rejected (field ``source_id``), counted, and named on /diagnostics with the node
 the topic. In lockstep a command tagged with a step the plant has not reached is rejected
 (field ``step``) before anything of it is used: no participant can have seen that state, so it
 is a stray or garbled command (e.g. bytes of another CDR encoding, which Fast CDR decodes into
-other values), and it never becomes the input in force nor the source followed. Malformed CDR
-(cut short, a bad length) never reaches the node: rmw_fastrtps fails to deserialize it and
-drops it silently (README, Reliability). This
+other values), and it never becomes the input in force nor the source followed. The command
+topics are taken raw and deserialized by the node: malformed CDR (cut short, a bad length) is
+rejected and counted (field ``cdr``; a typed subscription would have it dropped by rmw_fastrtps
+without a trace); an empty payload never arrives at all (README, Reliability). This
 stops a second local publisher (a stray tool, a second FSM) from moving the arms or rotors; a
 hostile process that copies the source_id is stopped only by SROS2 access control, which is not
 on the registries here. With ``answer_timeout`` > 0 the lockstep plant exits (status 1) after
@@ -50,6 +51,7 @@ from geometry_msgs.msg import WrenchStamped
 from landair_msgs.msg import ActuatorCommand, PlantState, ServoCommand, ServoFeedback
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import String
@@ -247,12 +249,15 @@ class PlantNode(StackNode):
         self.pub_tf_static.publish(conversions.tf_static_msg(self.model,
                                                              conversions.time_msg(0.0)))
         # Command inputs: where a user's own controller plugs in, a QoS mismatch is warned about
-        # (StackNode creates everything else without event handlers).
-        for msg_type, topic, callback in (
-                (ActuatorCommand, topics.ACTUATOR_COMMAND, self.on_actuator),
-                (ServoCommand, topics.SERVO_COMMAND, self.on_servo),
-                (WrenchStamped, topics.DISTURBANCE, self.on_disturbance)):
-            self.create_subscription(msg_type, topic, callback, qos.COMMAND,
+        # (StackNode creates everything else without event handlers). They are taken raw and
+        # deserialized here, so that malformed CDR is rejected and counted (field ``cdr``)
+        # instead of being dropped by the rmw without a trace.
+        for msg_type, topic, role, callback in (
+                (ActuatorCommand, topics.ACTUATOR_COMMAND, 'actuator_command', self.on_actuator),
+                (ServoCommand, topics.SERVO_COMMAND, 'servo_command', self.on_servo),
+                (WrenchStamped, topics.DISTURBANCE, 'disturbance', self.on_disturbance)):
+            self.create_subscription(msg_type, topic, self.decoded(msg_type, role, callback),
+                                     qos.COMMAND, raw=True,
                                      event_callbacks=self.incompatible_qos_warning(topic))
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if cfg.stepping == 'lockstep':
@@ -270,6 +275,20 @@ class PlantNode(StackNode):
             f'{cfg.slope_deg:g} deg, arms {cfg.initial_arms}, run_id {self.run_id:#010x}')
 
     # -- inputs -------------------------------------------------------------------------------
+    def decoded(self, msg_type, role, callback):
+        """A raw-bytes callback: ``callback(message)`` for CDR that deserializes as
+        ``msg_type``, else a rejection of field ``cdr`` naming the size and rmw's reason."""
+        def on_raw(data):
+            try:
+                msg = deserialize_message(data, msg_type)
+            except Exception as exc:   # noqa: B902 - RMWError naming the type; nothing else
+                reason = ' '.join(str(exc).split())
+                self.reject(role, CommandRejected('cdr', f'malformed CDR ({len(data)} bytes): '
+                                                  f'{reason}'))
+                return
+            callback(msg)
+        return on_raw
+
     def reject(self, topic, exc):
         self.rejected.add(topic, exc.field)
         self.get_logger().error(f'rejected {topic} (held the last valid command): {exc}',
