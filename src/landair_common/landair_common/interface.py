@@ -12,6 +12,7 @@ import dataclasses
 import re
 
 from landair_common import topics
+from landair_common.params_ros import interval_text
 
 DIRECTIONS = ('publishes', 'subscribes', 'action server', 'action client')
 # A trailing ", <unit>" of a parameter description: short, no word of more than four letters
@@ -87,14 +88,8 @@ def range_text(param):
     if param.choices is not None:
         return 'one of: ' + ', '.join(map(str, param.choices))
     if param.min is not None or param.max is not None:
-        lo = '-inf' if param.min is None else _bound(param.min)
-        hi = 'inf' if param.max is None else _bound(param.max)
-        return f'[{lo}, {hi}]'
+        return interval_text(param.min, param.max)
     return '-'
-
-
-def _bound(value):
-    return str(value) if isinstance(value, int) else f'{value:g}'
 
 
 def _type_name(default):
@@ -127,7 +122,7 @@ def help_text(executable, docstring, params, topic_table, extra_params=()):
              'of range, stops it with exit status 2):']
     rows = [('name', 'type', 'unit', 'default', 'range', 'description')]
     for p in params:
-        rows.append((p.name, _type_name(p.default), unit_of(p), repr(p.default), range_text(p),
+        rows.append((p.name, _type_name(p.default), unit_of(p), repr(p.ros_default), range_text(p),
                      p.description))
     for name, default, description in extra_params:
         rows.append((name, _type_name(default), '-', repr(default), '-', description))

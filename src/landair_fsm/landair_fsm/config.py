@@ -1,8 +1,9 @@
 """Configuration of the FSM core: one parameter table, frozen validated dataclasses. Pure.
 
-``SPECS`` lists every core parameter once, with its default, unit, range or choices; the node
-declares its ROS parameters from it and the dataclasses validate against it, so a parameter's
-range lives in exactly one place. Field names are the ROS parameter names, so an error message
+``SPECS`` lists every core parameter once as a ``landair_common.params_ros.Param`` (the table type
+of every node), with its default, unit, range or choices; the node declares its ROS parameters
+from it and the dataclasses validate against it, so a parameter's range lives in exactly one
+place. Field names are the ROS parameter names, so an error message
 names the parameter the user has to fix.
 
 Use ``FsmConfig.make(**overrides)`` for the defaults with some values changed; a name that is not
@@ -10,8 +11,8 @@ a parameter raises ConfigError.
 """
 import dataclasses
 import math
-import numbers
 
+from landair_common.params_ros import Param
 from landair_fsm.errors import ConfigError
 
 # s: dwell and timeout comparisons tolerate the float rounding of nanosecond time stamps, so a
@@ -19,147 +20,107 @@ from landair_fsm.errors import ConfigError
 TIME_EPS = 1e-9
 
 
-@dataclasses.dataclass(frozen=True)
-class Spec:
-    """One parameter: default, human description with unit, and its allowed values.
-
-    ``length`` marks an array parameter of that many floats, each within [min, max].
-    """
-    name: str
-    default: object
-    description: str
-    min: float = None
-    max: float = None
-    choices: tuple = None
-    length: int = None
-
-
 # The plant's default folded angle (landair_model.params: pi - atan2(0.625 - 0.235, 0.625 - 0.22)
 # = 2.3751 rad, arms along the body side); a test checks the two agree.
 FOLDED_ANGLE = 2.375060
 
 SEQUENCER_SPECS = (
-    Spec('folded_angles', (FOLDED_ANGLE,) * 4,
-         'fold angle of each arm in the drive configuration FL, FR, RL, RR, rad; must equal '
-         "the plant's params.folded_angles", 0.05, math.pi, length=4),
-    Spec('fold_angle_tolerance', 0.03,
-         'arm angle within this of its target counts as there, rad (inside the plant pin '
-         "chamfer's 0.05 rad)", 1e-4, 0.5),
-    Spec('fold_rate_tolerance', 0.05, 'arm rate below this counts as still, rad/s', 1e-4, 2.0),
-    Spec('settle_time', 0.2, 'arm must stay at target and still this long before locking, s',
-         0.0, 10.0),
-    Spec('unlock_timeout', 2.0, 'time for the pins of a pair to report retracted, s', 0.01, 120.0),
-    Spec('move_timeout', 8.0, 'time for a pair of arms to reach and settle at the target, s',
-         0.01, 300.0),
-    Spec('lock_timeout', 2.0, 'time for the pins of a pair to report engaged, s', 0.01, 120.0),
-    Spec('standstill_speed', 0.05, 'ground speed below which the robot counts as stopped, m/s',
-         1e-3, 2.0),
-    Spec('standstill_timeout', 15.0, 'time to come to a standstill before a transform, s', 0.01,
-         600.0),
-    Spec('servo_feedback_timeout', 0.1,
-         'servo feedback older than this (simulation time) counts as lost, s', 1e-3, 10.0),
+    Param('folded_angles', (FOLDED_ANGLE,) * 4,
+          'fold angle of each arm in the drive configuration FL, FR, RL, RR, rad; must equal '
+          "the plant's params.folded_angles", 0.05, math.pi, length=4),
+    Param('fold_angle_tolerance', 0.03,
+          'arm angle within this of its target counts as there, rad (inside the plant pin '
+          "chamfer's 0.05 rad)", 1e-4, 0.5),
+    Param('fold_rate_tolerance', 0.05, 'arm rate below this counts as still, rad/s', 1e-4, 2.0),
+    Param('settle_time', 0.2, 'arm must stay at target and still this long before locking, s',
+          0.0, 10.0),
+    Param('unlock_timeout', 2.0, 'time for the pins of a pair to report retracted, s', 0.01,
+          120.0),
+    Param('move_timeout', 8.0, 'time for a pair of arms to reach and settle at the target, s',
+          0.01, 300.0),
+    Param('lock_timeout', 2.0, 'time for the pins of a pair to report engaged, s', 0.01, 120.0),
+    Param('standstill_speed', 0.05, 'ground speed below which the robot counts as stopped, m/s',
+          1e-3, 2.0),
+    Param('standstill_timeout', 15.0, 'time to come to a standstill before a transform, s', 0.01,
+          600.0),
+    Param('servo_feedback_timeout', 0.1,
+          'servo feedback older than this (simulation time) counts as lost, s', 1e-3, 10.0),
 )
 
 LAND_SPECS = (
-    Spec('takeoff_height', 0.5,
-         'height above ground (centre of mass) above which TAKEOFF counts as done, m', 0.05, 10.0),
-    Spec('land_min_stroke', 0.002,
-         'mean suspension compression of the four wheels that shows weight on the wheels, m',
-         0.0, 0.5),
-    Spec('land_min_wheels', 3,
-         'wheels in contact that a touchdown needs (3: a robot that turned on a steep slope '
-         'may rest with its uphill wheel unloaded at full strut extension)', choices=(3, 4)),
-    Spec('land_max_vertical_speed', 0.15, 'vertical speed below which touchdown settled, m/s',
-         1e-3, 5.0),
-    Spec('land_max_rotation_rate', 0.35,
-         'roll/pitch rate below which touchdown settled (PX4 LNDMC_ROT_MAX 20 deg/s), rad/s',
-         1e-3, 20.0),
-    Spec('land_contact_time', 0.05, 'dwell of any wheel contact before ground contact, s', 0.0,
-         10.0),
-    Spec('land_maybe_time', 0.1,
-         'dwell of all-wheels contact, compression and low speed before maybe-landed, s', 0.0,
-         10.0),
-    Spec('land_confirm_time', 0.5, 'dwell of maybe-landed before landed, s', 0.0, 30.0),
-    Spec('land_release_time', 0.3,
-         'a stage is left only after its condition failed this long (hysteresis), s', 0.0, 30.0),
+    Param('takeoff_height', 0.5,
+          'height above ground (centre of mass) above which TAKEOFF counts as done, m', 0.05,
+          10.0),
+    Param('land_min_stroke', 0.002,
+          'mean suspension compression of the four wheels that shows weight on the wheels, m',
+          0.0, 0.5),
+    Param('land_min_wheels', 3,
+          'wheels in contact that a touchdown needs (3: a robot that turned on a steep slope '
+          'may rest with its uphill wheel unloaded at full strut extension)', choices=(3, 4)),
+    Param('land_max_vertical_speed', 0.15, 'vertical speed below which touchdown settled, m/s',
+          1e-3, 5.0),
+    Param('land_max_rotation_rate', 0.35,
+          'roll/pitch rate below which touchdown settled (PX4 LNDMC_ROT_MAX 20 deg/s), rad/s',
+          1e-3, 20.0),
+    Param('land_contact_time', 0.05, 'dwell of any wheel contact before ground contact, s', 0.0,
+          10.0),
+    Param('land_maybe_time', 0.1,
+          'dwell of all-wheels contact, compression and low speed before maybe-landed, s', 0.0,
+          10.0),
+    Param('land_confirm_time', 0.5, 'dwell of maybe-landed before landed, s', 0.0, 30.0),
+    Param('land_release_time', 0.3,
+          'a stage is left only after its condition failed this long (hysteresis), s', 0.0, 30.0),
 )
 
 LIMIT_SPECS = (
-    Spec('workspace_min', (-500.0, -500.0, -50.0), 'lower corner of the goal box in odom, m',
-         -1e6, 1e6, length=3),
-    Spec('workspace_max', (500.0, 500.0, 200.0), 'upper corner of the goal box in odom, m',
-         -1e6, 1e6, length=3),
-    Spec('min_altitude', 1.0, 'lowest goal altitude above ground (TAKEOFF, FLY_TO, HOVER), m',
-         0.05, 1000.0),
-    Spec('max_altitude', 50.0, 'highest goal altitude above ground, m', 0.1, 10000.0),
-    Spec('max_flight_speed', 7.47, 'highest accepted flight speed (SPEC section 1), m/s', 0.01,
-         100.0),
-    Spec('max_drive_speed', 15.10, 'highest accepted driving speed (SPEC section 1), m/s', 0.01,
-         100.0),
-    Spec('max_slope_angle', round(math.radians(35.0), 6),
-         'steepest accepted landing slope (35 deg), rad', 0.0, 1.2),
-    Spec('max_hover_time', 3600.0, 'longest accepted HOVER duration, s', 0.0, 1e6),
+    Param('workspace_min', (-500.0, -500.0, -50.0), 'lower corner of the goal box in odom, m',
+          -1e6, 1e6, length=3),
+    Param('workspace_max', (500.0, 500.0, 200.0), 'upper corner of the goal box in odom, m',
+          -1e6, 1e6, length=3),
+    Param('min_altitude', 1.0, 'lowest goal altitude above ground (TAKEOFF, FLY_TO, HOVER), m',
+          0.05, 1000.0),
+    Param('max_altitude', 50.0, 'highest goal altitude above ground, m', 0.1, 10000.0),
+    Param('max_flight_speed', 7.47, 'highest accepted flight speed (SPEC section 1), m/s', 0.01,
+          100.0),
+    Param('max_drive_speed', 15.10, 'highest accepted driving speed (SPEC section 1), m/s', 0.01,
+          100.0),
+    Param('max_slope_angle', round(math.radians(35.0), 6),
+          'steepest accepted landing slope (35 deg), rad', 0.0, 1.2),
+    Param('max_hover_time', 3600.0, 'longest accepted HOVER duration, s', 0.0, 1e6),
 )
 
 MISSION_SPECS = (
-    Spec('default_flight_speed', 2.0, 'cruise speed of FLY_TO and LAND when the goal says 0, m/s',
-         0.01, 100.0),
-    Spec('default_drive_speed', 1.0, 'cruise speed of DRIVE_TO when the goal says 0, m/s', 0.01,
-         100.0),
-    Spec('default_climb_speed', 1.0, 'climb speed of TAKEOFF when the goal says 0, m/s', 0.01,
-         100.0),
-    Spec('arrival_tolerance', 0.3, 'distance to a flight target that counts as arrived, m', 0.01,
-         100.0),
-    Spec('arrival_speed', 0.3, 'speed below which an arrived flight counts as settled, m/s',
-         1e-3, 100.0),
-    Spec('drive_arrival_tolerance', 0.5, 'horizontal distance to a drive target that counts as '
-         'arrived, m', 0.01, 100.0),
-    Spec('drive_arrival_speed', 0.3, 'ground speed below which an arrived drive is done, m/s',
-         1e-3, 100.0),
-    Spec('landing_handover_height', 1.0,
-         'height above ground below which TRAJECTORY_PLANNING hands over to LANDING, m', 0.05,
-         100.0),
-    Spec('takeoff_timeout', 30.0, 'time to climb above takeoff_height before giving up, s', 0.1,
-         3600.0),
-    Spec('drive_fold_arms', True, 'DRIVE_TO folds unfolded arms first (false: drive as they are)'),
-    Spec('initial_mode', 'STATIC', 'mode at start; HOVERING for runs that start in the air',
-         choices=('STATIC', 'HOVERING')),
+    Param('default_flight_speed', 2.0, 'cruise speed of FLY_TO and LAND when the goal says 0, m/s',
+          0.01, 100.0),
+    Param('default_drive_speed', 1.0, 'cruise speed of DRIVE_TO when the goal says 0, m/s', 0.01,
+          100.0),
+    Param('default_climb_speed', 1.0, 'climb speed of TAKEOFF when the goal says 0, m/s', 0.01,
+          100.0),
+    Param('arrival_tolerance', 0.3, 'distance to a flight target that counts as arrived, m', 0.01,
+          100.0),
+    Param('arrival_speed', 0.3, 'speed below which an arrived flight counts as settled, m/s',
+          1e-3, 100.0),
+    Param('drive_arrival_tolerance', 0.5, 'horizontal distance to a drive target that counts as '
+          'arrived, m', 0.01, 100.0),
+    Param('drive_arrival_speed', 0.3, 'ground speed below which an arrived drive is done, m/s',
+          1e-3, 100.0),
+    Param('landing_handover_height', 1.0,
+          'height above ground below which TRAJECTORY_PLANNING hands over to LANDING, m', 0.05,
+          100.0),
+    Param('takeoff_timeout', 30.0, 'time to climb above takeoff_height before giving up, s', 0.1,
+          3600.0),
+    Param('drive_fold_arms', True,
+          'DRIVE_TO folds unfolded arms first (false: drive as they are)'),
+    Param('initial_mode', 'STATIC', 'mode at start; HOVERING for runs that start in the air',
+          choices=('STATIC', 'HOVERING')),
 )
 
 SPECS = {s.name: s for s in SEQUENCER_SPECS + LAND_SPECS + LIMIT_SPECS + MISSION_SPECS}
 
 
-def check_value(spec, value):
-    """Return ``value`` normalised (floats, tuples) if valid for ``spec``, else ConfigError."""
-    name = spec.name
-    if spec.length is not None:
-        try:
-            values = tuple(value)
-        except TypeError:
-            raise ConfigError(f"parameter '{name}' must be a list of {spec.length} numbers, got "
-                              f'{value!r}') from None
-        if len(values) != spec.length:
-            raise ConfigError(f"parameter '{name}' must have {spec.length} values, got "
-                              f'{len(values)}')
-        return tuple(check_value(dataclasses.replace(spec, name=f'{name}[{i}]', length=None,
-                                                     default=0.0), v)
-                     for i, v in enumerate(values))
-    kind = type(spec.default)
-    if kind is float and isinstance(value, numbers.Real) and not isinstance(value, bool):
-        value = float(value)
-    if not isinstance(value, kind) or (kind is not bool and isinstance(value, bool)):
-        raise ConfigError(f"parameter '{name}' must be {kind.__name__}, got "
-                          f'{type(value).__name__} {value!r}')
-    if kind is float:
-        if not math.isfinite(value):
-            raise ConfigError(f"parameter '{name}' must be finite, got {value!r}")
-        if spec.min is not None and value < spec.min or spec.max is not None and value > spec.max:
-            raise ConfigError(f"parameter '{name}' = {value!r} is out of range "
-                              f'[{spec.min:g}, {spec.max:g}]')
-    if spec.choices is not None and value not in spec.choices:
-        raise ConfigError(f"parameter '{name}' = {value!r} is not one of "
-                          f'{", ".join(map(str, spec.choices))}')
-    return value
+def check_value(param, value):
+    """Return ``value`` normalised (floats, tuples) if valid for ``param``, else ConfigError."""
+    return param.check(value, ConfigError)
 
 
 class _Validated:

@@ -87,14 +87,7 @@ NODE_PARAMS = (
 )
 
 
-def _core_param(spec):
-    if spec.length is not None:
-        # Arrays: ranges are checked element-wise by the core config (ConfigError names [i]).
-        return Param(spec.name, [float(v) for v in spec.default], spec.description)
-    return Param(spec.name, spec.default, spec.description, spec.min, spec.max, spec.choices)
-
-
-CORE_PARAMS = tuple(_core_param(s) for s in core_config.SPECS.values())
+CORE_PARAMS = tuple(core_config.SPECS.values())
 PARAMS = CORE_PARAMS + NODE_PARAMS
 
 

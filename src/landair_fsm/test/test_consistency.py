@@ -49,7 +49,7 @@ def test_config_file_has_every_parameter_with_its_default():
     assert values.pop('use_sim_time') is True
     assert set(values) == {p.name for p in PARAMS}
     for p in PARAMS:
-        expected = p.default
+        expected = p.ros_default
         if isinstance(expected, list):
             assert values[p.name] == pytest.approx(expected), p.name
         else:
