@@ -159,6 +159,17 @@ def _in_range(value, lo, hi, name, unit):
         raise ValueError(f'{name} = {value!r} outside allowed range [{lo}, {hi}] {unit}')
 
 
+def _bounded(value, lo, hi, name, unit):
+    """value as a finite float in [lo, hi]; ValueError naming the field otherwise. A plain
+    finite float in range passes without a further call (x - x is 0 only for finite x): this
+    runs for every input of every control step."""
+    if type(value) is not float or value - value != 0.0:
+        value = _scalar(value, name)
+    if not lo <= value <= hi:
+        _in_range(value, lo, hi, name, unit)
+    return value
+
+
 def random_disturbance(rng, magnitude):
     """(3,) N, a force of the given magnitude (N >= 0) in a direction uniform on the sphere."""
     if not isinstance(rng, np.random.Generator):
@@ -880,27 +891,13 @@ class Plant:
         if isinstance(mode, bool) or mode not in (DRIVE_TORQUE, DRIVE_WHEEL_SPEED):
             raise ValueError(f'actuator.drive_mode = {mode!r} must be {DRIVE_TORQUE} '
                              f'(DRIVE_TORQUE) or {DRIVE_WHEEL_SPEED} (DRIVE_WHEEL_SPEED)')
-        # plain finite floats pass without a call (x - x is 0 only for finite x)
-        torque = actuator.drive_torque
-        if type(torque) is not float or torque - torque != 0.0:
-            torque = _scalar(torque, 'actuator.drive_torque')
-        if not -torque_max <= torque <= torque_max:
-            _in_range(torque, -torque_max, torque_max, 'actuator.drive_torque', 'N m')
-        wspeed = actuator.wheel_speed
-        if type(wspeed) is not float or wspeed - wspeed != 0.0:
-            wspeed = _scalar(wspeed, 'actuator.wheel_speed')
-        if not -no_load <= wspeed <= no_load:
-            _in_range(wspeed, -no_load, no_load, 'actuator.wheel_speed', 'rad/s')
-        steer = actuator.steering_angle
-        if type(steer) is not float or steer - steer != 0.0:
-            steer = _scalar(steer, 'actuator.steering_angle')
-        if not -steer_max <= steer <= steer_max:
-            _in_range(steer, -steer_max, steer_max, 'actuator.steering_angle', 'rad')
-        brake = actuator.brake
-        if type(brake) is not float or brake - brake != 0.0:
-            brake = _scalar(brake, 'actuator.brake')
-        if not 0.0 <= brake <= 1.0:
-            _in_range(brake, 0.0, 1.0, 'actuator.brake', '1')
+        torque = _bounded(actuator.drive_torque, -torque_max, torque_max,
+                          'actuator.drive_torque', 'N m')
+        wspeed = _bounded(actuator.wheel_speed, -no_load, no_load, 'actuator.wheel_speed',
+                          'rad/s')
+        steer = _bounded(actuator.steering_angle, -steer_max, steer_max,
+                         'actuator.steering_angle', 'rad')
+        brake = _bounded(actuator.brake, 0.0, 1.0, 'actuator.brake', '1')
         target = _floats(servo.fold_target, 4, 'servo.fold_target')
         folded = self._folded
         for i, a in enumerate(target):
