@@ -220,16 +220,15 @@ class CdrLayout:
         return cls(stamp=stamp, step=step)
 
     @staticmethod
-    def _endian(data):
-        if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
+    def _endian(data, size):
+        """'<' or '>' of XCDR1 data of at least ``size`` bytes (size >= 4), else None."""
+        if len(data) < size or data[0] != 0 or data[1] not in (0, 1):
             return None
         return '<' if data[1] == 1 else '>'
 
     def stamp_ns(self, data):
         """Stamp in ns, or None (no stamp field, a zero or negative stamp, unknown encoding)."""
-        if not self.stamp or len(data) < 12:
-            return None
-        endian = self._endian(data)
+        endian = self._endian(data, 12) if self.stamp else None
         if endian is None:
             return None
         sec, nanosec = struct.unpack_from(endian + 'iI', data, 4)
@@ -238,9 +237,7 @@ class CdrLayout:
 
     def step_of(self, data):
         """The ``step`` field after the Header, or None."""
-        if not self.step or len(data) < 16:
-            return None
-        endian = self._endian(data)
+        endian = self._endian(data, 16) if self.step else None
         if endian is None:
             return None
         (strlen,) = struct.unpack_from(endian + 'I', data, 12)
