@@ -70,14 +70,6 @@ class PlannerNode(StackNode):
             f'{len(config.jerk_scales)} jerk scalings, touchdown height '
             f'{config.touchdown_height:.3f} m')
 
-    @property
-    def planner(self):
-        return self.core.planner
-
-    @property
-    def in_force(self):
-        return self.core.in_force
-
     # -- inputs -------------------------------------------------------------------------------
     def on_state(self, msg):
         if self.is_new_state(msg, self.pub_status):

@@ -34,6 +34,7 @@ skipped here. `flatten_params` gives the dotted-key dict the ROS node can declar
 """
 import dataclasses
 import math
+import operator
 import os
 
 import yaml
@@ -330,29 +331,13 @@ class PlantParams:
                 f'thrust-to-weight {self.thrust_to_weight:.3f}; allowed range >= 1.05')
 
     # --- derived quantities (documented in the module docstring) ---
-    @property
-    def mass(self):
-        return self.body.total_mass
-
-    @property
-    def rotor_radius(self):
-        return self.rotors.radius
-
-    @property
-    def c_T(self):
-        return self.rotors.c_T
-
-    @property
-    def c_Q(self):
-        return self.rotors.c_Q
-
-    @property
-    def max_rotor_speed(self):
-        return self.rotors.max_speed
-
-    @property
-    def spin_direction(self):
-        return self.rotors.spin_direction
+    # Short names of section fields.
+    mass = property(operator.attrgetter('body.total_mass'))
+    rotor_radius = property(operator.attrgetter('rotors.radius'))
+    c_T = property(operator.attrgetter('rotors.c_T'))
+    c_Q = property(operator.attrgetter('rotors.c_Q'))
+    max_rotor_speed = property(operator.attrgetter('rotors.max_speed'))
+    spin_direction = property(operator.attrgetter('rotors.spin_direction'))
 
     @property
     def rotor_disc_area(self):
