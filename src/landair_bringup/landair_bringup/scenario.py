@@ -52,15 +52,17 @@ import os
 import re
 
 import yaml
+from landair_model.terrain import ISO_CLASSES, TerrainParams, terrain_from_values
 
 CONTROLLERS = ('fusion', 'pid')
 KINDS = ('mission', 'landing', 'driving')
 ARMS = ('folded', 'unfolded')
-ROUGHNESS = ('none', 'A', 'B', 'C', 'D', 'E', 'F', 'G', 'H')
+ROUGHNESS = ('none',) + tuple(ISO_CLASSES)
 GOAL_TYPES = ('DRIVE_TO', 'TAKEOFF', 'FLY_TO', 'HOVER', 'LAND')
 COMPRESSIONS = ('zstd', 'lz4', 'none')
 NODES = ('plant', 'fsm', 'planner', 'controller', 'viz', 'record')
 MAX_SEED = 2 ** 31 - 1
+_TERRAIN_FIELDS = {f.name: f for f in dataclasses.fields(TerrainParams)}
 _NAME_RE = re.compile(r'^[a-z0-9][a-z0-9_-]*$')
 _REQUIRED = object()
 
@@ -88,18 +90,26 @@ class F:
     unit: str = ''
 
 
+def _terrain_field(name, convert=float, unit=''):
+    """The schema field of TerrainParams field ``name`` (its default and range, the only
+    owner of both), in the scenario's unit by ``convert`` (math.degrees for an angle in rad)."""
+    field = _TERRAIN_FIELDS[name]
+    lo, hi = field.metadata['range']
+    return F('float', convert(field.default), convert(lo), convert(hi), unit=unit)
+
+
 SECTIONS = {
     'rates': {
         'physics_hz': F('float', 1000.0, 50.0, 20000.0, unit='Hz'),
         'control_hz': F('float', 250.0, 10.0, 2000.0, unit='Hz'),
     },
     'terrain': {
-        'slope_deg': F('float', 0.0, 0.0, 35.0, unit='deg'),
-        'slope_heading_deg': F('float', 0.0, -180.0, 180.0, unit='deg'),
-        'slope_start_m': F('float', 5.0, -1000.0, 1000.0, unit='m'),
+        'slope_deg': _terrain_field('slope_deg', unit='deg'),
+        'slope_heading_deg': _terrain_field('slope_heading', math.degrees, unit='deg'),
+        'slope_start_m': _terrain_field('slope_start', unit='m'),
         'roughness_class': F('choice', 'none', choices=ROUGHNESS),
-        'friction_flat': F('float', 0.9, 0.01, 2.0),
-        'friction_slope': F('float', 0.9, 0.01, 2.0),
+        'friction_flat': _terrain_field('friction_flat'),
+        'friction_slope': _terrain_field('friction_slope'),
     },
     'initial': {
         'x_m': F('float', 0.0, -1000.0, 1000.0, unit='m'),
@@ -116,7 +126,8 @@ SECTIONS = {
         'before_touchdown_s': F('float', 0.0, 0.0, 60.0, unit='s (0 = off)'),
     },
     'sweep': {
-        'slope_deg': F('floats', None, 0.0, 35.0, unit='deg'),
+        'slope_deg': F('floats', None, *_TERRAIN_FIELDS['slope_deg'].metadata['range'],
+                       unit='deg'),
         'disturbance_n': F('floats', None, 0.0, 500.0, unit='N'),
         'seeds': F('ints', None, 0, MAX_SEED),
         'arms': F('choices', None, choices=ARMS),
@@ -427,7 +438,6 @@ def terrain_values(terrain, seed):
 def terrain_of(terrain, seed):
     """landair_model.terrain.Terrain for a scenario terrain section (slope_deg etc.): the one
     the plant node builds from terrain_values."""
-    from landair_model.terrain import terrain_from_values
     return terrain_from_values(terrain_values(terrain, seed))
 
 
