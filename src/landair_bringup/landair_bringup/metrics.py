@@ -78,6 +78,7 @@ from mcap.records import Chunk
 from mcap.stream_reader import get_chunk_data_stream
 
 from landair_bringup.cdr import CdrError, MessageDecoder
+from landair_model.params import ranged
 
 PLANT_STATE = '/landair/plant_state'
 MODE = '/landair/mode'
@@ -383,22 +384,20 @@ class MetricsConfig:
     tipped: 0.5 m, a little less than its 0.56 m wheelbase); max_offset_m m (touchdown within
     this of the planned point, about the 1.25 m span of the robot).
     """
-    settle_window_s: float = 5.0
-    pitch_band_deg: float = 0.5
-    stroke_band_m: float = 0.002
-    drive_skip_s: float = 2.0
-    final_interval_s: float = 0.5
-    max_slide_m: float = 0.5
-    max_offset_m: float = 1.0
+    settle_window_s: float = ranged(5.0, 0.5, 600.0, 's')
+    pitch_band_deg: float = ranged(0.5, 0.01, 10.0, 'deg')
+    stroke_band_m: float = ranged(0.002, 1e-5, 0.1, 'm')
+    drive_skip_s: float = ranged(2.0, 0.0, 600.0, 's')
+    final_interval_s: float = ranged(0.5, 0.01, 60.0, 's')
+    max_slide_m: float = ranged(0.5, 0.0, 100.0, 'm')
+    max_offset_m: float = ranged(1.0, 0.0, 100.0, 'm')
 
     def __post_init__(self):
-        for name, lo, hi in (('settle_window_s', 0.5, 600.0), ('pitch_band_deg', 0.01, 10.0),
-                             ('stroke_band_m', 1e-5, 0.1), ('drive_skip_s', 0.0, 600.0),
-                             ('final_interval_s', 0.01, 60.0), ('max_slide_m', 0.0, 100.0),
-                             ('max_offset_m', 0.0, 100.0)):
-            v = getattr(self, name)
+        for f in dataclasses.fields(self):
+            lo, hi = f.metadata['range']
+            v = getattr(self, f.name)
             if not isinstance(v, (int, float)) or not math.isfinite(v) or not lo <= v <= hi:
-                raise MetricsError(f'metrics parameter {name} = {v!r} must be in [{lo}, {hi}]')
+                raise MetricsError(f'metrics parameter {f.name} = {v!r} must be in [{lo}, {hi}]')
 
     @classmethod
     def from_scenario(cls, metrics):

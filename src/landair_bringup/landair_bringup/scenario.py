@@ -52,6 +52,7 @@ import os
 import re
 
 import yaml
+from landair_bringup.metrics import MetricsConfig
 from landair_model.terrain import ISO_CLASSES, TerrainParams, terrain_from_values
 
 CONTROLLERS = ('fusion', 'pid')
@@ -63,6 +64,7 @@ COMPRESSIONS = ('zstd', 'lz4', 'none')
 NODES = ('plant', 'fsm', 'planner', 'controller', 'viz', 'record')
 MAX_SEED = 2 ** 31 - 1
 _TERRAIN_FIELDS = {f.name: f for f in dataclasses.fields(TerrainParams)}
+_METRICS_FIELDS = {f.name: f for f in dataclasses.fields(MetricsConfig)}
 _NAME_RE = re.compile(r'^[a-z0-9][a-z0-9_-]*$')
 _REQUIRED = object()
 
@@ -90,12 +92,13 @@ class F:
     unit: str = ''
 
 
-def _terrain_field(name, convert=float, unit=''):
-    """The schema field of TerrainParams field ``name`` (its default and range, the only
-    owner of both), in the scenario's unit by ``convert`` (math.degrees for an angle in rad)."""
-    field = _TERRAIN_FIELDS[name]
+def _ranged_field(field, convert=float, unit=None):
+    """The schema field of a ranged dataclass field (TerrainParams, MetricsConfig: the only
+    owner of its default and range), in the scenario's unit by ``convert`` (math.degrees for an
+    angle in rad); unit: the field's own unless given."""
     lo, hi = field.metadata['range']
-    return F('float', convert(field.default), convert(lo), convert(hi), unit=unit)
+    return F('float', convert(field.default), convert(lo), convert(hi),
+             unit=field.metadata['unit'] if unit is None else unit)
 
 
 SECTIONS = {
@@ -104,12 +107,12 @@ SECTIONS = {
         'control_hz': F('float', 250.0, 10.0, 2000.0, unit='Hz'),
     },
     'terrain': {
-        'slope_deg': _terrain_field('slope_deg', unit='deg'),
-        'slope_heading_deg': _terrain_field('slope_heading', math.degrees, unit='deg'),
-        'slope_start_m': _terrain_field('slope_start', unit='m'),
+        'slope_deg': _ranged_field(_TERRAIN_FIELDS['slope_deg']),
+        'slope_heading_deg': _ranged_field(_TERRAIN_FIELDS['slope_heading'], math.degrees, 'deg'),
+        'slope_start_m': _ranged_field(_TERRAIN_FIELDS['slope_start']),
         'roughness_class': F('choice', 'none', choices=ROUGHNESS),
-        'friction_flat': _terrain_field('friction_flat'),
-        'friction_slope': _terrain_field('friction_slope'),
+        'friction_flat': _ranged_field(_TERRAIN_FIELDS['friction_flat'], unit=''),
+        'friction_slope': _ranged_field(_TERRAIN_FIELDS['friction_slope'], unit=''),
     },
     'initial': {
         'x_m': F('float', 0.0, -1000.0, 1000.0, unit='m'),
@@ -139,12 +142,8 @@ SECTIONS = {
         'stall_timeout_s': F('float', 20.0, 0.5, 3600.0, unit='s (wall)'),
         'tail_s': F('float', 5.0, 0.0, 600.0, unit='s recorded after the last goal ended'),
     },
-    'metrics': {
-        'settle_window_s': F('float', 5.0, 0.5, 600.0, unit='s'),
-        'pitch_band_deg': F('float', 0.5, 0.01, 10.0, unit='deg'),
-        'stroke_band_m': F('float', 0.002, 1e-5, 0.1, unit='m'),
-        'drive_skip_s': F('float', 2.0, 0.0, 600.0, unit='s'),
-    },
+    'metrics': {name: _ranged_field(_METRICS_FIELDS[name]) for name in (
+        'settle_window_s', 'pitch_band_deg', 'stroke_band_m', 'drive_skip_s')},
     'record': {
         'enabled': F('bool', True),
         'compression': F('choice', 'zstd', choices=COMPRESSIONS),
