@@ -52,15 +52,19 @@ import os
 import re
 
 import yaml
+from landair_bringup.metrics import MetricsConfig
+from landair_model.terrain import ISO_CLASSES, TerrainParams, terrain_from_values
 
 CONTROLLERS = ('fusion', 'pid')
 KINDS = ('mission', 'landing', 'driving')
 ARMS = ('folded', 'unfolded')
-ROUGHNESS = ('none', 'A', 'B', 'C', 'D', 'E', 'F', 'G', 'H')
+ROUGHNESS = ('none',) + tuple(ISO_CLASSES)
 GOAL_TYPES = ('DRIVE_TO', 'TAKEOFF', 'FLY_TO', 'HOVER', 'LAND')
 COMPRESSIONS = ('zstd', 'lz4', 'none')
 NODES = ('plant', 'fsm', 'planner', 'controller', 'viz', 'record')
 MAX_SEED = 2 ** 31 - 1
+_TERRAIN_FIELDS = {f.name: f for f in dataclasses.fields(TerrainParams)}
+_METRICS_FIELDS = {f.name: f for f in dataclasses.fields(MetricsConfig)}
 _NAME_RE = re.compile(r'^[a-z0-9][a-z0-9_-]*$')
 _REQUIRED = object()
 
@@ -88,18 +92,27 @@ class F:
     unit: str = ''
 
 
+def _ranged_field(field, convert=float, unit=None):
+    """The schema field of a ranged dataclass field (TerrainParams, MetricsConfig: the only
+    owner of its default and range), in the scenario's unit by ``convert`` (math.degrees for an
+    angle in rad); unit: the field's own unless given."""
+    lo, hi = field.metadata['range']
+    return F('float', convert(field.default), convert(lo), convert(hi),
+             unit=field.metadata['unit'] if unit is None else unit)
+
+
 SECTIONS = {
     'rates': {
         'physics_hz': F('float', 1000.0, 50.0, 20000.0, unit='Hz'),
         'control_hz': F('float', 250.0, 10.0, 2000.0, unit='Hz'),
     },
     'terrain': {
-        'slope_deg': F('float', 0.0, 0.0, 35.0, unit='deg'),
-        'slope_heading_deg': F('float', 0.0, -180.0, 180.0, unit='deg'),
-        'slope_start_m': F('float', 5.0, -1000.0, 1000.0, unit='m'),
+        'slope_deg': _ranged_field(_TERRAIN_FIELDS['slope_deg']),
+        'slope_heading_deg': _ranged_field(_TERRAIN_FIELDS['slope_heading'], math.degrees, 'deg'),
+        'slope_start_m': _ranged_field(_TERRAIN_FIELDS['slope_start']),
         'roughness_class': F('choice', 'none', choices=ROUGHNESS),
-        'friction_flat': F('float', 0.9, 0.01, 2.0),
-        'friction_slope': F('float', 0.9, 0.01, 2.0),
+        'friction_flat': _ranged_field(_TERRAIN_FIELDS['friction_flat'], unit=''),
+        'friction_slope': _ranged_field(_TERRAIN_FIELDS['friction_slope'], unit=''),
     },
     'initial': {
         'x_m': F('float', 0.0, -1000.0, 1000.0, unit='m'),
@@ -116,7 +129,8 @@ SECTIONS = {
         'before_touchdown_s': F('float', 0.0, 0.0, 60.0, unit='s (0 = off)'),
     },
     'sweep': {
-        'slope_deg': F('floats', None, 0.0, 35.0, unit='deg'),
+        'slope_deg': F('floats', None, *_TERRAIN_FIELDS['slope_deg'].metadata['range'],
+                       unit='deg'),
         'disturbance_n': F('floats', None, 0.0, 500.0, unit='N'),
         'seeds': F('ints', None, 0, MAX_SEED),
         'arms': F('choices', None, choices=ARMS),
@@ -128,12 +142,8 @@ SECTIONS = {
         'stall_timeout_s': F('float', 20.0, 0.5, 3600.0, unit='s (wall)'),
         'tail_s': F('float', 5.0, 0.0, 600.0, unit='s recorded after the last goal ended'),
     },
-    'metrics': {
-        'settle_window_s': F('float', 5.0, 0.5, 600.0, unit='s'),
-        'pitch_band_deg': F('float', 0.5, 0.01, 10.0, unit='deg'),
-        'stroke_band_m': F('float', 0.002, 1e-5, 0.1, unit='m'),
-        'drive_skip_s': F('float', 2.0, 0.0, 600.0, unit='s'),
-    },
+    'metrics': {name: _ranged_field(_METRICS_FIELDS[name]) for name in (
+        'settle_window_s', 'pitch_band_deg', 'stroke_band_m', 'drive_skip_s')},
     'record': {
         'enabled': F('bool', True),
         'compression': F('choice', 'zstd', choices=COMPRESSIONS),
@@ -427,7 +437,6 @@ def terrain_values(terrain, seed):
 def terrain_of(terrain, seed):
     """landair_model.terrain.Terrain for a scenario terrain section (slope_deg etc.): the one
     the plant node builds from terrain_values."""
-    from landair_model.terrain import terrain_from_values
     return terrain_from_values(terrain_values(terrain, seed))
 
 
