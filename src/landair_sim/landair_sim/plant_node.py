@@ -59,13 +59,13 @@ from tf2_msgs.msg import TFMessage
 
 from landair_common import qos, topics
 from landair_common.interface import Topic, help_text
-from landair_sim import conversions, terrain_params
+from landair_sim import conversions, physical_params, terrain_params
 from landair_sim.robot_model import TF_EVERY, WheelAngles, robot_model
 from landair_sim.command_check import CommandRejected, check_disturbance
 from landair_sim.held_inputs import HeldInputs
 from landair_common.lockstep import LockstepError, StepGate, incarnation
 from landair_common.node_main import run_node
-from landair_model.params import ParameterError, load_plant_params
+from landair_model.params import ParameterError
 from landair_common.params_ros import ConfigError, Param, declare
 from landair_sim.plant import ActuatorInput, Disturbance, Plant
 from landair_common.stack_node import StackNode
@@ -140,7 +140,7 @@ TOPICS = (
 
 def node_help():
     """The ``plant --help`` text, from PARAMS and TOPICS."""
-    return help_text('plant', __doc__, PARAMS, TOPICS)
+    return help_text('plant', __doc__, PARAMS + physical_params.PARAMS, TOPICS)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -196,10 +196,14 @@ class PlantNode(StackNode):
 
     def __init__(self, **kwargs):
         super().__init__('plant', **kwargs)
-        self.cfg = PlantNodeConfig(**declare(self, PARAMS))
+        values = declare(self, PARAMS + physical_params.PARAMS)
+        self.cfg = PlantNodeConfig(**{p.name: values[p.name] for p in PARAMS})
         cfg = self.cfg
+        # physical parameters: the ones given on this node over the plant_config file
+        given = {name: values[name] for name in self.given_parameters()
+                 if name in physical_params.NAMES}
         try:
-            self.params = load_plant_params(cfg.plant_config or None)
+            self.params = physical_params.plant_params(cfg.plant_config, given)
         except (ValueError, OSError) as exc:   # ParameterError, UnicodeDecodeError, YAML
             raise ConfigError(f"plant_config '{cfg.plant_config}': {exc}") from exc
         try:

@@ -213,10 +213,30 @@ def test_terrain_yaml_is_a_params_file_of_the_plant(tmp_path, ros_domain):
     assert status == 0, log
 
 
-def test_another_nodes_file_is_refused_naming_its_parameters(tmp_path, ros_domain):
-    # config/plant.yaml is the plant_config file (physical parameters), not node parameters.
-    status, log = _exit_of(_plant(tmp_path, ros_domain, '--params-file',
-                                  os.path.join(ROOT, 'config', 'plant.yaml')))
+def test_another_nodes_parameters_are_refused_naming_them(tmp_path, ros_domain):
+    # an fsm parameter under the plant's key (a file meant for another node, relabelled)
+    wrong = tmp_path / 'wrong.yaml'
+    wrong.write_text('plant:\n  ros__parameters:\n    settle_time: 0.2\n')
+    status, log = _exit_of(_plant(tmp_path, ros_domain, '--params-file', str(wrong)))
     assert status == 2, log
-    assert "not a parameter of node 'plant'" in log and "'body.total_mass'" in log, log
+    assert "not a parameter of node 'plant'" in log and "'settle_time'" in log, log
     assert 'Traceback' not in log, log
+
+
+def test_plant_yaml_is_a_params_file_of_the_plant(tmp_path, ros_domain):
+    # config/plant.yaml loads like the other node files; a value given on the node overrides it
+    # (a plant too heavy for its rotors stops the node naming the parameter).
+    status, log = _exit_of(_plant(tmp_path, ros_domain, '--params-file',
+                                  os.path.join(ROOT, 'config', 'plant.yaml'),
+                                  '-p', 'body.total_mass:=60.0'))
+    assert status == 2, log
+    assert 'rotors.max_speed' in log and 'thrust-to-weight' in log, log
+    proc = _plant(tmp_path, ros_domain, '--params-file',
+                  os.path.join(ROOT, 'config', 'plant.yaml'), '-p', 'stepping:=free_run').start()
+    try:
+        wait_until(lambda: 'plant up' in proc.read_log() or not proc.running(), 60.0,
+                   "the plant's start-up line")
+        log = proc.read_log()
+    finally:
+        status = proc.stop()
+    assert 'plant up' in log and status == 0, log
