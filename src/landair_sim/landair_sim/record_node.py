@@ -178,6 +178,7 @@ class RecordNode(Node):
                              for t in stack_topics.ALL}
         self._stack_prefix = self.resolve_topic_name('landair') + '/'
         self._subscriptions_by_topic = {}
+        self._drains = {}      # topic -> ([subscription], msg_type, process): finish's last take
         self.resends_dropped = {}        # topic -> lockstep re-sends not recorded
         self._skipped = {}
         self._warned_lag = False
@@ -328,13 +329,8 @@ class RecordNode(Node):
 
         def on_message(data):
             process(data)
-            handle = holder[0].handle
-            with handle:
-                for _ in range(DRAIN_MAX):
-                    taken = handle.take_message(msg_type, True)
-                    if taken is None:
-                        break
-                    process(taken[0])
+            _take_waiting(holder[0], msg_type, process, DRAIN_MAX)
+        self._drains[topic] = (holder, msg_type, process)
         return on_message
 
     def _on_lost(self, topic, channel_id, info):
@@ -394,8 +390,13 @@ class RecordNode(Node):
         }
 
     def finish(self):
-        """Stop receiving, drain the writer, close the file; returns the final document."""
-        for sub in list(self._subscriptions_by_topic.values()):
+        """Take what the middleware still holds for each subscription (delivered, not yet
+        taken when the stop came), stop receiving, drain the writer, close the file; returns
+        the final document."""
+        for topic, sub in list(self._subscriptions_by_topic.items()):
+            holder, msg_type, process = self._drains.get(topic, (None, None, None))
+            if holder:
+                _take_waiting(holder[0], msg_type, process, None)
             self.destroy_subscription(sub)
         doc = self.writer.close(lambda snap: self.document(snap, complete=True))
         if self.config.stats:
@@ -416,6 +417,19 @@ class RecordNode(Node):
                  f'(max writer queue {doc["queue"]["max_depth"]}, '
                  f'max lag {doc["queue"]["max_lag_s"]:.3f} s)')
         return doc
+
+
+def _take_waiting(sub, msg_type, process, limit):
+    """``process`` every raw message waiting on ``sub`` (at most ``limit``; None: all)."""
+    handle = sub.handle
+    with handle:
+        n = 0
+        while limit is None or n < limit:
+            taken = handle.take_message(msg_type, True)
+            if taken is None:
+                return
+            process(taken[0])
+            n += 1
 
 
 def parameters_help():
@@ -508,6 +522,8 @@ def main(args=None):
                 node.done.set_result(0)
             wake.trigger()
         signals.catch(stop)
+        # Not the EventsExecutor the stack's nodes use: on it the recorder took half the CPU
+        # per step but missed the first PlantStates of a run (bench/README.md, issue 17).
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while not node.done.done():

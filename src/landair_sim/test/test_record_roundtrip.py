@@ -33,7 +33,7 @@ from mcap_ros2._dynamic import generate_dynamic
 from mcap_ros2.decoder import DecoderFactory
 from nav_msgs.msg import Odometry
 from rclpy.duration import Duration
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.highlevel import AnyReader
 from rosgraph_msgs.msg import Clock
 from rosidl_parser import definition as idl
@@ -320,6 +320,42 @@ def test_folder_output_and_sigterm(ros, tmp_path, ros_domain):
     assert doc['selected_not_seen'] == ['/landair/mode', '/clock', '/landair/never']
     assert doc['topics'][topics.PLANT_STATE]['step_gaps'] == 0
     assert 'asked for, but no publisher was ever seen' in proc.read_log()
+
+
+def test_every_delivered_message_is_in_the_bag_after_an_immediate_sigint(
+        ros, tmp_path, ros_domain):
+    """A stop right after a burst: every message the recorder's reliable reader has
+    acknowledged is in the bag, in order (finish() takes what is still waiting on each
+    subscription before destroying it; a contract test: on the SingleThreadedExecutor the
+    recorder had usually taken them all by then anyway, 4 of 4 runs without finish's take)."""
+    out, stats = tmp_path / 'burst.mcap', tmp_path / 'stats.json'
+    proc = ManagedProcess('record', [executable_path('landair_sim', 'record'), '-o', str(out),
+                                     '--topics', topics.PLANT_STATE, '--stats', str(stats)],
+                          env=ros_domain.env(), cwd=str(tmp_path),
+                          log_path=str(tmp_path / 'record.log'))
+    pub = ros.create_publisher(PlantState, topics.PLANT_STATE, qos.STATE)
+    n = 400
+    try:
+        proc.start()
+        wait_until(lambda: pub.get_subscription_count() > 0 or not proc.running(), 60.0,
+                   'the recorder to subscribe')
+        assert proc.running(), proc.read_log()
+        for k in range(n):
+            pub.publish(PlantState(step=k))
+        assert pub.wait_for_all_acked(Duration(seconds=20))
+        proc.signal(signal.SIGINT)
+        wait_until(lambda: proc.poll() is not None, 30.0, 'record to exit on SIGINT')
+        assert proc.poll() == 0, proc.read_log()
+    finally:
+        proc.stop()
+    with BagReader(out) as bag:
+        doc = bag.stats()
+    state = doc['topics'][topics.PLANT_STATE]
+    assert (state['received'], state['written'], state['lost']) == (n, n, 0), state
+    with open(out, 'rb') as f:
+        steps = [deserialize_message(m.data, PlantState).step
+                 for _s, _c, m in make_reader(f).iter_messages()]
+    assert steps == list(range(n))
 
 
 def test_readers_use_the_stored_definitions_only(tmp_path):
