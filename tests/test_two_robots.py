@@ -104,9 +104,13 @@ def test_each_bag_holds_only_its_own_robot(together):
 
 
 def _both_stepping(text):
-    """Each robot has printed a progress line with its real-time factor (it steps)."""
+    """Each robot steps (a progress line with its real-time factor) and its recorder has every
+    lockstep topic from step 0 (so the run is past any restart a missed recording start
+    causes, and a Ctrl-C now finds a bag to finish)."""
     lines = text.splitlines()
     return all(any(ln.startswith(f'[{ns} ') and 'RTF' in ln for ln in lines)
+               and any(ln.startswith(f'[{ns} ') and 'recording every lockstep topic' in ln
+                       for ln in lines)
                for ns in NAMESPACES)
 
 

@@ -50,10 +50,17 @@ def drive_scenario_file(path, name, target_x):
     return path
 
 
-@functools.lru_cache(maxsize=None)
 def mission_run(controller, root, layout='separate'):
     """(RunSpec, RunResult) of the short mission with ``controller``, processes backend in
-    ``layout`` (mission.LAYOUTS: every node its own process, or the control container)."""
+    ``layout`` (mission.LAYOUTS: every node its own process, or the control container); run
+    once per (controller, root, layout) in a session, however the arguments are spelled (a
+    cache on this function would key ``mission_run(c, r)`` and ``mission_run(c, r,
+    'separate')`` apart and run the second into the first one's folder)."""
+    return _mission_run(controller, str(root), layout)
+
+
+@functools.lru_cache(maxsize=None)
+def _mission_run(controller, root, layout):
     from landair_bringup.mission import run_stack
     run = short_mission().runs(controllers=[controller])[0]
     out = os.path.join(root, run.run_id if layout == 'separate' else f'{run.run_id}-{layout}')

@@ -225,13 +225,15 @@ def node_params(run):
     return params
 
 
-_NODE_TABLES = {
-    'plant': ('landair_sim.plant_node', 'PARAMS'),
-    'fsm': ('landair_fsm.fsm_node', 'PARAMS'),
-    'planner': ('landair_control.planner_node', 'PARAMS'),
-    'controller': ('landair_control.controller_node', 'PARAMS'),
-    'viz': ('landair_sim.viz_node', 'PARAMS'),
-    'record': ('landair_sim.record_node', 'PARAMETERS'),
+# Each node of the stack: (its module, its node class, its parameter table); the composition
+# (compose.node_class) builds the classes, the scenario check (known_parameters) reads the tables.
+NODE_MODULES = {
+    'plant': ('landair_sim.plant_node', 'PlantNode', 'PARAMS'),
+    'fsm': ('landair_fsm.fsm_node', 'FsmNode', 'PARAMS'),
+    'planner': ('landair_control.planner_node', 'PlannerNode', 'PARAMS'),
+    'controller': ('landair_control.controller_node', 'ControllerNode', 'PARAMS'),
+    'viz': ('landair_sim.viz_node', 'VizNode', 'PARAMS'),
+    'record': ('landair_sim.record_node', 'RecordNode', 'PARAMETERS'),
 }
 
 
@@ -240,7 +242,7 @@ def known_parameters():
     cannot be imported are left out: their parameters are then checked by the node itself)."""
     import importlib
     out = {}
-    for node, (module, attr) in _NODE_TABLES.items():
+    for node, (module, _cls, attr) in NODE_MODULES.items():
         try:
             table = getattr(importlib.import_module(module), attr)
         except (ImportError, AttributeError):
@@ -605,6 +607,7 @@ def _run(run, orch, mon, specs, result, say, kill):
                                         for t in STEP_TOPICS), limits['ready_timeout_s'],
                             'the recorder to receive every lockstep topic')
             _check_recording_start(orch)
+            say('recording every lockstep topic from step 0')
     if kill is not None:
         _arm_kill(orch, mon, kill)
     goals, late = run_goals(run, orch, client, say, start_rest=started)
