@@ -839,7 +839,14 @@ def test_a_bag_does_not_depend_on_load(tmp_path, ros_domain):
     assert dropped.get(topics.ACTUATOR_COMMAND, 0) >= 1, dropped
     # The plant stops between two steps: both bags end within a step of each other.
     for topic in REC_TOPICS:
-        assert abs(counts_a[topic] - counts_b[topic]) <= 1, (topic, counts_a, counts_b)
+        if topic != topics.ODOM:
+            assert abs(counts_a[topic] - counts_b[topic]) <= 1, (topic, counts_a, counts_b)
+    # Odometry is sent once per step, never re-sent: step 0's goes out as the plant starts and
+    # is lost when the recorder's reader has not matched the plant yet (README, reliability),
+    # so a bag holds one odometry per PlantState, or one fewer.
+    for counts in (counts_a, counts_b):
+        assert counts[topics.PLANT_STATE] - 1 <= counts[topics.ODOM] \
+            <= counts[topics.PLANT_STATE], counts
     assert all(b > a for a, b in zip(clock, clock[1:])), 'the bag /clock went back or repeated'
     assert steps == list(range(len(steps))), 'a PlantState step repeated or is missing'
 
