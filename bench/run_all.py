@@ -249,20 +249,17 @@ def table(results):
     for k in ('plant_node_rtf_free_run', 'plant_node_rtf_lockstep'):
         if k in r:
             rows.append((f'plant node RTF ({k.rsplit("_rtf_", 1)[1]})', _fmt(r[k]) + ' x'))
-    s = results.get('stack', {})
-    if s:
-        rows.append(('full stack lockstep RTF (5 processes, recorder on)',
-                     f"{_fmt(s.get('rtf'))} x, drops {s.get('drops')}"))
-    k = results.get('stack_container', {})
-    if k:
-        rows.append(('full stack lockstep RTF, control container (make run layout: 3 processes)',
-                     f"{_fmt(k.get('rtf'))} x, drops {k.get('drops')}"))
+    for name, label in (
+            ('stack', 'full stack lockstep RTF (5 processes, recorder on)'),
+            ('stack_container',
+             'full stack lockstep RTF, control container (make run layout: 3 processes)'),
+            ('compose', 'in-process composition RTF')):
+        v = results.get(name, {})
+        if v:
+            rows.append((label, f"{_fmt(v.get('rtf'))} x, drops {v.get('drops')}"))
+    s, k, c = (results.get(name, {}) for name in ('stack', 'stack_container', 'compose'))
     if s.get('rtf') and k.get('rtf'):
         rows.append(('ratio container / separate', _fmt(k['rtf'] / s['rtf'])))
-    c = results.get('compose', {})
-    if c:
-        rows.append(('in-process composition RTF', f"{_fmt(c.get('rtf'))} x, "
-                     f"drops {c.get('drops')}"))
     p = results.get('pure', {})
     if p:
         rows.append(('pure-core loop RTF (slope_landing_10 fusion), cold / warm process',

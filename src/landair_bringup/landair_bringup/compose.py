@@ -12,22 +12,14 @@ import os
 
 from rclpy.parameter import Parameter
 
-from landair_bringup.mission import LOCKSTEP_CHAIN, run_stack, stack_heartbeats
+from landair_bringup.mission import LOCKSTEP_CHAIN, NODE_MODULES, run_stack, stack_heartbeats
 from landair_bringup.orchestra import (RECORDER, NodeSpec, NodeStalled, Orchestra,
                                        StackError)
 
-NODE_CLASSES = {
-    'plant': ('landair_sim.plant_node', 'PlantNode'),
-    'fsm': ('landair_fsm.fsm_node', 'FsmNode'),
-    'planner': ('landair_control.planner_node', 'PlannerNode'),
-    'controller': ('landair_control.controller_node', 'ControllerNode'),
-    'viz': ('landair_sim.viz_node', 'VizNode'),
-    'record': ('landair_sim.record_node', 'RecordNode'),
-}
-
 
 def node_class(name):
-    module, cls = NODE_CLASSES[name]
+    """The node class of stack node ``name`` (mission.NODE_MODULES)."""
+    module, cls, _table = NODE_MODULES[name]
     return getattr(importlib.import_module(module), cls)
 
 

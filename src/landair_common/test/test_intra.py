@@ -40,11 +40,15 @@ def graph(ros_domain):
         rclpy.try_shutdown(context=context)
 
 
+def _two(make, prefix):
+    """A bus and two container nodes on it, named prefix_a and prefix_b."""
+    bus = IntraProcess()
+    return bus, make(f'{prefix}_a', bus), make(f'{prefix}_b', bus)
+
+
 def test_a_local_topic_is_handed_over_as_the_object_and_still_published(graph):
     _, executor, make = graph
-    bus = IntraProcess()
-    a = make('intra_a', bus)
-    b = make('intra_b', bus)
+    bus, a, b = _two(make, 'intra')
     outside = make('intra_outside', plain=True)
     pub = a.create_publisher(String, 'landair/intra_local', qos.COMMAND)
     assert isinstance(pub, LocalPublisher)
@@ -65,9 +69,7 @@ def test_a_local_topic_is_handed_over_as_the_object_and_still_published(graph):
 
 def test_nodes_sharing_an_outside_topic_make_one_reader_and_each_gets_the_take(graph):
     _, executor, make = graph
-    bus = IntraProcess()
-    a = make('share_a', bus)
-    b = make('share_b', bus)
+    bus, a, b = _two(make, 'share')
     source = make('share_source', plain=True)
     pub = source.create_publisher(Int32, '/landair/intra_shared', qos.COMMAND)
     got_a, got_b = [], []
@@ -91,9 +93,7 @@ def test_nodes_sharing_an_outside_topic_make_one_reader_and_each_gets_the_take(g
 
 def test_other_qos_gets_a_reader_of_its_own(graph):
     _, executor, make = graph
-    bus = IntraProcess()
-    a = make('qos_a', bus)
-    b = make('qos_b', bus)
+    bus, a, b = _two(make, 'qos')
     a.create_subscription(Int32, 'landair/intra_qos', lambda m: None, qos.COMMAND)
     b.create_subscription(Int32, 'landair/intra_qos', lambda m: None, qos.LATCHED)
     assert a.count_subscribers('/landair/intra_qos') == 2
@@ -101,9 +101,7 @@ def test_other_qos_gets_a_reader_of_its_own(graph):
 
 def test_a_latched_local_topic_reaches_a_late_subscriber(graph):
     _, _, make = graph
-    bus = IntraProcess()
-    a = make('latch_a', bus)
-    b = make('latch_b', bus)
+    bus, a, b = _two(make, 'latch')
     pub = a.create_publisher(String, 'landair/intra_latched', qos.LATCHED)
     first, second = String(data='one'), String(data='two')
     pub.publish(first)

@@ -42,6 +42,7 @@ on the registries here. With ``answer_timeout`` > 0 the lockstep plant exits (st
 that many wall seconds without any command: it never spins on alone.
 """
 import dataclasses
+import functools
 import math
 import time
 
@@ -218,8 +219,7 @@ class PlantNode(StackNode):
         self.inputs = HeldInputs(self.params, out.arm_fold_angle, cfg.seed, cfg.disturbance_force,
                                  cfg.disturbance_start, cfg.disturbance_duration,
                                  cfg.disturbance_until_touchdown)
-        self.last_valid_actuator = 0.0
-        self.last_valid_servo = 0.0
+        self.last_valid = {'actuator': 0.0, 'servo': 0.0}   # sim s of the last valid command
         self.topic_force = np.zeros(3)
         self.topic_torque = np.zeros(3)
         self.topic_wrench_time = 0.0     # sim s the /landair/disturbance wrench arrived
@@ -257,8 +257,10 @@ class PlantNode(StackNode):
         # deserialized here, so that malformed CDR is rejected and counted (field ``cdr``)
         # instead of being dropped by the rmw without a trace.
         for msg_type, topic, role, callback in (
-                (ActuatorCommand, topics.ACTUATOR_COMMAND, 'actuator_command', self.on_actuator),
-                (ServoCommand, topics.SERVO_COMMAND, 'servo_command', self.on_servo),
+                (ActuatorCommand, topics.ACTUATOR_COMMAND, 'actuator_command',
+                 functools.partial(self.on_command, 'actuator')),
+                (ServoCommand, topics.SERVO_COMMAND, 'servo_command',
+                 functools.partial(self.on_command, 'servo')),
                 (WrenchStamped, topics.DISTURBANCE, 'disturbance', self.on_disturbance)):
             self.create_subscription(msg_type, topic, self.decoded(msg_type, role, callback),
                                      qos.COMMAND, raw=True,
@@ -356,33 +358,26 @@ class PlantNode(StackNode):
             raise CommandRejected('header.stamp', f'{t:.6f} s is not the time of step '
                                   f'{self.gate.step} ({self.plant.time:.6f} s)')
 
-    def on_actuator(self, msg):
-        if (self.premature('actuator_command', msg) or self.foreign('actuator_command', msg)
-                or self.stale(msg.step)):
+    def on_command(self, kind, msg):
+        """An ActuatorCommand (kind 'actuator') or ServoCommand ('servo'): ignored when it is
+        early, of another run or source, or of a step already answered; otherwise checked and
+        held as the input in force (a bad one is rejected and the last valid one held), and it
+        answers its step either way."""
+        topic = f'{kind}_command'
+        if self.premature(topic, msg) or self.foreign(topic, msg) or self.stale(msg.step):
             return
         self.last_answer_wall = time.monotonic()
         try:
             self.check_stamp(msg)
-            self.inputs.accept_actuator(msg)
+            if kind == 'actuator':
+                self.inputs.accept_actuator(msg)
+            else:
+                self.inputs.accept_servo(msg)
         except CommandRejected as exc:
-            self.reject('actuator_command', exc)
+            self.reject(topic, exc)
         else:
-            self.last_valid_actuator = self.plant.time
-        self.answer('actuator', msg.step)
-
-    def on_servo(self, msg):
-        if (self.premature('servo_command', msg) or self.foreign('servo_command', msg)
-                or self.stale(msg.step)):
-            return
-        self.last_answer_wall = time.monotonic()
-        try:
-            self.check_stamp(msg)
-            self.inputs.accept_servo(msg)
-        except CommandRejected as exc:
-            self.reject('servo_command', exc)
-        else:
-            self.last_valid_servo = self.plant.time
-        self.answer('servo', msg.step)
+            self.last_valid[kind] = self.plant.time
+        self.answer(kind, msg.step)
 
     def on_disturbance(self, msg):
         w = msg.wrench
@@ -420,7 +415,7 @@ class PlantNode(StackNode):
         t = self.plant.time
         timeout = self.cfg.command_timeout
         actuator = self.inputs.actuator
-        if timeout > 0.0 and t - self.last_valid_actuator > timeout:
+        if timeout > 0.0 and t - self.last_valid['actuator'] > timeout:
             actuator = ActuatorInput.idle()
         topic_force, topic_torque = self.topic_force, self.topic_torque
         if (self.cfg.disturbance_timeout > 0.0

@@ -176,6 +176,18 @@ def _exit_of(proc):
     return status, proc.read_log()
 
 
+def _started(proc):
+    """Start proc, wait (bounded) for the plant's start-up line, stop it; (exit status, log)."""
+    proc.start()
+    try:
+        wait_until(lambda: 'plant up' in proc.read_log() or not proc.running(), 60.0,
+                   "the plant's start-up line")
+        log = proc.read_log()
+    finally:
+        status = proc.stop()
+    return status, log
+
+
 @pytest.mark.parametrize('override,expected', [
     ('slope_deg:=50.0', 'slope_deg'),
     ('stepping:=sometimes', 'stepping'),
@@ -201,14 +213,8 @@ def test_terrain_yaml_is_a_params_file_of_the_plant(tmp_path, ros_domain):
     assert '    slope_deg: 0.0' in text
     custom = tmp_path / 'terrain.yaml'
     custom.write_text(text.replace('    slope_deg: 0.0', '    slope_deg: 20.0'))
-    proc = _plant(tmp_path, ros_domain, '--params-file', str(custom), '-p',
-                  'stepping:=free_run').start()
-    try:
-        wait_until(lambda: 'plant up' in proc.read_log() or not proc.running(), 60.0,
-                   "the plant's start-up line")
-        log = proc.read_log()
-    finally:
-        status = proc.stop()
+    status, log = _started(_plant(tmp_path, ros_domain, '--params-file', str(custom), '-p',
+                                  'stepping:=free_run'))
     assert 'plant up' in log and 'slope 20 deg' in log, log
     assert status == 0, log
 
@@ -231,12 +237,7 @@ def test_plant_yaml_is_a_params_file_of_the_plant(tmp_path, ros_domain):
                                   '-p', 'body.total_mass:=60.0'))
     assert status == 2, log
     assert 'rotors.max_speed' in log and 'thrust-to-weight' in log, log
-    proc = _plant(tmp_path, ros_domain, '--params-file',
-                  os.path.join(ROOT, 'config', 'plant.yaml'), '-p', 'stepping:=free_run').start()
-    try:
-        wait_until(lambda: 'plant up' in proc.read_log() or not proc.running(), 60.0,
-                   "the plant's start-up line")
-        log = proc.read_log()
-    finally:
-        status = proc.stop()
+    status, log = _started(_plant(tmp_path, ros_domain, '--params-file',
+                                  os.path.join(ROOT, 'config', 'plant.yaml'),
+                                  '-p', 'stepping:=free_run'))
     assert 'plant up' in log and status == 0, log
