@@ -34,13 +34,15 @@ EXECUTABLES = {
     ('landair_fsm', 'fsm'): 'fsm',
     ('landair_control', 'planner'): 'planner',
     ('landair_control', 'controller'): 'controller',
+    ('landair_bringup', 'control_container'): 'planner',   # hosts fsm, planner, controller
     ('landair_bringup', 'run'): 'cli',
     ('landair_bringup', 'experiments'): 'cli',
 }
 
 # Modules that are ROS adapters (they may import rclpy); every other module is pure core.
 ROS_ADAPTERS = {'qos', 'conversions', 'params_ros', 'node_main', 'stack_node', 'messages',
-                'orchestra', 'mission', 'compose', 'execute', 'run'}
+                'intra', 'orchestra', 'mission', 'compose', 'control_container', 'execute',
+                'run'}
 
 
 def installed_executables():
