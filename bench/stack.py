@@ -23,6 +23,7 @@ import tempfile
 import time
 
 from benchio import write_json
+from landair_bringup.mission import LAYOUTS
 from landair_bringup.orchestra import NodeExited, NodeSpec, Orchestra, write_params_file
 from landair_common.process import executable_path
 from landair_common.testing import DomainLease
@@ -36,7 +37,6 @@ NODES = (('record', 'landair_sim', 'record', 'landair_sim.record_node'),
 # --layout container: the fsm, planner and controller nodes in one process
 CONTAINER_NODES = (NODES[0], NODES[1], ('control', 'landair_bringup', 'control_container',
                                         'landair_bringup.control_container'))
-LAYOUTS = ('separate', 'container')
 STATE_TOPIC = '/landair/plant_state'
 MAX_SIM_SECONDS = 600.0
 MAX_WALL_SECONDS = 900.0

@@ -377,7 +377,8 @@ def _plan(opts):
         return 2
     try:
         selected = select_runs(opts)
-        if opts.backend in ('processes', 'container'):
+        from landair_bringup.execute import PROCESS_BACKENDS
+        if opts.backend in PROCESS_BACKENDS:
             from landair_bringup.mission import check_parameters
             for scenario, _ in selected:
                 check_parameters(scenario)

@@ -209,8 +209,8 @@ def read_bag(path):
             prefix = '' if summary is None else robot_prefix(
                 [ch.topic for ch in summary.channels.values()], path)
             if summary is not None and summary.statistics is not None:
-                names = {cid: _own(ch.topic, prefix) for cid, ch in summary.channels.items()
-                         if _own(ch.topic, prefix)}
+                names = {cid: own for cid, ch in summary.channels.items()
+                         if (own := _own(ch.topic, prefix))}
                 counts = {names[cid]: n for cid, n in
                           summary.statistics.channel_message_counts.items() if cid in names}
             # Only the topics the metrics need are decoded.

@@ -37,6 +37,7 @@ from geometry_msgs.msg import Point
 from landair_msgs.action import Mission
 from rclpy.action import ActionClient
 
+from landair_bringup import control_container
 from landair_bringup.orchestra import (MODE_NAMES, Heartbeat, NodeExited, NodeStalled,
                                        Orchestra, RunOutcome, StackError, StackMonitor,
                                        TOPIC_TYPES, ros_node, write_params_file)
@@ -278,7 +279,7 @@ def stack_heartbeats():
 # controller nodes in one control container (landair_bringup.control_container).
 LAYOUTS = ('separate', 'container')
 CONTAINER = 'control'
-CONTAINED = ('fsm', 'planner', 'controller')
+CONTAINED = control_container.HOSTED
 
 
 def stack_specs(run, params_file, bag_path, with_viz=True, stats_path=None,

@@ -102,8 +102,9 @@ def _namespaces_arg(names, n_runs, backend='processes', kill=None):
                             'give one per run')
     if len(set(names)) != len(names):
         raise ScenarioError('--namespaces', f'the namespaces must differ, got {names}')
-    if backend not in KILLABLE:
-        raise ScenarioError('--namespaces', f'needs --backend {" or ".join(KILLABLE)} '
+    from landair_bringup.execute import PROCESS_BACKENDS
+    if backend not in PROCESS_BACKENDS:
+        raise ScenarioError('--namespaces', f'needs --backend {" or ".join(PROCESS_BACKENDS)} '
                             f'(got {backend})')
     if kill is not None:
         raise ScenarioError('--namespaces', 'not with --kill')
@@ -121,7 +122,8 @@ def main(argv=None):
         runs = scenario.runs(controllers=opts.controllers, seeds=opts.seeds)
         kill = _kill_arg(opts.kill, not opts.no_viz, opts.backend)
         namespaces = _namespaces_arg(opts.namespaces, len(runs), opts.backend, kill)
-        if opts.backend in KILLABLE:
+        from landair_bringup.execute import PROCESS_BACKENDS
+        if opts.backend in PROCESS_BACKENDS:
             from landair_bringup.mission import check_parameters
             check_parameters(scenario)
     except ScenarioError as exc:

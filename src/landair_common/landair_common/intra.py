@@ -110,7 +110,7 @@ class IntraProcess:
             for pub in self._publishers[key]:
                 for msg in list(pub._history or ()):
                     self._queue.append((callback, msg))
-            self._drain_if_idle()
+            self._drain()
             return sub
         share = (key, _qos_key(qos))
         members = self._shared.get(share)
@@ -132,14 +132,11 @@ class IntraProcess:
             return
         self.local_deliveries += len(subs)
         self._queue.extend((s.callback, msg) for s in subs)
-        self._drain_if_idle()
-
-    def _drain_if_idle(self):
-        if not self._busy:
-            self._drain()
+        self._drain()
 
     def _drain(self):
-        """Run the queued deliveries in order (a delivery's own publications join the queue)."""
+        """Run the queued deliveries in order (a delivery's own publications join the queue;
+        inside a delivery this returns at once and the running drain takes them)."""
         if self._busy:
             return
         self._busy += 1
