@@ -164,6 +164,7 @@ class MessageDecoder(_Compiler):
         self._width = 0
         self._compile(self.type_name, '', _depth)
         del self._sections
+        self._read = self._generate()
 
     # -- compile -----------------------------------------------------------------------------
     def _fixed(self, code, size, count):
@@ -233,67 +234,83 @@ class MessageDecoder(_Compiler):
         if len(data) < 4 or data[0] != 0 or data[1] not in (0, 1):
             raise CdrError(f'{self.type_name}: not a plain CDR message (encapsulation '
                            f'{bytes(data[:4]).hex() or "missing"})')
-        endian = '<' if data[1] == 1 else '>'
         try:
-            out, _ = self._read(data, 4, endian)
+            out, _ = self._read(data, 4, 0 if data[1] == 1 else 1)
         except (struct.error, IndexError, UnicodeDecodeError) as exc:
             raise CdrError(f'{self.type_name}: data does not match the definition '
                            f'({len(data)} bytes: {exc})') from None
-        return tuple(out)
+        return out
 
-    def _read(self, data, pos, endian):
-        out = []
-        for op in self._ops:
+    # -- code generation ---------------------------------------------------------------------
+    def _generate(self):
+        """Compile the plan into one Python function ``_read(data, pos, e)`` -> (flat tuple,
+        end position); e: 0 little endian, 1 big endian (indexes the per-order structs)."""
+        env = {'_U32': (struct.Struct('<I'), struct.Struct('>I')), '_ENDIAN': '<>',
+               '_unpack_from': struct.unpack_from, '_CdrError': CdrError,
+               '_TYPE': self.type_name}
+        lines, parts = [], []
+        for i, op in enumerate(self._ops):
             kind = op[0]
+            v = f'v{i}'
             if kind == 'seg':
-                s = op[1].compiled(endian, pos)
-                out.extend(s.unpack_from(data, pos))
-                pos += s.size
-            elif kind == 'str':
-                text, pos = _string(data, pos, endian)
-                out.append(text)
-            else:
-                pos += -(pos - 4) % 4
-                (n,) = struct.unpack_from(endian + 'I', data, pos)
-                pos += 4
-                _, what, arg = op
-                if what == 'prim':
-                    code, size = PRIMITIVES[arg]
-                    if n:
-                        pos += -(pos - 4) % size
-                    end = pos + n * size
-                    if end > len(data):
-                        raise CdrError(f'{self.type_name}: sequence of {n} {arg} runs past '
-                                       f'the end of the data')
-                    if arg in BYTE_TYPES:
-                        out.append(bytes(data[pos:end]))
-                    else:
-                        out.append(struct.unpack_from(f'{endian}{n}{code}', data, pos))
-                    pos = end
-                elif what == 'str':
-                    items = []
-                    for _ in range(n):
-                        text, pos = _string(data, pos, endian)
-                        items.append(text)
-                    out.append(tuple(items))
+                seg = op[1]
+                structs = tuple(tuple(seg.compiled(endian, start + 4) for start in range(8))
+                                for endian in '<>')
+                env[f'_S{i}'] = structs
+                lines += [f's = _S{i}[e][(pos - 4) & 7]',
+                          f'{v} = s.unpack_from(data, pos)',
+                          'pos += s.size']
+                parts.append(f'*{v}')
+                continue
+            if kind == 'str':
+                lines += _string_lines(v)
+                parts.append(v)
+                continue
+            _, what, arg = op
+            lines += ['pos += -(pos - 4) & 3',
+                      'n, = _U32[e].unpack_from(data, pos)',
+                      'pos += 4']
+            if what == 'prim':
+                code, size = PRIMITIVES[arg]
+                if size > 1:
+                    lines += ['if n:', f'    pos += -(pos - 4) % {size}']
+                lines += [f'end = pos + n * {size}',
+                          'if end > len(data):',
+                          f"    raise _CdrError(f'{{_TYPE}}: sequence of {{n}} {arg} runs past '"
+                          "'the end of the data')"]
+                if arg in BYTE_TYPES:
+                    lines.append(f'{v} = bytes(data[pos:end])')
                 else:
-                    items = []
-                    for _ in range(n):
-                        sub, pos = arg._read(data, pos, endian)
-                        items.append(tuple(sub))
-                    out.append(tuple(items))
-        return out, pos
+                    lines.append(f"{v} = _unpack_from(_ENDIAN[e] + '%d{code}' % n, data, pos)")
+                lines.append('pos = end')
+            elif what == 'str':
+                lines += ['items = []', 'for _ in range(n):']
+                lines += ['    ' + line for line in _string_lines('text')]
+                lines += ['    items.append(text)', f'{v} = tuple(items)']
+            else:
+                env[f'_R{i}'] = arg._read
+                lines += ['items = []', 'for _ in range(n):',
+                          f'    sub, pos = _R{i}(data, pos, e)',
+                          '    items.append(sub)', f'{v} = tuple(items)']
+            parts.append(v)
+        body = '\n'.join('    ' + line for line in lines)
+        result = f'({", ".join(parts)},)' if parts else '()'
+        code = f'def _read(data, pos, e):\n{body}\n    return {result}, pos\n'
+        exec(compile(code, f'<cdr decoder {self.type_name}>', 'exec'), env)  # noqa: S102
+        return env['_read']
 
 
-def _string(data, pos, endian):
-    pos += -(pos - 4) % 4
-    (n,) = struct.unpack_from(endian + 'I', data, pos)
-    pos += 4
-    end = pos + n
-    if end > len(data):
-        raise CdrError(f'string of {n} bytes runs past the end of the data')
-    text = bytes(data[pos:end - 1 if n else end]).decode('utf-8')
-    return text, end
+def _string_lines(target):
+    """Generated lines that read one CDR string at ``pos`` into ``target`` and move ``pos``
+    past it (a uint32 length counting the terminating NUL, then the bytes)."""
+    return ['pos += -(pos - 4) & 3',
+            'n, = _U32[e].unpack_from(data, pos)',
+            'pos += 4',
+            'end = pos + n',
+            'if end > len(data):',
+            "    raise _CdrError(f'string of {n} bytes runs past the end of the data')",
+            f"{target} = str(data[pos:end - 1 if n else end], 'utf-8')",
+            'pos = end']
 
 
 # -- encoding ----------------------------------------------------------------------------------
