@@ -29,6 +29,8 @@ import threading
 import time
 
 import yaml
+from mcap.opcode import Opcode
+from mcap.records import MessageIndex
 from mcap.writer import CompressionType, Writer
 
 from landair_common import topics as stack_topics
@@ -55,6 +57,9 @@ CHUNK_INTERVAL_RANGE = (0.01, 3600.0)
 INFINITE_NS = (1 << 63) - 1
 # Bytes of an MCAP message record besides its data: opcode, length, channel id, sequence, times.
 MESSAGE_RECORD_OVERHEAD = 1 + 8 + 2 + 4 + 8 + 8
+# A Message record's head: opcode, record length, channel id, sequence, log time, publish time
+_MESSAGE_HEAD = struct.Struct('<BQHIQQ')
+_MESSAGE_FIELDS = MESSAGE_RECORD_OVERHEAD - 9     # the record length without the data
 
 
 class RecorderError(Exception):
@@ -454,6 +459,62 @@ class Channel:
     type_hash: str = ''
 
 
+class _MessageAppender:
+    """mcap.writer.Writer.add_message for a writer whose chunks are closed by its caller (the
+    recorder's chunk_size of 2^62, never reached), in one struct call: the same Message record
+    bytes, chunk message index and statistics as mcap 1.6's add_message, which builds a
+    Message dataclass and writes it field by field (~30 % of writing a pure run's bag).
+    It reaches into the writer's private chunk builder and statistics, so ``of`` checks that
+    they are there and have the expected form, and returns None otherwise (another mcap
+    version: the caller uses add_message). test_record_core checks the files equal byte for
+    byte against add_message."""
+
+    __slots__ = ('_chunk', '_stats')
+
+    @classmethod
+    def of(cls, writer):
+        chunk = getattr(writer, '_Writer__chunk_builder', None)
+        stats = getattr(writer, '_Writer__statistics', None)
+        buffer = getattr(getattr(chunk, 'record_writer', None), '_buffer', None)
+        needed = ('message_indices', 'num_messages', 'message_start_time', 'message_end_time')
+        if (chunk is None or stats is None or buffer is None or
+                not all(hasattr(chunk, a) for a in needed) or
+                not all(hasattr(stats, a) for a in (
+                    'message_count', 'message_start_time', 'message_end_time',
+                    'channel_message_counts'))):
+            return None
+        appender = cls()
+        appender._chunk, appender._stats = chunk, stats
+        return appender
+
+    def __call__(self, channel_id, log_time, data, publish_time, sequence):
+        stats, chunk = self._stats, self._chunk
+        if stats.message_count == 0:
+            stats.message_start_time = log_time
+        elif log_time < stats.message_start_time:
+            stats.message_start_time = log_time
+        if log_time > stats.message_end_time:
+            stats.message_end_time = log_time
+        stats.channel_message_counts[channel_id] += 1
+        stats.message_count += 1
+        if chunk.num_messages == 0:
+            chunk.message_start_time = log_time
+        elif log_time < chunk.message_start_time:
+            chunk.message_start_time = log_time
+        if log_time > chunk.message_end_time:
+            chunk.message_end_time = log_time
+        buffer = chunk.record_writer._buffer      # ChunkBuilder.reset / end replace it
+        index = chunk.message_indices.get(channel_id)
+        if not index:
+            index = chunk.message_indices[channel_id] = MessageIndex(channel_id=channel_id,
+                                                                     records=[])
+        index.records.append((log_time, buffer.tell()))
+        chunk.num_messages += 1
+        buffer.write(_MESSAGE_HEAD.pack(Opcode.MESSAGE, _MESSAGE_FIELDS + len(data), channel_id,
+                                        sequence, log_time, publish_time))
+        buffer.write(data)
+
+
 class McapRecorder:
     """Writes one MCAP recording (single-threaded; QueuedRecorder adds the writer thread).
 
@@ -471,6 +532,7 @@ class McapRecorder:
         self._writer = Writer(self._sink, chunk_size=1 << 62,
                               compression=COMPRESSIONS[config.compression])
         self._writer.start(profile=PROFILE, library=library)
+        self._add_message = _MessageAppender.of(self._writer) or self._writer.add_message
         self._schemas = {}
         self.channels = {}
         self.stats = {}
@@ -513,8 +575,8 @@ class McapRecorder:
         if stats.first_log_time is None:
             stats.first_log_time = log_time
         stats.last_log_time = log_time
-        self._writer.add_message(channel_id=channel_id, log_time=log_time, data=data,
-                                 publish_time=publish_time, sequence=stats.written)
+        self._add_message(channel_id=channel_id, log_time=log_time, data=data,
+                          publish_time=publish_time, sequence=stats.written)
         self._unflushed += 1
         self._chunk_bytes += len(data) + MESSAGE_RECORD_OVERHEAD
         if self._chunk_bytes >= self.config.chunk_size:

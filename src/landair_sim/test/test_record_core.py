@@ -31,10 +31,11 @@ from landair_sim.msgdefs import DefinitionSource
 from landair_sim.recorder import (MESSAGE_RECORD_OVERHEAD, PART_SUFFIX, STATS_METADATA,
                                   CdrLayout, LogClock, McapRecorder, OutputExistsError,
                                   RecorderConfig, RecorderConfigError, TopicStats, adapt_qos,
-                                  clock_cdr, clock_ns, is_hidden_topic, is_stack_topic,
-                                  qos_dict, qos_yaml, resolve_output)
+                                  _MessageAppender, clock_cdr, clock_ns, is_hidden_topic,
+                                  is_stack_topic, qos_dict, qos_yaml, resolve_output)
 
 DEFS = DefinitionSource()
+LATCHED_MODE = serialize_message(Mode(name='STATIC'))   # serialized once: see _record
 
 
 def layout_of(type_name):
@@ -129,9 +130,14 @@ def test_outputs_are_not_overwritten(tmp_path):
         resolve_output('')
 
 
-def _record(path, n, config=None, folder=False):
-    """n PlantStates (step k, stamp k ms) and one latched Mode through McapRecorder."""
+def _record(path, n, config=None, folder=False, mcap_add_message=False, payloads=None):
+    """n PlantStates (step k, stamp k ms) and one latched Mode through McapRecorder
+    (mcap_add_message: through the mcap writer's own add_message instead of the recorder's
+    one-struct appender; payloads: the n PlantStates' bytes to write, else serialized here:
+    rclpy leaves the alignment padding uninitialised, so two serializations can differ)."""
     rec = McapRecorder(resolve_output(str(path), folder=folder), config or RecorderConfig())
+    if mcap_add_message:
+        rec._add_message = rec._writer.add_message
     qos = qos_yaml([dict(QOS, durability='transient_local')])
     state = rec.add_channel('/landair/plant_state', 'landair_msgs/msg/PlantState',
                             DEFS.full_text('landair_msgs/msg/PlantState'), qos_yaml([QOS]),
@@ -143,11 +149,11 @@ def _record(path, n, config=None, folder=False):
     for k in range(n):
         msg = PlantState(step=k)
         msg.header.stamp.nanosec = (k + 1) * 1_000_000
-        data = serialize_message(msg)
+        data = serialize_message(msg) if payloads is None else payloads[k]
         rec.count_received(state.id, state.layout.step_of(data))
         rec.write(state.id, data, (k + 1) * 1_000_000, (k + 1) * 1_000_000 + 7)
         sent.append(data)
-    rec.write(mode.id, serialize_message(Mode(name='STATIC')), 1, 1)
+    rec.write(mode.id, LATCHED_MODE, 1, 1)
     return rec, sent
 
 
@@ -184,6 +190,30 @@ def test_finished_file_layout_and_content(tmp_path):
         assert not bag.topics['/landair/plant_state'].latched
         assert bag.topics['/landair/plant_state'].offered_qos[0]['depth'] == 50
         assert bag.stats()['format'] == 'test'
+
+
+def test_the_message_appender_writes_the_bytes_of_mcaps_add_message(tmp_path):
+    # The pinned mcap has the writer internals the appender needs: the fast path is in use.
+    rec = McapRecorder(resolve_output(str(tmp_path / 'probe.mcap')), RecorderConfig())
+    assert isinstance(rec._add_message, _MessageAppender)
+    rec.close({})
+    files, sent = [], None
+    for own in (True, False):
+        rec, sent = _record(tmp_path / f'{own}.mcap', 300, RecorderConfig(chunk_size=7_000),
+                            mcap_add_message=not own, payloads=sent)
+        state, mode = rec.channels[1], rec.channels[2]
+        # log times out of order, repeated, and 0 after later ones; a flush mid-way
+        for k, t in enumerate((5, 5, 3, 0, 10**12, 2, 2**63 - 1, 4)):
+            rec.write((state, mode)[k % 2].id, sent[k][: 4 + 7 * k], t, t + k)
+            if k == 3:
+                rec.flush()
+        rec.close({'format': 'test', 'topics': rec.topic_stats()})
+        files.append(pathlib.Path(rec.paths.final).read_bytes())
+    assert files[0] == files[1]
+    with open(tmp_path / 'True.mcap', 'rb') as f:
+        stats = make_reader(f).get_summary().statistics
+    assert (stats.message_count, stats.message_start_time, stats.message_end_time) == (
+        309, 0, 2**63 - 1)
 
 
 def test_chunks_close_by_age(tmp_path):
