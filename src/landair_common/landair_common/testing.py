@@ -193,17 +193,34 @@ def run_without_rclpy(modules, code='', timeout=120):
                           text=True, timeout=timeout)
 
 
+_SESSION = {'lease': None}      # the test process's one domain lease (session_domain_fixture)
+
+
 def session_domain_fixture():
     """A session-scoped, autouse pytest fixture that leases a private ROS domain, loopback only,
     into os.environ for the whole test session. In a conftest: ``ros_domain =
-    session_domain_fixture()``."""
+    session_domain_fixture()``.
+
+    Every conftest that declares it gets the same lease: the first fixture set up in a
+    process leases and applies the domain, the others reuse it, and the first one releases it at
+    the end of the session. (A lease per conftest would leave os.environ at the domain of the
+    folder whose tests ran first under a given conftest: with test files of two folders
+    interleaved on the command line, rclpy in this process and the children started with
+    ``ros_domain.env()`` would end up in different domains.)"""
     import pytest
 
     @pytest.fixture(scope='session', autouse=True)
     def ros_domain():
+        if _SESSION['lease'] is not None:
+            yield _SESSION['lease']
+            return
         with DomainLease() as lease:
             lease.apply()
-            yield lease
+            _SESSION['lease'] = lease
+            try:
+                yield lease
+            finally:
+                _SESSION['lease'] = None
     return ros_domain
 
 
