@@ -136,10 +136,15 @@ class LandDetector:
             p, q, _ = _vector('body_rate', body_rate, 3).tolist()
             rate_ok = math.sqrt(p * p + q * q) <= cfg.land_max_rotation_rate
 
-        any_contact = any(contact)
-        settled = (sum(contact) >= cfg.land_min_wheels
-                   and sum(stroke) >= 4.0 * cfg.land_min_stroke
+        wheels = sum(contact)
+        settled = (wheels >= cfg.land_min_wheels and sum(stroke) >= 4.0 * cfg.land_min_stroke
                    and abs(vz) <= cfg.land_max_vertical_speed and rate_ok)
+        return self._staged(now, any(contact), settled, height > cfg.takeoff_height, wheels)
+
+    def _staged(self, now, any_contact, settled, above_takeoff_height, wheels_in_contact):
+        """The second half of update: one sample's conditions through the stages' hysteresis
+        to the LandReport."""
+        cfg = self.config
         if self._last_now is None:
             self._contact = Hysteresis(any_contact, cfg.land_contact_time, cfg.land_release_time)
             self._maybe = Hysteresis(settled, cfg.land_maybe_time, cfg.land_release_time)
@@ -157,5 +162,5 @@ class LandDetector:
         else:
             stage = LandStage.AIRBORNE
         return LandReport(stage=stage, landed=landed, ground_contact=ground,
-                          above_takeoff_height=height > cfg.takeoff_height,
-                          wheels_in_contact=sum(contact))
+                          above_takeoff_height=above_takeoff_height,
+                          wheels_in_contact=wheels_in_contact)

@@ -22,7 +22,7 @@ from landair_fsm import machine as machine_mod
 from landair_fsm import sequencer as seq_mod
 from landair_fsm.config import TIME_EPS, FsmConfig
 from landair_fsm.goals import Goal, GoalOutcome, GoalType
-from landair_fsm.land_detector import Hysteresis, LandDetector, LandReport, LandStage
+from landair_fsm.land_detector import LandDetector
 from landair_fsm.machine import ModeMachine, classify_arms
 from landair_model.modes import ArmConfiguration
 from landair_fsm.sequencer import ARM_NAMES, ServoSample, TransformSequencer
@@ -78,30 +78,20 @@ def ref_all_locked(self):
 
 def ref_land_update(self, now, wheel_contact, suspension_stroke, vertical_speed,
                     height_above_ground, body_rate=None):
+    """LandDetector.update's conditions with numpy; the stages after them are the detector's
+    own (LandDetector._staged: no fast path there)."""
     cfg = self.config
     now = land_mod._scalar('now', now)
     contact = np.asarray(wheel_contact, dtype=bool)
     stroke = np.asarray(suspension_stroke, dtype=float)
     vz = land_mod._scalar('vertical_speed', vertical_speed)
     height = land_mod._scalar('height_above_ground', height_above_ground)
-    any_contact = bool(np.any(contact))
+    wheels = int(np.count_nonzero(contact))
     rate_ok = body_rate is None or bool(
         np.linalg.norm(np.asarray(body_rate, dtype=float)[:2]) <= cfg.land_max_rotation_rate)
-    settled = (bool(np.all(contact)) and bool(np.sum(stroke) >= 4.0 * cfg.land_min_stroke)
+    settled = (wheels >= cfg.land_min_wheels and bool(np.sum(stroke) >= 4.0 * cfg.land_min_stroke)
                and abs(vz) <= cfg.land_max_vertical_speed and rate_ok)
-    if self._last_now is None:
-        self._contact = Hysteresis(any_contact, cfg.land_contact_time, cfg.land_release_time)
-        self._maybe = Hysteresis(settled, cfg.land_maybe_time, cfg.land_release_time)
-        self._landed = Hysteresis(settled, cfg.land_confirm_time, cfg.land_release_time)
-    self._last_now = now
-    ground = self._contact.update(now, any_contact)
-    maybe = self._maybe.update(now, settled and ground)
-    landed = self._landed.update(now, maybe)
-    stage = (LandStage.LANDED if landed else LandStage.MAYBE_LANDED if maybe else
-             LandStage.GROUND_CONTACT if ground else LandStage.AIRBORNE)
-    return LandReport(stage=stage, landed=landed, ground_contact=ground,
-                      above_takeoff_height=height > cfg.takeoff_height,
-                      wheels_in_contact=int(np.count_nonzero(contact)))
+    return self._staged(now, bool(np.any(contact)), settled, height > cfg.takeoff_height, wheels)
 
 
 def exact(value):
