@@ -19,6 +19,7 @@ import time
 
 import pytest
 
+from landair_bringup.orchestra import pid_alive
 from landair_common.process import run as run_child
 from landair_common.process import wait_until
 from landair_common.testing import DomainLease
@@ -75,14 +76,6 @@ def _summary(out):
         return root, {r['run_id']: r for r in json.load(f)['runs']}
 
 
-def _alive(pid):
-    try:
-        with open(f'/proc/{pid}/stat', encoding='utf-8') as f:
-            return f.read().split(')')[-1].split()[0] != 'Z'
-    except OSError:
-        return False
-
-
 def test_a_local_cluster_sweep_gives_the_local_pools_metrics_run_for_run(tmp_path):
     scenario = _scenario(tmp_path)
     pool_out, dask_out = str(tmp_path / 'pool'), str(tmp_path / 'dask')
@@ -114,7 +107,7 @@ def test_a_local_cluster_sweep_gives_the_local_pools_metrics_run_for_run(tmp_pat
     # The cluster's worker processes (their PIDs are on the first line) are gone.
     pids = [int(p) for p in head.split('(pid ')[1].split(')')[0].split(', ')]
     assert len(pids) == 2
-    wait_until(lambda: not any(_alive(p) for p in pids), 30.0, 'the Dask workers to exit')
+    wait_until(lambda: not any(pid_alive(p) for p in pids), 30.0, 'the Dask workers to exit')
 
 
 @pytest.fixture
@@ -162,7 +155,7 @@ def test_a_sweep_survives_a_worker_killed_mid_run(tmp_path, cluster):
         os.kill(pid, signal.SIGKILL)
         stdout, _ = proc.communicate(timeout=600)
     assert proc.returncode == 0, stdout[-3000:]
-    assert not _alive(pid)
+    assert not pid_alive(pid)
     lines = [line for line in stdout.splitlines() if line.startswith('[')]
     assert len(lines) == 4, stdout[-3000:]
     assert all(line.split(' | ')[0].endswith(': ok') for line in lines), lines
@@ -235,7 +228,7 @@ def test_ctrl_c_cancels_the_outstanding_tasks_and_ends_the_local_cluster(tmp_pat
     assert 1 <= len(rows) < 6
     head = stdout.splitlines()[0]
     pids = [int(p) for p in head.split('(pid ')[1].split(')')[0].split(', ')]
-    wait_until(lambda: not any(_alive(p) for p in pids), 30.0, 'the Dask worker to exit')
+    wait_until(lambda: not any(pid_alive(p) for p in pids), 30.0, 'the Dask worker to exit')
 
 
 def test_a_scheduler_without_workers_is_refused_before_anything_is_written(tmp_path):

@@ -12,6 +12,7 @@ import sys
 
 import pytest
 
+from landair_common.process import proc_texts
 from landair_common.process import run as run_child
 from landair_common.testing import DomainLease
 from support.children import reaped_child
@@ -32,18 +33,8 @@ def _run(args, timeout):
 
 def _processes_mentioning(text, *more):
     """PIDs of live processes whose command line contains ``text`` (and every one of ``more``)."""
-    found = []
-    for pid in os.listdir('/proc'):
-        if not pid.isdigit():
-            continue
-        try:
-            with open(f'/proc/{pid}/cmdline', 'rb') as f:
-                cmdline = f.read().decode(errors='replace')
-        except OSError:
-            continue
-        if text in cmdline and all(m in cmdline for m in more):
-            found.append(int(pid))
-    return found
+    return [pid for pid, cmdline in proc_texts('cmdline')
+            if text in cmdline and all(m in cmdline for m in more)]
 
 
 def test_pure_sweep_in_two_workers_writes_rows_from_the_bags_and_leaves_no_worker(tmp_path):

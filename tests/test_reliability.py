@@ -32,7 +32,8 @@ from landair_msgs.msg import ActuatorCommand, PlantState, ServoCommand
 
 from landair_bringup.orchestra import pid_alive
 from landair_common import qos, topics
-from landair_common.process import ManagedProcess, executable_path, wait_until
+from landair_common.process import (ManagedProcess, executable_path, proc_text, proc_texts,
+                                    stat_fields, wait_until)
 from landair_common.process import run as run_child
 from landair_common.testing import Probe
 from support.mission_runs import drive_scenario_file
@@ -109,24 +110,15 @@ def test_the_domain_lease_is_held_until_the_children_are_gone():
 
 def _children_of(pid):
     out = []
-    for entry in os.listdir('/proc'):
-        if entry.isdigit():
-            try:
-                with open(f'/proc/{entry}/stat', 'rb') as f:
-                    rest = f.read().decode(errors='replace').rsplit(')', 1)[-1].split()
-            except OSError:
-                continue
-            if int(rest[1]) == pid and rest[0] != 'Z':
-                out.append(int(entry))
+    for child, stat in proc_texts('stat'):
+        rest = stat_fields(stat)        # state ppid ...
+        if int(rest[1]) == pid and rest[0] != 'Z':
+            out.append(child)
     return out
 
 
 def _cmdline(pid):
-    try:
-        with open(f'/proc/{pid}/cmdline', 'rb') as f:
-            return f.read().replace(b'\0', b' ').decode(errors='replace')
-    except OSError:
-        return ''
+    return (proc_text(pid, 'cmdline') or '').replace('\0', ' ')
 
 
 # An ssh drop sends SIGHUP to a run.py that did not ask to ignore it; a test runner started under

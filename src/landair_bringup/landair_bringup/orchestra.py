@@ -47,7 +47,8 @@ from visualization_msgs.msg import MarkerArray
 from landair_bringup import progress
 from landair_common import loopback, qos, topics
 from landair_common.messages import time_of
-from landair_common.process import ManagedProcess, executable_path
+from landair_common.process import (ManagedProcess, executable_path, proc_text, proc_texts,
+                                    stat_fields)
 
 # Type and QoS role of every topic the stack publishes (what the recorder is primed with).
 TOPIC_TYPES = {
@@ -158,29 +159,17 @@ def write_params_file(path, params, namespace=topics.ROOT):
 def session_members(sid):
     """PIDs of live processes whose session id is ``sid`` (Linux /proc)."""
     out = []
-    for entry in os.listdir('/proc'):
-        if not entry.isdigit():
-            continue
-        try:
-            with open(f'/proc/{entry}/stat', 'rb') as f:
-                stat = f.read().decode(errors='replace')
-        except OSError:
-            continue
-        # Fields after the parenthesised command: state ppid pgrp session ...
-        rest = stat.rsplit(')', 1)[-1].split()
+    for pid, stat in proc_texts('stat'):
+        rest = stat_fields(stat)        # state ppid pgrp session ...
         if len(rest) > 3 and rest[0] != 'Z' and int(rest[3]) == sid:
-            out.append(int(entry))
+            out.append(pid)
     return out
 
 
 def pid_alive(pid):
     """True while ``pid`` exists and is not a zombie."""
-    try:
-        with open(f'/proc/{pid}/stat', 'rb') as f:
-            state = f.read().decode(errors='replace').rsplit(')', 1)[-1].split()[0]
-    except OSError:
-        return False
-    return state != 'Z'
+    stat = proc_text(pid, 'stat')
+    return stat is not None and stat_fields(stat)[0] != 'Z'
 
 
 def log_tail(text, lines=12):

@@ -51,6 +51,31 @@ def wait_until(predicate, timeout, what, interval=0.01, idle=None):
             idle()
 
 
+def proc_text(pid, name):
+    """The text of /proc/<pid>/<name> (Linux), or None when it cannot be read (the process is
+    gone, or the file is not ours to read)."""
+    try:
+        with open(f'/proc/{pid}/{name}', 'rb') as f:
+            return f.read().decode(errors='replace')
+    except OSError:
+        return None
+
+
+def proc_texts(name):
+    """(pid, text of /proc/<pid>/<name>) of every process whose file can be read (Linux)."""
+    for entry in os.listdir('/proc'):
+        if entry.isdigit():
+            text = proc_text(entry, name)
+            if text is not None:
+                yield int(entry), text
+
+
+def stat_fields(stat):
+    """The fields of a /proc/<pid>/stat text after the parenthesised command name (which may
+    hold spaces and parentheses): state, ppid, pgrp, session, ... (proc(5) fields 3 on)."""
+    return stat.rsplit(')', 1)[-1].split()
+
+
 def run(argv, **kwargs):
     """subprocess.run(argv, **kwargs) whose child dies with this process (SIGTERM on parent
     death, its own session) and holds this process's domain leases."""
