@@ -489,17 +489,13 @@ class _MessageAppender:
 
     def __call__(self, channel_id, log_time, data, publish_time, sequence):
         stats, chunk = self._stats, self._chunk
-        if stats.message_count == 0:
-            stats.message_start_time = log_time
-        elif log_time < stats.message_start_time:
+        if stats.message_count == 0 or log_time < stats.message_start_time:
             stats.message_start_time = log_time
         if log_time > stats.message_end_time:
             stats.message_end_time = log_time
         stats.channel_message_counts[channel_id] += 1
         stats.message_count += 1
-        if chunk.num_messages == 0:
-            chunk.message_start_time = log_time
-        elif log_time < chunk.message_start_time:
+        if chunk.num_messages == 0 or log_time < chunk.message_start_time:
             chunk.message_start_time = log_time
         if log_time > chunk.message_end_time:
             chunk.message_end_time = log_time
