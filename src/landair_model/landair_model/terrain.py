@@ -226,7 +226,9 @@ class Terrain:
         return 0.0, 0.0, 0.0, self._mu_flat
 
     def _surface_rough(self, x, y):
-        # ramp + bilinear roughness, inlined (same arithmetic as height_gradient)
+        # ramp + bilinear roughness, inlined: the interpolation of height_gradient, but its
+        # cross term c summed in another order, so the two agree to rounding (test_terrain:
+        # rel 1e-12), not bit for bit
         n, dx, g = self._n, self._dx, self._flat
         u = x / dx
         v = y / dx
