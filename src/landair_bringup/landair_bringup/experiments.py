@@ -673,33 +673,34 @@ def dask_sweep(opts, selected, total, workers, root):
 
 
 def write_all(root, selected, rows_by, opts):
-    """Per-scenario reports and the top-level summary.json / report.md."""
-    from landair_bringup import metrics as bagmetrics
-    from landair_bringup.report import aggregate, aggregate_table, write_report, write_summary
+    """Per-scenario reports and the top-level summary.json / report.md; the plots are drawn by
+    one spawned process per core (report.plot_pool: the runs are over)."""
+    from landair_bringup.report import (aggregate, aggregate_table, plot_pool, write_report,
+                                        write_summary)
     from landair_bringup.scenario import terrain_of
     command = 'ros2 run landair_bringup experiments ' + ' '.join(sys.argv[1:])
     sections = []
-    for scenario, runs in selected:
-        rows = sorted(rows_by[scenario.name], key=lambda r: r['run_id'])
-        if not rows:
-            continue
-        # Time series for the first seed of each group (reading every bag of a sweep is slow).
-        bags, seen = {}, set()
-        for r in rows:
-            key = (r['controller'], r['slope_deg'], r['disturbance_n'], r['arms'])
-            if key in seen or not r.get('bag') or not os.path.exists(r['bag']):
+    with plot_pool(os.cpu_count() or 1) as pool:
+        for scenario, runs in selected:
+            rows = sorted(rows_by[scenario.name], key=lambda r: r['run_id'])
+            if not rows:
                 continue
-            seen.add(key)
-            try:
-                bags[r['run_id']] = bagmetrics.read_bag(r['bag'])
-            except bagmetrics.MetricsError as exc:
-                print(f'{r["run_id"]}: {exc}', file=sys.stderr)
-        terrains = {run.slope_deg: terrain_of(dict(scenario.terrain, slope_deg=run.slope_deg),
-                                              run.seed).height for run in runs}
-        out = os.path.join(root, scenario.name)
-        report, _ = write_report(out, f'{scenario.name}: {scenario.description}', rows, bags,
-                                 terrains, command=command)
-        sections.append((scenario.name, len(runs), rows, os.path.relpath(report, root)))
+            # Time series for the first seed of each group (reading every bag of a sweep is
+            # slow): their bags are read where their plots are drawn.
+            bags, seen = {}, set()
+            for r in rows:
+                key = (r['controller'], r['slope_deg'], r['disturbance_n'], r['arms'])
+                if key in seen or not r.get('bag') or not os.path.exists(r['bag']):
+                    continue
+                seen.add(key)
+                bags[r['run_id']] = r['bag']
+            terrains = {run.slope_deg: terrain_of(dict(scenario.terrain,
+                                                       slope_deg=run.slope_deg),
+                                                  run.seed).height for run in runs}
+            out = os.path.join(root, scenario.name)
+            report, _ = write_report(out, f'{scenario.name}: {scenario.description}', rows,
+                                     bags, terrains, command=command, pool=pool)
+            sections.append((scenario.name, len(runs), rows, os.path.relpath(report, root)))
     all_rows = [r for _, _, rows, _ in sections for r in rows]
     write_summary(root, all_rows, {'command': command, 'backend': opts.backend})
     lines = ['# Experiments (SPEC 5.1-5.3)', '', f'Command: `{command}`', '']

@@ -17,6 +17,7 @@ import json
 import math
 import os
 import subprocess
+import sys
 
 import matplotlib
 import numpy as np
@@ -582,11 +583,67 @@ def write_summary(out_dir, rows, extra=None):
     return path
 
 
+def _bag_data(bag):
+    """BagData of ``bag``: BagData as it is, or the path of a bag, read (MetricsError if it
+    cannot be)."""
+    return bag if isinstance(bag, bagmetrics.BagData) else bagmetrics.read_bag(bag)
+
+
+def group_plots(out_dir, stem, members, bags, terrain_fn, weight_n):
+    """The plots of one group of shown runs (one scenario, slope, disturbance level and arm
+    configuration; ``members``: the rows of the first seed of each controller): trajectories,
+    landing (if any member landed), then each member's run_plots. bags: {run_id: BagData or
+    bag path}; a bag that cannot be read leaves its run out (a line on stderr). Returns the
+    paths written, in that order."""
+    data = {}
+    for m in members:
+        try:
+            data[m['run_id']] = _bag_data(bags[m['run_id']])
+        except bagmetrics.MetricsError as exc:
+            print(f"{m['run_id']}: {exc}", file=sys.stderr)
+    members = [m for m in members if m['run_id'] in data]
+    if not members:
+        return []
+    runs = [(f"{m['controller']} (seed {m['seed']})", m['controller'], data[m['run_id']])
+            for m in members]
+    paths = [plot_trajectories(os.path.join(out_dir, f'{stem}-trajectory.png'), runs,
+                               terrain_fn)]
+    if any(math.isfinite(_num(m.get('landing_time_s'))) for m in members):
+        paths.append(plot_landing(os.path.join(out_dir, f'{stem}-landing.png'), runs, members))
+    for m in members:
+        paths += run_plots(out_dir, m, data[m['run_id']], weight_n)
+    return paths
+
+
+def _group_plots_task(args):
+    return group_plots(*args)
+
+
+def _plot_worker_init(parent):
+    """A plot worker ends with the process that started it (landair_common.lifeline)."""
+    from landair_common import lifeline
+    lifeline.die_with_parent(parent)
+
+
+def plot_pool(jobs):
+    """A process pool of ``jobs`` spawned plot workers for write_report(..., pool=), each ending
+    with this process (use it as a context manager). The calling program's main module must be
+    safe to import, as multiprocessing's spawn requires."""
+    import concurrent.futures
+    import multiprocessing
+    return concurrent.futures.ProcessPoolExecutor(
+        max_workers=jobs, mp_context=multiprocessing.get_context('spawn'),
+        initializer=_plot_worker_init, initargs=(os.getpid(),))
+
+
 def write_report(out_dir, title, rows, bags=None, terrain_fns=None, command='', notes=(),
-                 weight_n=None):
-    """Write summary.json, report.md and plots. bags: {run_id: BagData} (for the time-series
-    plots; runs without one are in the tables only); terrain_fns: {slope_deg: h(x, y)};
-    weight_n: N, the robot's weight on the thrust plots (None: the built-in parameters')."""
+                 weight_n=None, pool=None):
+    """Write summary.json, report.md and plots. bags: {run_id: BagData or the path of its bag}
+    (for the time-series plots; runs without one are in the tables only; a path is read where
+    its plots are drawn); terrain_fns: {slope_deg: h(x, y)}; weight_n: N, the robot's weight on
+    the thrust plots (None: the built-in parameters'); pool: a plot_pool that draws the
+    groups' plots at the same time (None: in this process). The files written do not depend on
+    it."""
     if weight_n is None:
         from landair_model.params import load_plant_params
         p = load_plant_params(None)
@@ -595,34 +652,37 @@ def write_report(out_dir, title, rows, bags=None, terrain_fns=None, command='', 
     terrain_fns = terrain_fns or {}
     os.makedirs(out_dir, exist_ok=True)
     write_summary(out_dir, rows, {'title': title, 'command': command})
-    plots = []
     # Time-series plots: per (scenario, slope, disturbance), the first seed of each controller.
     shown = {}
     for r in rows:
         if r['run_id'] in bags:
             key = (r['scenario'], r['slope_deg'], r['disturbance_n'], r['arms'])
             shown.setdefault(key, {}).setdefault(r['controller'], r)
+    tasks = []
     for (scen, slope, dist, arms), by_ctrl in sorted(shown.items(), key=str):
         members = list(by_ctrl.values())
-        runs = [(f"{r['controller']} (seed {r['seed']})", r['controller'], bags[r['run_id']])
-                for r in members]
-        stem = f'{scen}-slope{slope:g}-d{dist:g}' + (f'-{arms}' if r['arms'] and any(
+        stem = f'{scen}-slope{slope:g}-d{dist:g}' + (f'-{arms}' if arms and any(
             m.get('motor_vertical_disp_mm') is not None for m in members) else '')
-        plots.append(plot_trajectories(os.path.join(out_dir, f'{stem}-trajectory.png'), runs,
-                                       terrain_fns.get(slope)))
-        if any(math.isfinite(_num(m.get('landing_time_s'))) for m in members):
-            plots.append(plot_landing(os.path.join(out_dir, f'{stem}-landing.png'), runs,
-                                      members))
-        for m in members:
-            plots += run_plots(out_dir, m, bags[m['run_id']], weight_n)
+        tasks.append((out_dir, stem, members, {m['run_id']: bags[m['run_id']] for m in members},
+                      terrain_fns.get(slope), weight_n))
+    if pool is not None and len(tasks) > 1:
+        done = list(pool.map(_group_plots_task, tasks))
+    else:
+        done = [group_plots(*task) for task in tasks]
+    plots = [path for paths in done for path in paths]
     dist_rows = [r for r in rows if r.get('landing_offset_m') is not None]
     if len({r['disturbance_n'] for r in dist_rows}) > 1:
         plots.append(plot_offset_scatter(os.path.join(out_dir, 'landing_offset_scatter.png'),
                                          dist_rows))
     if any(r.get('motor_vertical_disp_mm') is not None for r in rows):
-        runs = [(f"{r['arms']} slope {r['slope_deg']:g}", r['arms'], bags[r['run_id']])
-                for r in rows if r['run_id'] in bags and r.get('motor_vertical_disp_mm')
-                is not None]
+        runs = []
+        for r in rows:
+            if r['run_id'] in bags and r.get('motor_vertical_disp_mm') is not None:
+                try:
+                    runs.append((f"{r['arms']} slope {r['slope_deg']:g}", r['arms'],
+                                 _bag_data(bags[r['run_id']])))
+                except bagmetrics.MetricsError as exc:
+                    print(f"{r['run_id']}: {exc}", file=sys.stderr)
         plots.append(plot_motor_displacement(os.path.join(out_dir, 'motor_displacement.png'),
                                              rows, runs))
     groups = aggregate(rows)

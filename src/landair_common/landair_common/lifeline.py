@@ -65,6 +65,18 @@ def parent_death_preexec(sig=signal.SIGTERM):
     return preexec
 
 
+def die_with_parent(parent, sig=signal.SIGTERM):
+    """For a child started without preexec_fn (a multiprocessing worker): ask for ``sig`` when
+    the parent dies, and end now with it if ``parent`` (the pid that started this process) is
+    already gone. Nothing off Linux."""
+    libc = _libc()
+    if libc is None:
+        return
+    libc.prctl(PR_SET_PDEATHSIG, int(sig), 0, 0, 0)
+    if os.getppid() != parent:
+        os.kill(os.getpid(), int(sig))
+
+
 def child_popen_kwargs(sig=signal.SIGTERM, new_session=True, pass_fds=()):
     """Keyword arguments for subprocess.Popen / subprocess.run that start a child which dies
     with this process (``sig`` on parent death), keeps this process's domain leases open and,
