@@ -16,7 +16,8 @@ tuple of its leaves in definition order:
 ``'header.stamp.sec'``, ``'rotor_position[2]'``...), which is fixed for a type whatever the
 message contents (every sequence and string is one element).
 
-Runs of consecutive fixed-size primitives are read with one precompiled ``struct.Struct`` each
+The reader of each type is generated Python code (one function, as the encoder's writer is):
+runs of consecutive fixed-size primitives are read with one precompiled ``struct.Struct`` each
 (one per start alignment and byte order), so a message of fixed size after its header's
 frame_id, such as landair_msgs/PlantState, is read with three calls. Alignment follows XCDR1
 as Fast DDS writes it for ROS 2: every primitive aligned to its own size (8 at most) counted
