@@ -651,7 +651,6 @@ class QueuedRecorder:
         self.max_lag = 0.0
         self.last_lag = 0.0
         self.error = None
-        self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name='mcap-writer', daemon=True)
         self._thread.start()
 
@@ -682,8 +681,8 @@ class QueuedRecorder:
                 try:
                     item = self._queue.get(timeout=interval)
                 except queue.Empty:
-                    if self._stop.is_set():
-                        break
+                    # Only close's sentinel ends the thread: a wait that timed out just before
+                    # the last messages and the sentinel were queued must still write them.
                     with self._lock:
                         rec.maybe_flush(self._clock())
                     continue
@@ -713,8 +712,7 @@ class QueuedRecorder:
     def close(self, document_fn, timeout=60.0):
         """Drain the queue, stop the thread, finish the file. document_fn(snapshot) -> dict
         builds the final stats document. Raises RecorderError if the writer failed."""
-        self._queue.put(None)
-        self._stop.set()
+        self._queue.put(None)       # after every message submitted so far
         self._thread.join(timeout)
         if self._thread.is_alive():
             raise RecorderError(f'writer thread did not drain its queue within {timeout:g} s')

@@ -14,6 +14,8 @@
 import json
 import os
 import pathlib
+import queue
+import threading
 import types
 
 import pytest
@@ -30,9 +32,10 @@ from landair_sim.bag_reader import BagReader, parse_offered_qos
 from landair_sim.msgdefs import DefinitionSource
 from landair_sim.recorder import (MESSAGE_RECORD_OVERHEAD, PART_SUFFIX, STATS_METADATA,
                                   CdrLayout, LogClock, McapRecorder, OutputExistsError,
-                                  RecorderConfig, RecorderConfigError, TopicStats, adapt_qos,
-                                  _MessageAppender, clock_cdr, clock_ns, is_hidden_topic,
-                                  is_stack_topic, qos_dict, qos_yaml, resolve_output)
+                                  QueuedRecorder, RecorderConfig, RecorderConfigError,
+                                  TopicStats, _MessageAppender, adapt_qos, clock_cdr, clock_ns,
+                                  is_hidden_topic, is_stack_topic, qos_dict, qos_yaml,
+                                  resolve_output)
 
 DEFS = DefinitionSource()
 LATCHED_MODE = serialize_message(Mode(name='STATIC'))   # serialized once: see _record
@@ -214,6 +217,50 @@ def test_the_message_appender_writes_the_bytes_of_mcaps_add_message(tmp_path):
         stats = make_reader(f).get_summary().statistics
     assert (stats.message_count, stats.message_start_time, stats.message_end_time) == (
         309, 0, 2**63 - 1)
+
+
+class _LateWait:
+    """The writer thread's queue, whose first wait stalls until released and then reports a
+    timeout (queue.Empty): the writer's wait ran out just before the last message and close's
+    sentinel were queued."""
+
+    def __init__(self, inner):
+        self.inner = inner
+        self.waiting = threading.Event()
+        self.release = threading.Event()
+        self.stalled = False
+
+    def put(self, item):
+        self.inner.put(item)
+
+    def qsize(self):
+        return self.inner.qsize()
+
+    def get(self, timeout=None):
+        if not self.stalled:
+            self.stalled = True
+            self.waiting.set()
+            self.release.wait(30.0)
+            raise queue.Empty
+        return self.inner.get(timeout=timeout)
+
+
+def test_a_message_queued_as_the_writer_times_out_is_written_at_close(tmp_path):
+    rec, _ = _record(tmp_path / 'late.mcap', 0)
+    writer = QueuedRecorder(rec)
+    late = writer._queue = _LateWait(writer._queue)
+    assert late.waiting.wait(30.0)          # the thread's next wait goes through it
+    cid = rec.channels[1].id
+    writer.submit(cid, serialize_message(PlantState(step=7)), 5, 5, 7)
+    # close queues its sentinel and waits for the thread; the stalled wait returns only then
+    threading.Timer(0.3, late.release.set).start()
+    writer.close(lambda snap: {'topics': snap['topics']})
+    stats = rec.stats[cid]
+    assert (stats.received, stats.written) == (1, 1)
+    with open(rec.paths.final, 'rb') as f:
+        steps = [m.log_time for _, c, m in make_reader(f).iter_messages(
+            topics=['/landair/plant_state'])]
+    assert steps == [5]
 
 
 def test_chunks_close_by_age(tmp_path):
