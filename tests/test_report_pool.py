@@ -7,6 +7,7 @@ import subprocess
 import sys
 import textwrap
 
+from landair_bringup.orchestra import pid_alive
 from landair_common.process import wait_until
 from landair_common.lifeline import child_popen_kwargs
 from support.synthbag import LandingTruth, landing_bag
@@ -78,18 +79,13 @@ def test_a_plot_worker_dies_with_its_parent(tmp_path):
         wait_until(lambda: pid_file.exists() and pid_file.read_text(), 60.0,
                    'the plot worker to start its task')
         worker = int(pid_file.read_text())
-        assert _alive(worker)
+        assert pid_alive(worker)
         parent.kill()
         parent.wait(timeout=30)
-        wait_until(lambda: not _alive(worker), 30.0, f'plot worker {worker} to end')
+        wait_until(lambda: not pid_alive(worker), 30.0, f'plot worker {worker} to end')
     finally:
         if parent.poll() is None:
             parent.kill()
             parent.wait()
-        if worker is not None and _alive(worker):     # the failure this test is about
+        if worker is not None and pid_alive(worker):     # the failure this test is about
             os.kill(worker, signal.SIGKILL)
-
-
-def _alive(pid):
-    from landair_bringup.orchestra import pid_alive
-    return pid_alive(pid)

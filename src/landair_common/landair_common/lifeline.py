@@ -18,6 +18,7 @@ children from a thread that lives as long as they should (the main thread, in th
 """
 import ctypes
 import ctypes.util
+import functools
 import os
 import signal
 import sys
@@ -47,34 +48,24 @@ def held_fds():
     return tuple(sorted(_HELD_FDS))
 
 
-def parent_death_preexec(sig=signal.SIGTERM):
-    """A ``preexec_fn`` for subprocess.Popen: the child gets ``sig`` when its parent dies.
-
-    Runs in the forked child before exec: prctl, then a check that the parent is still the one
-    that forked (if it died in between, the child signals itself). None off Linux."""
-    libc = _libc()   # loaded in the parent: no dlopen between fork and exec
-    if libc is None:
-        return None
-    parent = os.getpid()
-    sig = int(sig)
-
-    def preexec():
-        libc.prctl(PR_SET_PDEATHSIG, sig, 0, 0, 0)
-        if os.getppid() != parent:
-            os.kill(os.getpid(), sig)
-    return preexec
-
-
 def die_with_parent(parent, sig=signal.SIGTERM):
-    """For a child started without preexec_fn (a multiprocessing worker): ask for ``sig`` when
-    the parent dies, and end now with it if ``parent`` (the pid that started this process) is
-    already gone. Nothing off Linux."""
+    """Ask for ``sig`` when the parent dies, and end now with it if ``parent`` (the pid that
+    started this process) is already gone: in a forked child before exec (parent_death_preexec)
+    or in a child started without preexec_fn (a multiprocessing worker). Nothing off Linux."""
     libc = _libc()
     if libc is None:
         return
     libc.prctl(PR_SET_PDEATHSIG, int(sig), 0, 0, 0)
     if os.getppid() != parent:
         os.kill(os.getpid(), int(sig))
+
+
+def parent_death_preexec(sig=signal.SIGTERM):
+    """A ``preexec_fn`` for subprocess.Popen: the child gets ``sig`` when its parent dies
+    (die_with_parent, run in the forked child before exec). None off Linux."""
+    if _libc() is None:   # loaded here, in the parent: no dlopen between fork and exec
+        return None
+    return functools.partial(die_with_parent, os.getpid(), int(sig))
 
 
 def child_popen_kwargs(sig=signal.SIGTERM, new_session=True, pass_fds=()):
