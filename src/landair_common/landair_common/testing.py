@@ -193,35 +193,27 @@ def run_without_rclpy(modules, code='', timeout=120):
                           text=True, timeout=timeout)
 
 
-_SESSION = {'lease': None}      # the test process's one domain lease (session_domain_fixture)
-
-
 def session_domain_fixture():
-    """A session-scoped, autouse pytest fixture that leases a private ROS domain, loopback only,
-    into os.environ for the whole test session. In a conftest: ``ros_domain =
-    session_domain_fixture()``.
-
-    Every conftest that declares it gets the same lease: the first fixture set up in a
-    process leases and applies the domain, the others reuse it, and the first one releases it at
-    the end of the session. (A lease per conftest would leave os.environ at the domain of the
-    folder whose tests ran first under a given conftest: with test files of two folders
-    interleaved on the command line, rclpy in this process and the children started with
-    ``ros_domain.env()`` would end up in different domains.)"""
+    """Two pytest fixtures for a conftest: ``ros_domain, ros_domain_applied =
+    session_domain_fixture()``. ``ros_domain`` (session scope, autouse) leases a private ROS
+    domain, loopback only, for the tests below that conftest; ``ros_domain_applied`` (autouse,
+    every test) sets os.environ to that lease before the test. Each folder keeps its own domain,
+    and with test files of several folders interleaved on the command line rclpy in this
+    process (which reads os.environ) and the children started with ``ros_domain.env()`` still
+    meet in one domain: os.environ used to keep the domain of whichever folder's lease was
+    applied last."""
     import pytest
 
     @pytest.fixture(scope='session', autouse=True)
     def ros_domain():
-        if _SESSION['lease'] is not None:
-            yield _SESSION['lease']
-            return
         with DomainLease() as lease:
             lease.apply()
-            _SESSION['lease'] = lease
-            try:
-                yield lease
-            finally:
-                _SESSION['lease'] = None
-    return ros_domain
+            yield lease
+
+    @pytest.fixture(autouse=True)
+    def ros_domain_applied(ros_domain):
+        ros_domain.apply()
+    return ros_domain, ros_domain_applied
 
 
 def message_key(msg):
