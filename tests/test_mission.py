@@ -19,11 +19,13 @@ import os
 import sys
 
 import pytest
+import yaml
 
 from landair_common.process import run as run_child
 from landair_bringup.metrics import (MODE_NAMES, drop_report, fold_events,
                                      fold_order_violations, lock_violations, read_bag,
                                      run_metrics)
+from landair_bringup.mission import plant_state_subscribers
 from landair_bringup.orchestra import RunOutcome, pid_alive
 from support.mission_runs import SLOPE_DEG, drive_scenario_file, mission_run
 
@@ -54,6 +56,17 @@ def test_mission_completes_and_every_process_is_gone(mission):
     assert all(s == 0 for s in result.exit_status.values()), result.exit_status
     assert result.orphans == []
     assert [n for n, pid in result.pids.items() if pid_alive(pid)] == []
+    assert_state_0_waited_for_every_subscriber(result.out_dir, 'separate')
+
+
+def assert_state_0_waited_for_every_subscriber(out_dir, layout):
+    """The plant's state 0 went out when exactly the stack's subscriptions had matched (a
+    count too high would have waited start_wait and warned; one too low shows as one more)."""
+    n = plant_state_subscribers(layout, with_viz=True, recording=True)
+    with open(os.path.join(out_dir, 'logs', 'plant.log'), encoding='utf-8') as f:
+        log = f.read()
+    assert f'state 0 published, {n} subscriptions to /landair/plant_state' in log, log
+    assert 'starting anyway' not in log, log
 
 
 def test_the_fsm_visits_the_spec_modes_in_order(mission):
@@ -153,6 +166,13 @@ def test_killing_a_node_mid_run_fails_naming_it_and_leaves_no_process(tmp_path, 
                                                                       backend, n_procs):
     out = tmp_path / 'runs'
     scenario = drive_scenario_file(tmp_path / 'kill.yaml', 'kill_test', 6.0)
+    if victim == 'record':
+        # Chunks closed every 0.1 s of wall time: the bag keeps the plant's messages before the
+        # kill however fast the stack runs (with the default 1 s, a stack at more than 1.5x real
+        # time is killed before its first chunk of plant messages closes).
+        data = yaml.safe_load(scenario.read_text())
+        data['node_parameters'] = {'record': {'max_chunk_interval': 0.1}}
+        scenario.write_text(yaml.safe_dump(data))
     proc = run_child(
         [sys.executable, '-m', 'landair_bringup.run', '--scenario',
          str(scenario), '--out', str(out), '--kill', f'{victim}@1.5', '--backend', backend],
@@ -168,14 +188,17 @@ def test_killing_a_node_mid_run_fails_naming_it_and_leaves_no_process(tmp_path, 
     alive = [n for n, pid in result['pids'].items() if pid_alive(pid)]
     assert alive == [], f'processes left behind: {alive}'
     assert result['exit_status'][victim] == -9
+    assert_state_0_waited_for_every_subscriber(
+        result['out_dir'], 'container' if backend == 'container' else 'separate')
     # The others were stopped in order by SIGINT and exited cleanly.
     assert all(s == 0 for n, s in result['exit_status'].items() if n != victim), result
     data = read_bag(result['bag'])
     if victim == 'record':
         # Rebuilt from the .part file: every closed chunk survives, the open one (at most the
-        # recorder's max_chunk_interval, 1 s of wall time) is lost with the process.
+        # recorder's max_chunk_interval, 0.1 s of wall time) is lost with the process. The kill
+        # comes after the recorder is confirmed recording the plant's topics from step 0.
         assert 'recovered' in text
-        assert data.t[-1] > 0.2
+        assert data.t[0] == 0.0 and data.t[-1] > 0.2, (data.t[0], data.t[-1])
     else:
         # The kill comes when the monitor sees /clock pass 1.5 s, which the plant publishes
         # just before that step's state: the bag may end one control step (4 ms) earlier.

@@ -17,7 +17,8 @@ is reported (``late_starts``): such a run would not be reproducible step for ste
 
 Start sequence (``_run``): the recorder, primed with the plant's topics; fsm, planner, viz and
 controller; the recorder subscribed to their topics (it discovered them) and the action server
-up; then the plant. The run's recorder stats are checked once stepping: a run whose recorder
+up; then the plant, whose state 0 waits until the stack's subscribers (the recorder's too) have
+matched it. The run's recorder stats are checked once stepping: a run whose recorder still
 missed the first steps of a lockstep topic is started again (``run_stack``'s ``attempts``).
 
 ``run_stack`` runs one RunSpec end to end: params file, recorder primed, nodes started, the
@@ -214,8 +215,9 @@ def node_params(run):
     params = {n: run.node_params(n) for n in ('plant', 'fsm', 'planner', 'controller', 'viz',
                                               'record')}
     plant = params['plant']
-    # resend_period: the plant starts last and steps only after its first re-send of state 0
-    # has been answered; 1.5 s leaves DDS discovery time (the FSM's state_timeout is 10 s).
+    # resend_period: the plant starts last; its state 0 waits until the stack's subscribers
+    # have matched it (stack_specs), and is sent again after 1.5 s should it still be lost
+    # (the FSM's state_timeout is 10 s).
     params['plant'] = dict({'stepping': 'lockstep', 'resend_period': 1.5}, **plant)
     params['controller'] = dict({CONTROLLER_PARAMETER: run.controller}, **params['controller'])
     viz = {k: plant[k] for k in ('slope_deg', 'slope_heading', 'slope_start',
@@ -282,6 +284,15 @@ CONTAINER = 'control'
 CONTAINED = control_container.HOSTED
 
 
+def plant_state_subscribers(layout, with_viz, recording):
+    """The subscriptions to /landair/plant_state of a stack in ``layout`` (the TOPICS tables of
+    fsm, planner, controller and viz, and the recorder's primed topics; the control container
+    takes the state once for its three nodes): the plant's start_subscribers, so that its state
+    0 waits until every one has matched (the recorder discovers the plant last as often as not,
+    and missed its first steps)."""
+    return (1 if layout == 'container' else 3) + int(bool(with_viz)) + int(bool(recording))
+
+
 def stack_specs(run, params_file, bag_path, with_viz=True, stats_path=None,
                 namespace=topics.ROOT, layout='separate'):
     """NodeSpecs of the stack for one run, in start order (recorder first). stats_path: the
@@ -299,8 +310,10 @@ def stack_specs(run, params_file, bag_path, with_viz=True, stats_path=None,
             args += ('--stats', stats_path, '--stats-interval', '0.2')
         specs.append(ros_node('record', 'landair_sim', 'record', params_file, extra_args=args,
                               stop_timeouts=(60.0, 10.0), namespace=namespace))
+    plant_gate = () if 'start_subscribers' in run.node_params('plant') else (
+        ('start_subscribers', plant_state_subscribers(layout, with_viz, run.record['enabled'])),)
     specs.append(ros_node('plant', 'landair_sim', 'plant', params_file, heartbeat=beats['plant'],
-                          namespace=namespace))
+                          namespace=namespace, parameters=plant_gate))
     if layout == 'container':
         specs.append(ros_node(CONTAINER, 'landair_bringup', 'control_container', params_file,
                               namespace=namespace,
@@ -460,7 +473,9 @@ def run_stack(run, out_dir, say=print, with_viz=True, kill=None, make_orchestra=
     would (INTERRUPTED, nodes stopped in order, bag finished), for runs in other threads.
 
     kill: optional (node name, simulated time s), fault injection: SIGKILL that node by its PID
-    once the simulation passes that time (the run must then fail naming it).
+    once the simulation passes that time (the run must then fail naming it), armed once the
+    stack steps and the recorder is confirmed recording every lockstep topic from step 0 (at
+    once if that comes later than the time).
     make_orchestra: factory with process_orchestra's signature (compose.py passes its own).
     attempts: a run whose recorder missed the first steps of a topic is started again from
     scratch, at most this many times in all (see RecordingStartMissed), after a pause of 2 s per
@@ -577,9 +592,10 @@ def _check_recording_start(orch):
 def _run(run, orch, mon, specs, result, say, kill):
     """The start sequence (module docstring of orchestra and README): recorder primed with the
     plant's topics; fsm, planner, viz and controller; wait until the recorder has subscribed to
-    their topics (it has discovered them) and the action server is up; then the plant, which
-    cannot step before its first re-send of state 0 (resend_period after it starts) has been
-    answered by all three participants, by which time the recorder has matched it too."""
+    their topics (it has discovered them) and the action server is up; then the plant, whose
+    state 0 waits until every subscriber of the stack, the recorder among them, has matched it
+    (start_subscribers, plant_state_subscribers): the plant cannot step before state 0 has
+    been answered by the participants."""
     limits = run.limits
     names = [s.name for s in specs]
     recording = 'record' in names
@@ -609,8 +625,11 @@ def _run(run, orch, mon, specs, result, say, kill):
                             'the recorder to receive every lockstep topic')
             _check_recording_start(orch)
             say('recording every lockstep topic from step 0')
-    if kill is not None:
-        _arm_kill(orch, mon, kill)
+        # Armed only now: a fault injected before the start check passed would end an attempt
+        # that the check may still find missing its first steps (then it is started again), and
+        # leave a bag without the plant's topics (a recorder that matched the plant late).
+        if kill is not None:
+            _arm_kill(orch, mon, kill)
     goals, late = run_goals(run, orch, client, say, start_rest=started)
     result.goals = goals
     result.late_starts = late

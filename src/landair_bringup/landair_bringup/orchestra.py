@@ -131,13 +131,16 @@ class NodeSpec:
 
 
 def ros_node(name, package, executable, params_file=None, extra_args=(), heartbeat=None,
-             critical=True, stop_timeouts=(10.0, 5.0), namespace=topics.ROOT, hosted=()):
-    """NodeSpec of an installed executable (the ros2-run lookup), parameters from a file, the
+             critical=True, stop_timeouts=(10.0, 5.0), namespace=topics.ROOT, hosted=(),
+             parameters=()):
+    """NodeSpec of an installed executable (the ros2-run lookup), parameters from a file and
+    then ``parameters`` ((name, value) pairs, ``-p name:=value``, over the file's), the
     whole node (or every node of a container, ``hosted``) moved into ``namespace``
     (landair_common.topics.namespace_args)."""
     argv = [executable_path(package, executable), *extra_args]
-    ros_args = (['--params-file', params_file] if params_file else []) + topics.namespace_args(
-        namespace)
+    ros_args = (['--params-file', params_file] if params_file else []) + [
+        a for name, value in parameters for a in ('-p', f'{name}:={value}')] + (
+        topics.namespace_args(namespace))
     if ros_args:
         argv += ['--ros-args', *ros_args]
     return NodeSpec(name, tuple(argv), heartbeat, critical, tuple(stop_timeouts), tuple(hosted))

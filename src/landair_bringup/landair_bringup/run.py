@@ -19,7 +19,9 @@ i (its topics /a/landair/..., its /clock, /tf, /tf_static, /robot_description an
 moved to /a/...; landair_common.topics.namespace_args), each with its own recorder and bag.
 
 --kill NODE@T is fault injection: SIGKILL the node's process by its PID at simulated time T (with
-the container: plant, control, viz or record); the run then ends with an error naming it and a
+the container: plant, control, viz or record), or as soon after T as the recorder is confirmed
+recording every lockstep topic from step 0 (an attempt that missed it is started again first,
+without a kill); the run then ends with an error naming it and a
 non-zero exit status, the other nodes are stopped in order and the bag is finished (recovered if
 its recorder was the victim).
 

@@ -14,7 +14,11 @@ Stepping modes (parameter ``stepping``):
 - ``lockstep``: the plant publishes state k (and /clock = t_k), then integrates [t_k, t_k+1) only
   when the actuator command and the servo command tagged step k have arrived (the inputs listed
   in ``lockstep_inputs``). While waiting it re-publishes state k every ``resend_period`` wall
-  seconds. A run is then the same whatever the machine load.
+  seconds. A run is then the same whatever the machine load. With ``start_subscribers`` N > 0
+  state 0 itself waits (commands are rejected until then, field ``step``) until
+  /landair/plant_state has matched N subscriptions, at most ``start_wait`` wall seconds: the
+  orchestra sets N to the stack's subscribers, the recorder among them, so that none misses the
+  first steps (only /landair/plant_state is counted).
 - ``free_run``: a steady-clock timer steps the plant at ``rate_factor`` x real time with the
   latest valid commands.
 In both modes a rejected command is counted per field, logged (throttled) and the last valid
@@ -82,6 +86,12 @@ PARAMS = (
     Param('rate_factor', 1.0, 'free-run speed as a multiple of real time', 0.01, 1000.0),
     Param('resend_period', 0.5, 'lockstep: wall seconds before state k is sent again', 0.01,
           60.0),
+    Param('start_subscribers', 0,
+          'lockstep: the first state waits until /landair/plant_state has this many matched '
+          'subscriptions (0 = at once)', 0, 1000),
+    Param('start_wait', 20.0,
+          'lockstep: wall seconds start_subscribers is waited for, then the plant starts anyway '
+          '(warned)', 0.0, 3600.0),
     Param('command_timeout', 0.5, 'simulated seconds without a valid command before idle', 0.0,
           3600.0),
     Param('disturbance_timeout', 0.5,
@@ -153,6 +163,8 @@ class PlantNodeConfig:
     lockstep_inputs: str
     rate_factor: float
     resend_period: float
+    start_subscribers: int
+    start_wait: float
     command_timeout: float
     disturbance_timeout: float
     run_id: int
@@ -274,11 +286,39 @@ class PlantNode(StackNode):
         else:
             self.create_timer(self.plant.dt_control / cfg.rate_factor, self.free_run_tick,
                               clock=steady)
-        self.publish_output(self.plant.output())
+        self.started = not (cfg.stepping == 'lockstep' and cfg.start_subscribers > 0)
+        if self.started:
+            self.publish_output(self.plant.output())
+        else:
+            self.start_since = time.monotonic()
+            self.start_timer = self.create_timer(0.01, self.start_when_subscribed, clock=steady)
         self.get_logger().info(
             f'plant up: {cfg.stepping}, physics {cfg.physics_rate_hz:g} Hz, control '
             f'{cfg.control_rate_hz:g} Hz ({self.plant.substeps} substeps), slope '
-            f'{cfg.slope_deg:g} deg, arms {cfg.initial_arms}, run_id {self.run_id:#010x}')
+            f'{cfg.slope_deg:g} deg, arms {cfg.initial_arms}, run_id {self.run_id:#010x}'
+            + ('' if self.started else f'; state 0 waits for {cfg.start_subscribers} '
+               f'subscriptions to {topics.PLANT_STATE} (at most {cfg.start_wait:g} s)'))
+
+    def start_when_subscribed(self):
+        """Lockstep with start_subscribers: publish state 0 once /landair/plant_state has
+        matched that many subscriptions (a recorder that matched after state 0 would miss the
+        first steps), or after start_wait wall seconds with a warning naming the count."""
+        if self.started:
+            return
+        matched = self.pub_state.get_subscription_count()
+        waited = time.monotonic() - self.start_since
+        if matched < self.cfg.start_subscribers and waited < self.cfg.start_wait:
+            return
+        if matched < self.cfg.start_subscribers:
+            self.get_logger().warning(
+                f'{topics.PLANT_STATE} has {matched} of the {self.cfg.start_subscribers} '
+                f'subscriptions awaited after {waited:.1f} s (start_wait): starting anyway')
+        self.started = True
+        self.start_timer.cancel()
+        self.last_answer_wall = time.monotonic()
+        self.publish_output(self.plant.output())
+        self.get_logger().info(f'state 0 published, {matched} subscriptions to '
+                               f'{topics.PLANT_STATE} after {waited:.2f} s')
 
     # -- inputs -------------------------------------------------------------------------------
     def decoded(self, msg_type, role, callback):
@@ -333,7 +373,13 @@ class PlantNode(StackNode):
     def premature(self, topic, msg):
         """True (rejected, counted, logged) for a lockstep command of a step not reached yet,
         whatever its run or source: none of it is used (not its values, not its source)."""
-        if self.cfg.stepping != 'lockstep' or int(msg.step) <= self.gate.step:
+        if self.cfg.stepping != 'lockstep':
+            return False
+        if not self.started:
+            self.reject(topic, CommandRejected('step', f'step {int(msg.step)}: the plant has not '
+                                               'published its first state yet'))
+            return True
+        if int(msg.step) <= self.gate.step:
             return False
         self.reject(topic, CommandRejected('step', f'step {int(msg.step)} is ahead of the plant '
                                            f'(at step {self.gate.step})'))
@@ -444,7 +490,7 @@ class PlantNode(StackNode):
         self.advance()
 
     def resend(self):
-        if not self.done and not self.fault and self.gate.missing():
+        if self.started and not self.done and not self.fault and self.gate.missing():
             self.publish_output(self.plant.output(), only_state=True)
 
     # -- outputs ------------------------------------------------------------------------------

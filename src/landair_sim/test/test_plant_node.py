@@ -9,6 +9,7 @@
 """
 import math
 import os
+import re
 
 import numpy as np
 import pytest
@@ -112,6 +113,37 @@ def test_lockstep_waits_without_answers(plant):
     probe.spin_for(1.5)   # nobody answers: the plant must not advance (it re-sends state 0)
     assert {s.step for s in probe.received[topics.PLANT_STATE]} == {0}
     assert len(probe.received[topics.PLANT_STATE]) >= 2, 'state 0 was not re-sent'
+
+
+@pytest.mark.parametrize('plant', [['start_subscribers:=2', 'resend_period:=0.1']],
+                         indirect=True)
+def test_state_0_waits_for_start_subscribers_and_a_late_subscriber_gets_step_0(plant):
+    proc, probe = plant
+    # The probe's one subscription to the state of the two awaited: nothing is published, not
+    # even /clock (re-sends included), and the plant says what it waits for.
+    probe.spin_until(lambda: 'state 0 waits for 2 subscriptions' in proc.read_log(), 30.0,
+                     'the plant to start')
+    probe.spin_for(2.0)
+    assert probe.received[topics.PLANT_STATE] == [] and probe.received[topics.CLOCK] == []
+    # A second subscription (as a recorder started with the stack would be): it too gets state
+    # 0, so a bag would begin at step 0, and the lockstep then runs as always.
+    late = []
+    probe.node.create_subscription(PlantState, topics.PLANT_STATE, late.append, qos.STATE)
+    answer_steps(proc, probe, 20)
+    assert late and late[0].step == 0, [m.step for m in late[:3]]
+    assert probe.received[topics.PLANT_STATE][0].step == 0
+    assert time_of(probe.received[topics.CLOCK][0].clock) == 0.0
+    assert 'state 0 published, 2 subscriptions' in proc.read_log()
+
+
+@pytest.mark.parametrize('plant', [['start_subscribers:=50', 'start_wait:=1.0']], indirect=True)
+def test_a_start_subscribers_count_never_reached_starts_after_start_wait_with_a_warning(plant):
+    proc, probe = plant
+    answer_steps(proc, probe, 5)
+    log = proc.read_log()
+    # 0 or 1: the probe may not have matched yet after 1 s of discovery
+    assert re.search(r'has [01] of the 50 subscriptions awaited after 1\.\d s \(start_wait\): '
+                     'starting anyway', log), log
 
 
 @pytest.mark.parametrize('plant', [['stepping:=free_run', 'rate_factor:=4.0']], indirect=True)
