@@ -56,17 +56,19 @@ def test_mission_completes_and_every_process_is_gone(mission):
     assert all(s == 0 for s in result.exit_status.values()), result.exit_status
     assert result.orphans == []
     assert [n for n, pid in result.pids.items() if pid_alive(pid)] == []
-    assert_state_0_waited_for_every_subscriber(result.out_dir, 'separate')
+    assert_the_plant_started_in_sequence(result.out_dir, 'separate')
 
 
-def assert_state_0_waited_for_every_subscriber(out_dir, layout):
+def assert_the_plant_started_in_sequence(out_dir, layout):
     """The plant's state 0 went out when exactly the stack's subscriptions had matched (a
-    count too high would have waited start_wait and warned; one too low shows as one more)."""
+    count too high would have waited start_wait and warned; one too low shows as one more), and
+    step 0 waited for the orchestra's ~/start (called once the first goal was accepted)."""
     n = plant_state_subscribers(layout, with_viz=True, recording=True)
     with open(os.path.join(out_dir, 'logs', 'plant.log'), encoding='utf-8') as f:
         log = f.read()
     assert f'state 0 published, {n} subscriptions to /landair/plant_state' in log, log
     assert 'starting anyway' not in log, log
+    assert 'paused until ~/start' in log and '~/start: started' in log, log
 
 
 def test_the_fsm_visits_the_spec_modes_in_order(mission):
@@ -188,7 +190,7 @@ def test_killing_a_node_mid_run_fails_naming_it_and_leaves_no_process(tmp_path, 
     alive = [n for n, pid in result['pids'].items() if pid_alive(pid)]
     assert alive == [], f'processes left behind: {alive}'
     assert result['exit_status'][victim] == -9
-    assert_state_0_waited_for_every_subscriber(
+    assert_the_plant_started_in_sequence(
         result['out_dir'], 'container' if backend == 'container' else 'separate')
     # The others were stopped in order by SIGINT and exited cleanly.
     assert all(s == 0 for n, s in result['exit_status'].items() if n != victim), result

@@ -27,6 +27,10 @@ CLIS = (('landair_sim', 'record'), ('landair_sim', 'replay'), ('landair_sim', 'r
 ROS_OWN = {'use_sim_time', 'start_type_description_service'}
 # Topics rclpy creates on every node by itself.
 ROS_OWN_TOPICS = {'/parameter_events', '/rosout'}
+# Services rclpy creates on every node by itself (parameters, type descriptions).
+ROS_OWN_SERVICES = {'describe_parameters', 'get_parameter_types', 'get_parameters',
+                    'list_parameters', 'set_parameters', 'set_parameters_atomically',
+                    'get_type_description'}
 
 
 def _live_node(module, cls, context):
@@ -58,10 +62,15 @@ def test_help_lists_what_the_live_node_declares_and_creates(key, context):
         from rclpy.action.graph import get_action_server_names_and_types_by_node
         servers = {(name, types[0]) for name, types in get_action_server_names_and_types_by_node(
             node, node.get_name(), node.get_namespace())}
+        services = {(s.srv_name, s.srv_type, qos_text(s.qos_profile)) for s in node.services
+                    if s.srv_name.rsplit('/', 1)[-1] not in ROS_OWN_SERVICES}
+        listed_services = {(t.name, t.msg_type, qos_text(t.qos))
+                           for t in module.TOPICS if t.direction == 'service server'}
     finally:
         node.destroy_node()
+    assert services == listed_services
     table = {(t.direction, t.name, t.msg_type, qos_text(t.qos)) for t in module.TOPICS
-             if not t.direction.startswith('action')}
+             if not t.direction.startswith(('action', 'service'))}
     assert created == table, (f'{key[1]}: created but not in TOPICS: {created - table}; in '
                               f'TOPICS but not created: {table - created}')
     actions = {(t.name, t.type_name) for t in module.TOPICS if t.direction == 'action server'}

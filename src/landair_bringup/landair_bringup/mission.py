@@ -10,10 +10,11 @@ after_s, where the end of goal i is its start (the stamp of the first /landair/m
 its goal id) + the result's ``elapsed``, rounded to its control step and placed mid-period; a
 goal after a HOVER that holds until replaced (hover_time 0) is sent while the HOVER runs, with
 start_time = HOVER start + after_s; ``at_s`` gives an absolute start. The first goal is sent
-after the FSM has answered the plant's first state but before the plant can take its first step
-(it waits for its first re-send of state 0 to be answered), so it is waiting in the FSM before
-step 0 is integrated. A goal that starts later than its start_time (it reached the FSM too late)
-is reported (``late_starts``): such a run would not be reproducible step for step.
+after the FSM has answered the plant's first state and before the plant may take its first step:
+the plant is started paused (``start_paused``) and the orchestra calls its ``~/start`` once the
+goal is accepted, so it is waiting in the FSM before step 0 is integrated. A goal that starts
+later than its start_time (it reached the FSM too late) is reported (``late_starts``): such a
+run would not be reproducible step for step.
 
 Start sequence (``_run``): the recorder, primed with the plant's topics; fsm, planner, viz and
 controller; the recorder subscribed to their topics (it discovered them) and the action server
@@ -37,6 +38,7 @@ import time
 from geometry_msgs.msg import Point
 from landair_msgs.action import Mission
 from rclpy.action import ActionClient
+from std_srvs.srv import Trigger
 
 from landair_bringup import control_container
 from landair_bringup.orchestra import (MODE_NAMES, Heartbeat, NodeExited, NodeStalled,
@@ -112,6 +114,20 @@ class MissionClient:
                                    goal_service_qos_profile=qos.REQUESTS,
                                    result_service_qos_profile=qos.REQUESTS,
                                    cancel_service_qos_profile=qos.REQUESTS)
+        self.plant_start = self.monitor.node.create_client(Trigger, PLANT_START_SERVICE,
+                                                           qos_profile=qos.REQUESTS)
+
+    def start_plant(self, timeout):
+        """Call the paused plant's ~/start (start_paused); TimeoutError, or StackError naming
+        the plant with its answer if it was not paused."""
+        self.orchestra.spin_until(self.plant_start.service_is_ready, timeout,
+                                  f'the plant service {PLANT_START_SERVICE}')
+        future = self.plant_start.call_async(Trigger.Request())
+        self.orchestra.spin_until(future.done, timeout,
+                                  f'the plant to answer {PLANT_START_SERVICE}')
+        answer = future.result()
+        if not answer.success:
+            raise StackError('plant', f'{PLANT_START_SERVICE}: {answer.message}')
 
     def wait_until_ready(self, timeout):
         """Wait for the action server; TimeoutError / StackError otherwise."""
@@ -204,6 +220,12 @@ class RunResult:
                       for g in self.goals]
         return d
 
+
+# The paused plant's start service (landair_sim.plant_node.START_SERVICE, relative to the
+# robot's namespace, where the monitor's node is).
+PLANT_START_SERVICE = 'plant/start'
+# Set on the plant of every run: step 0 waits for the first goal (see _run).
+PLANT_START = (('start_paused', True),)
 
 # Controller node parameter that selects the controller ('fusion' | 'pid').
 CONTROLLER_PARAMETER = 'mode'
@@ -310,8 +332,8 @@ def stack_specs(run, params_file, bag_path, with_viz=True, stats_path=None,
             args += ('--stats', stats_path, '--stats-interval', '0.2')
         specs.append(ros_node('record', 'landair_sim', 'record', params_file, extra_args=args,
                               stop_timeouts=(60.0, 10.0), namespace=namespace))
-    plant_gate = () if 'start_subscribers' in run.node_params('plant') else (
-        ('start_subscribers', plant_state_subscribers(layout, with_viz, run.record['enabled'])),)
+    plant_gate = PLANT_START + (() if 'start_subscribers' in run.node_params('plant') else (
+        ('start_subscribers', plant_state_subscribers(layout, with_viz, run.record['enabled'])),))
     specs.append(ros_node('plant', 'landair_sim', 'plant', params_file, heartbeat=beats['plant'],
                           namespace=namespace, parameters=plant_gate))
     if layout == 'container':
@@ -375,7 +397,7 @@ def run_goals(run, orchestra, client, say=print, start_rest=None):
             pre_sent = None
         else:
             start_time = goal_start_time(i, goal, prev_result, prev_start, dt)
-            if mon.sim_time is not None and mon.sim_time > start_time and i > 0:
+            if mon.sim_time is not None and mon.sim_time > start_time:
                 late.append(i)
             ticket = client.send(i, goal, start_time)
             say(f'goal {i} {goal.type} sent, start_time {start_time:.3f} s')
@@ -594,8 +616,8 @@ def _run(run, orch, mon, specs, result, say, kill):
     plant's topics; fsm, planner, viz and controller; wait until the recorder has subscribed to
     their topics (it has discovered them) and the action server is up; then the plant, whose
     state 0 waits until every subscriber of the stack, the recorder among them, has matched it
-    (start_subscribers, plant_state_subscribers): the plant cannot step before state 0 has
-    been answered by the participants."""
+    (start_subscribers, plant_state_subscribers), and which is paused: step 0 is integrated once
+    the first goal is accepted and the orchestra has called the plant's ~/start."""
     limits = run.limits
     names = [s.name for s in specs]
     recording = 'record' in names
@@ -611,12 +633,15 @@ def _run(run, orch, mon, specs, result, say, kill):
                         'the recorder to subscribe to ' + ', '.join(wanted))
     orch.start(['plant'])
     # The FSM answers state 0 (re-sent every resend_period until everyone has answered): from
-    # then on the FSM sees the plant, and a goal sent now is waiting before step 0 is integrated.
+    # then on the FSM sees the plant, and a goal sent now is waiting before step 0 is integrated
+    # (the plant is paused until started()).
     orch.spin_until(lambda: mon.mode is not None, limits['ready_timeout_s'],
                     f'the FSM to answer the first plant state (the latched {topics.MODE})')
     say(f'stack ready, mode {mon.mode.name}; starting the mission')
 
     def started():
+        # Goal 0 is at the FSM (accepted): now step 0 may be integrated.
+        client.start_plant(limits['ready_timeout_s'])
         orch.spin_until(lambda: mon.sim_time is not None and mon.sim_time > 0.0,
                         limits['ready_timeout_s'], 'the lockstep to start stepping')
         if recording:

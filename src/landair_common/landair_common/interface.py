@@ -14,7 +14,7 @@ import re
 from landair_common import topics
 from landair_common.params_ros import interval_text
 
-DIRECTIONS = ('publishes', 'subscribes', 'action server', 'action client')
+DIRECTIONS = ('publishes', 'subscribes', 'action server', 'action client', 'service server')
 # A trailing ", <unit>" of a parameter description: short, no word of more than four letters
 # (", Hz", ", m", ", N m", ", rad/s", ", m/s^2", ", deg"), so ", built-in" is no unit.
 _UNIT_RE = re.compile(r',\s*([A-Za-z0-9/^*.\-]{1,8}(?: [A-Za-z0-9/^*.\-]{1,8})?)\s*$')

@@ -18,7 +18,9 @@ Stepping modes (parameter ``stepping``):
   state 0 itself waits (commands are rejected until then, field ``step``) until
   /landair/plant_state has matched N subscriptions, at most ``start_wait`` wall seconds: the
   orchestra sets N to the stack's subscribers, the recorder among them, so that none misses the
-  first steps (only /landair/plant_state is counted).
+  first steps (only /landair/plant_state is counted). With ``start_paused`` step 0 is
+  integrated only after a call of the ``~/start`` service (std_srvs/Trigger), so that a first
+  goal sent on the FSM's answer to state 0 is waiting in the FSM before step 0.
 - ``free_run``: a steady-clock timer steps the plant at ``rate_factor`` x real time with the
   latest valid commands.
 In both modes a rejected command is counted per field, logged (throttled) and the last valid
@@ -60,6 +62,7 @@ from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import String
+from std_srvs.srv import Trigger
 from tf2_msgs.msg import TFMessage
 
 from landair_common import qos, topics
@@ -75,6 +78,9 @@ from landair_common.params_ros import ConfigError, Param, declare
 from landair_sim.plant import ActuatorInput, Disturbance, Plant
 from landair_common.stack_node import StackNode
 from landair_model.terrain import terrain_from_values
+
+# Called (std_srvs/Trigger) to let a plant started with start_paused integrate step 0.
+START_SERVICE = '~/start'
 
 PARAMS = (
     Param('plant_config', '', 'plant parameter YAML (plant: ros__parameters:); "" = built-in'),
@@ -92,6 +98,9 @@ PARAMS = (
     Param('start_wait', 20.0,
           'lockstep: wall seconds start_subscribers is waited for, then the plant starts anyway '
           '(warned)', 0.0, 3600.0),
+    Param('start_paused', False,
+          'lockstep: step 0 is integrated only after a call of ~/start (state 0 is published '
+          'and answered as always)'),
     Param('command_timeout', 0.5, 'simulated seconds without a valid command before idle', 0.0,
           3600.0),
     Param('disturbance_timeout', 0.5,
@@ -138,6 +147,9 @@ TOPICS = (
     Topic('publishes', topics.TF, TFMessage, qos.TF,
           'odom -> base_link and the moving joints of the URDF, every tf_every steps'),
     Topic('publishes', topics.TF_STATIC, TFMessage, qos.STATIC, 'the fixed joints, once'),
+    Topic('service server', START_SERVICE, Trigger, qos.REQUESTS,
+          'with start_paused: integrate step 0 once it is answered (success false if the plant '
+          'is not paused)'),
     Topic('publishes', topics.ROBOT_DESCRIPTION, String, qos.STATIC,
           'URDF generated from the plant parameters, once'),
     Topic('subscribes', topics.ACTUATOR_COMMAND, ActuatorCommand, qos.COMMAND,
@@ -165,6 +177,7 @@ class PlantNodeConfig:
     resend_period: float
     start_subscribers: int
     start_wait: float
+    start_paused: bool
     command_timeout: float
     disturbance_timeout: float
     run_id: int
@@ -287,6 +300,8 @@ class PlantNode(StackNode):
             self.create_timer(self.plant.dt_control / cfg.rate_factor, self.free_run_tick,
                               clock=steady)
         self.started = not (cfg.stepping == 'lockstep' and cfg.start_subscribers > 0)
+        self.paused = cfg.stepping == 'lockstep' and cfg.start_paused
+        self.create_service(Trigger, START_SERVICE, self.on_start, qos_profile=qos.REQUESTS)
         if self.started:
             self.publish_output(self.plant.output())
         else:
@@ -297,7 +312,8 @@ class PlantNode(StackNode):
             f'{cfg.control_rate_hz:g} Hz ({self.plant.substeps} substeps), slope '
             f'{cfg.slope_deg:g} deg, arms {cfg.initial_arms}, run_id {self.run_id:#010x}'
             + ('' if self.started else f'; state 0 waits for {cfg.start_subscribers} '
-               f'subscriptions to {topics.PLANT_STATE} (at most {cfg.start_wait:g} s)'))
+               f'subscriptions to {topics.PLANT_STATE} (at most {cfg.start_wait:g} s)')
+            + ('; paused until ~/start' if self.paused else ''))
 
     def start_when_subscribed(self):
         """Lockstep with start_subscribers: publish state 0 once /landair/plant_state has
@@ -447,9 +463,26 @@ class PlantNode(StackNode):
         except LockstepError as exc:
             self.get_logger().error(str(exc), throttle_duration_sec=1.0)
             return
-        if complete:
+        if complete and not self.paused:
             self.gate.take()
             self.advance()
+
+    def on_start(self, request, response):
+        """~/start (start_paused): integrate step 0 as soon as it is answered."""
+        if not self.paused:
+            response.success = False
+            response.message = ('not paused (start_paused is false, or already started at '
+                                f'step {self.gate.step})')
+            return response
+        self.paused = False
+        answered = self.gate.complete()
+        response.success = True
+        response.message = 'started' + ('' if answered else ': step 0 waits for its answers')
+        self.get_logger().info(f'~/start: {response.message}')
+        if answered:
+            self.gate.take()
+            self.advance()
+        return response
 
     def take_failed(self, exc):
         self.rejected.add('message', 'take')

@@ -10,6 +10,7 @@
 import math
 import os
 import re
+import time
 
 import numpy as np
 import pytest
@@ -18,6 +19,7 @@ from landair_msgs.msg import ActuatorCommand, PlantState, ServoCommand, ServoFee
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
+from std_srvs.srv import Trigger
 
 from landair_common import qos, topics
 from landair_common.messages import time_of
@@ -134,6 +136,48 @@ def test_state_0_waits_for_start_subscribers_and_a_late_subscriber_gets_step_0(p
     assert probe.received[topics.PLANT_STATE][0].step == 0
     assert time_of(probe.received[topics.CLOCK][0].clock) == 0.0
     assert 'state 0 published, 2 subscriptions' in proc.read_log()
+
+
+@pytest.mark.parametrize('plant', [['start_paused:=true', 'resend_period:=0.1']], indirect=True)
+def test_a_paused_plant_integrates_step_0_only_after_its_start_service(plant):
+    proc, probe = plant
+    probe.spin_until(lambda: probe.received[topics.PLANT_STATE], 30.0, 'state 0')
+    client = probe.node.create_client(Trigger, '/plant/start', qos_profile=qos.REQUESTS)
+    act_pub = probe.node.create_publisher(ActuatorCommand, topics.ACTUATOR_COMMAND, qos.COMMAND)
+    servo_pub = probe.node.create_publisher(ServoCommand, topics.SERVO_COMMAND, qos.COMMAND)
+    state = probe.received[topics.PLANT_STATE][0]
+    servo = ServoCommand(step=0, header=state.header, lock_engage=[True] * 4)
+    servo.fold_target = np.array(state.arm_fold_angle)
+    # Step 0 answered (again and again): still no step 1 while paused.
+    deadline = time.monotonic() + 2.0
+    while time.monotonic() < deadline:
+        act_pub.publish(ActuatorCommand(step=0, header=state.header, brake=1.0))
+        servo_pub.publish(servo)
+        probe.spin_for(0.1)
+    assert {s.step for s in probe.received[topics.PLANT_STATE]} == {0}
+    probe.spin_until(client.service_is_ready, 30.0, 'the plant start service')
+
+    def call():
+        future = client.call_async(Trigger.Request())
+        probe.spin_until(future.done, 30.0, '~/start to answer')
+        return future.result()
+    first = call()
+    assert first.success and first.message == 'started', first.message
+    answer_steps(proc, probe, 10)
+    again = call()
+    assert not again.success and 'not paused' in again.message, again.message
+
+
+@pytest.mark.parametrize('plant', [[]], indirect=True)
+def test_the_start_service_of_a_plant_not_paused_says_so(plant):
+    proc, probe = plant
+    client = probe.node.create_client(Trigger, '/plant/start', qos_profile=qos.REQUESTS)
+    probe.spin_until(client.service_is_ready, 30.0, 'the plant start service')
+    future = client.call_async(Trigger.Request())
+    probe.spin_until(future.done, 30.0, '~/start to answer')
+    assert not future.result().success
+    assert 'start_paused is false' in future.result().message
+    answer_steps(proc, probe, 5)
 
 
 @pytest.mark.parametrize('plant', [['start_subscribers:=50', 'start_wait:=1.0']], indirect=True)
