@@ -147,9 +147,6 @@ TOPICS = (
     Topic('publishes', topics.TF, TFMessage, qos.TF,
           'odom -> base_link and the moving joints of the URDF, every tf_every steps'),
     Topic('publishes', topics.TF_STATIC, TFMessage, qos.STATIC, 'the fixed joints, once'),
-    Topic('service server', START_SERVICE, Trigger, qos.REQUESTS,
-          'with start_paused: integrate step 0 once it is answered (success false if the plant '
-          'is not paused)'),
     Topic('publishes', topics.ROBOT_DESCRIPTION, String, qos.STATIC,
           'URDF generated from the plant parameters, once'),
     Topic('subscribes', topics.ACTUATOR_COMMAND, ActuatorCommand, qos.COMMAND,
@@ -158,6 +155,9 @@ TOPICS = (
           'fold targets and lock pins (answers step k)'),
     Topic('subscribes', topics.DISTURBANCE, WrenchStamped, qos.COMMAND,
           'external wrench at the CoM (frame odom or base_link)'),
+    Topic('service server', START_SERVICE, Trigger, qos.REQUESTS,
+          'with start_paused: integrate step 0 once it is answered (success false if the plant '
+          'is not paused)'),
 )
 
 
