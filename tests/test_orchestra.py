@@ -148,6 +148,11 @@ def test_stop_escalates_sigint_sigterm_sigkill(make_orchestra):
         standin('stubborn', '--clock', '--ignore-sigint', '--ignore-sigterm',
                 stop_timeouts=(1.0, 1.0))])
     orch.start(['polite', 'deaf', 'stubborn'])
+    # Every stand-in ignores its signals before it is stopped (the CI run of 974166d stopped
+    # 'stubborn' while it was still importing rclpy: killed by the SIGINT, status -2).
+    names = ('polite', 'deaf', 'stubborn')
+    orch.spin_until(lambda: all('signal dispositions set' in orch.read_log(n) for n in names),
+                    60.0, 'every stand-in to set its signal dispositions')
     orch.spin_until(lambda: orch.monitor.sim_time, 30.0, 'the stand-ins to publish')
     status = orch.shutdown()
     assert status == {'polite': 0, 'deaf': -signal.SIGTERM, 'stubborn': -signal.SIGKILL}

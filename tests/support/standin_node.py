@@ -62,6 +62,9 @@ def main(argv):
         signal.signal(signal.SIGINT, signal.SIG_IGN)
     if opts.ignore_sigterm:
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    # A test that stops stand-ins which ignore signals waits for this line first: a signal
+    # sent before it would end the process by the default action.
+    print(f'{opts.name}: signal dispositions set', flush=True)
     node = rclpy.create_node(opts.name)
     pubs = []
     if opts.clock:
