@@ -117,14 +117,31 @@ class MissionClient:
         self.plant_start = self.monitor.node.create_client(Trigger, PLANT_START_SERVICE,
                                                            qos_profile=qos.REQUESTS)
 
-    def start_plant(self, timeout):
+    def start_plant(self, timeout, retry=1.0):
         """Call the paused plant's ~/start (start_paused); TimeoutError, or StackError naming
-        the plant with its answer if it was not paused."""
+        the plant with its answer if it was not paused. The call is repeated every ``retry``
+        wall seconds until answered (a repeated call is answered 'already started'): a server
+        whose response writer has not yet matched this client's reader drops its answer, which
+        left two-robot runs waiting 60 s for it (2 of 7 runs of tests/test_two_robots.py, both
+        right after tests/test_reliability.py)."""
         self.orchestra.spin_until(self.plant_start.service_is_ready, timeout,
                                   f'the plant service {PLANT_START_SERVICE}')
-        future = self.plant_start.call_async(Trigger.Request())
-        self.orchestra.spin_until(future.done, timeout,
-                                  f'the plant to answer {PLANT_START_SERVICE}')
+        deadline = time.monotonic() + timeout
+        while True:
+            future = self.plant_start.call_async(Trigger.Request())
+            left = deadline - time.monotonic()
+            try:
+                self.orchestra.spin_until(future.done, min(retry, max(left, 0.0)),
+                                          f'the plant to answer {PLANT_START_SERVICE}')
+                break
+            except TimeoutError:
+                self.plant_start.remove_pending_request(future)
+                if self.orchestra.say:
+                    self.orchestra.say(f'no answer from {PLANT_START_SERVICE} after {retry:g} s; '
+                                       'calling again')
+                if time.monotonic() >= deadline:
+                    raise TimeoutError(f'timed out after {timeout:g} s waiting for the plant '
+                                       f'to answer {PLANT_START_SERVICE}') from None
         answer = future.result()
         if not answer.success:
             raise StackError('plant', f'{PLANT_START_SERVICE}: {answer.message}')

@@ -156,8 +156,8 @@ TOPICS = (
     Topic('subscribes', topics.DISTURBANCE, WrenchStamped, qos.COMMAND,
           'external wrench at the CoM (frame odom or base_link)'),
     Topic('service server', START_SERVICE, Trigger, qos.REQUESTS,
-          'with start_paused: integrate step 0 once it is answered (success false if the plant '
-          'is not paused)'),
+          'with start_paused: integrate step 0 once it is answered (again: success, already '
+          'started; success false without start_paused)'),
 )
 
 
@@ -469,10 +469,14 @@ class PlantNode(StackNode):
 
     def on_start(self, request, response):
         """~/start (start_paused): integrate step 0 as soon as it is answered."""
-        if not self.paused:
+        if not self.cfg.start_paused or self.cfg.stepping != 'lockstep':
             response.success = False
-            response.message = ('not paused (start_paused is false, or already started at '
-                                f'step {self.gate.step})')
+            response.message = 'not paused (start_paused is false, or not in lockstep)'
+            return response
+        if not self.paused:
+            # A repeated call (the caller lost the first answer) is answered the same way.
+            response.success = True
+            response.message = f'already started (at step {self.gate.step})'
             return response
         self.paused = False
         answered = self.gate.complete()

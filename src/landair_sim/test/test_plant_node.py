@@ -164,8 +164,9 @@ def test_a_paused_plant_integrates_step_0_only_after_its_start_service(plant):
     first = call()
     assert first.success and first.message == 'started', first.message
     answer_steps(proc, probe, 10)
+    # A repeated call (its caller lost the first answer) changes nothing and says so.
     again = call()
-    assert not again.success and 'not paused' in again.message, again.message
+    assert again.success and again.message.startswith('already started'), again.message
 
 
 @pytest.mark.parametrize('plant', [[]], indirect=True)
