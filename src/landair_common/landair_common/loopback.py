@@ -7,11 +7,7 @@ a node started the ``ros2 run`` way, without scripts/env.sh, still stays on this
 LOCALHOST (exported or defaulted) and Fast DDS, and no profile file of the user's own, the
 process also gets a Fast DDS profile whose transports are UDPv4 restricted to 127.0.0.1 plus
 shared memory, so its receiving sockets (discovery and data, the fixed ports of the domain) bind
-127.0.0.1 instead of 0.0.0.0. The profile also announces the participant every 0.5 s instead
-of Fast DDS's 3 s (``leaseAnnouncement``): a participant started beside running ones matched
-them only at the first periodic announcement, its initial burst notwithstanding (a publisher
-matching two running subscribers: 2.26-2.74 s with the 3 s period, 0.37-0.57 s with 0.5 s,
-4 starts each), and every lockstep run waits for that match before its plant's state 0.
+127.0.0.1 instead of 0.0.0.0.
 
 What no profile can do (rmw_fastrtps_cpp 8.4.3, Fast DDS 2.14.5): with LOCALHOST the rmw itself
 appends a shared-memory and a UDPv4 transport (no allowlist, ``maxInitialPeersRange`` 32) to
@@ -57,11 +53,6 @@ PROFILE_XML = """<?xml version="1.0" encoding="UTF-8" ?>
         <transport_id>landair_loopback_udpv4</transport_id>
       </userTransports>
       <useBuiltinTransports>false</useBuiltinTransports>
-      <builtin>
-        <discovery_config>
-          <leaseAnnouncement><sec>0</sec><nanosec>500000000</nanosec></leaseAnnouncement>
-        </discovery_config>
-      </builtin>
     </rtps>
   </participant>
 </profiles>
