@@ -517,8 +517,15 @@ def test_a_rogue_that_unlocks_the_pins_in_flight_then_stops_leaves_the_rotors_id
         assert later[-1].fault.endswith('rotors held at idle until a new goal'), later[-1]
         # ... the controller obeys: idle rotors in every command, no spin-up, no climb.
         assert all(max(m.rotor_speed) == 0.0 for m in act if m.step > fault_step)
-        assert max(max(s.rotor_speed) for s in after) <= max(stop.rotor_speed)
-        assert max(s.pose.position.z for s in after) <= stop.pose.position.z + 0.05
+        # State fault_step + 1 is the last one integrated with a command of the hover (the
+        # fault step's own); from it on the rotors (first-order motors) only slow down and the
+        # robot does not climb. (The state the probe had last when it saw the fault may be one
+        # step older, with the rotors still speeding up: a CI run compared against that one.)
+        ref = next((s for s in states if s.step == fault_step + 1), None)
+        assert ref is not None, f'no state of step {fault_step + 1}'
+        held = [s for s in states if s.step > ref.step]
+        assert max(max(s.rotor_speed) for s in held) <= max(ref.rotor_speed)
+        assert max(s.pose.position.z for s in held) <= ref.pose.position.z + 0.05
         assert all(after[-1].wheel_contact) and after[-1].height_above_ground < 0.5, (
             'the robot did not stay down')
         # The copied source_id passed the plant's source check (the documented limit).
