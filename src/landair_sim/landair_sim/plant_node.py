@@ -474,7 +474,7 @@ class PlantNode(StackNode):
             response.message = 'not paused (start_paused is false, or not in lockstep)'
             return response
         if not self.paused:
-            # A repeated call (the caller lost the first answer) is answered the same way.
+            # A repeated call (the caller lost the first answer) succeeds too, and says so.
             response.success = True
             response.message = f'already started (at step {self.gate.step})'
             return response
