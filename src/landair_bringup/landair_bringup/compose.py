@@ -90,8 +90,6 @@ class ComposedOrchestra(Orchestra):
 def run_composed(run, out_dir, say=print, with_viz=True):
     """run_stack with every node in this process on one executor. Returns a RunResult."""
     def make(run, out_dir, lease, mon, params, params_file, bag, say, with_viz):
-        from landair_bringup.mission import PLANT_START
-        params = dict(params, plant=dict(params['plant'], **dict(PLANT_START)))
         names = (['record'] if run.record['enabled'] else []) + ['plant', 'fsm', 'planner'] + (
             ['viz'] if with_viz else []) + ['controller']
         return ComposedOrchestra(names, params, mon, os.path.join(out_dir, 'logs'),

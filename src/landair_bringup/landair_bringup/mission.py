@@ -241,8 +241,6 @@ class RunResult:
 # The paused plant's start service (landair_sim.plant_node.START_SERVICE, relative to the
 # robot's namespace, where the monitor's node is).
 PLANT_START_SERVICE = 'plant/start'
-# Set on the plant of every run: step 0 waits for the first goal (see _run).
-PLANT_START = (('start_paused', True),)
 
 # Controller node parameter that selects the controller ('fusion' | 'pid').
 CONTROLLER_PARAMETER = 'mode'
@@ -256,8 +254,10 @@ def node_params(run):
     plant = params['plant']
     # resend_period: the plant starts last; its state 0 waits until the stack's subscribers
     # have matched it (stack_specs), and is sent again after 1.5 s should it still be lost
-    # (the FSM's state_timeout is 10 s).
+    # (the FSM's state_timeout is 10 s). start_paused: step 0 waits for the first goal, until
+    # _run calls the plant's ~/start (every backend calls it).
     params['plant'] = dict({'stepping': 'lockstep', 'resend_period': 1.5}, **plant)
+    params['plant']['start_paused'] = True
     params['controller'] = dict({CONTROLLER_PARAMETER: run.controller}, **params['controller'])
     viz = {k: plant[k] for k in ('slope_deg', 'slope_heading', 'slope_start',
                                  'roughness_class', 'seed') if k in plant}
@@ -349,8 +349,8 @@ def stack_specs(run, params_file, bag_path, with_viz=True, stats_path=None,
             args += ('--stats', stats_path, '--stats-interval', '0.2')
         specs.append(ros_node('record', 'landair_sim', 'record', params_file, extra_args=args,
                               stop_timeouts=(60.0, 10.0), namespace=namespace))
-    plant_gate = PLANT_START + (() if 'start_subscribers' in run.node_params('plant') else (
-        ('start_subscribers', plant_state_subscribers(layout, with_viz, run.record['enabled'])),))
+    plant_gate = () if 'start_subscribers' in run.node_params('plant') else (
+        ('start_subscribers', plant_state_subscribers(layout, with_viz, run.record['enabled'])),)
     specs.append(ros_node('plant', 'landair_sim', 'plant', params_file, heartbeat=beats['plant'],
                           namespace=namespace, parameters=plant_gate))
     if layout == 'container':
