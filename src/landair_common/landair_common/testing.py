@@ -5,7 +5,9 @@ Every process of the project that starts rclpy must run with ROS_AUTOMATIC_DISCO
 LOCALHOST and an explicit ROS_DOMAIN_ID. ``DomainLease`` hands out a domain id that no other
 landair process on this machine holds (an exclusive ``flock`` on a file per id, released by the
 kernel when the holder and the children that inherited it are gone), so two test runs or two
-experiment workers never see each other.
+experiment workers never see each other. Taking a lease removes the Fast DDS shared-memory files
+that killed processes left in that domain (landair_common.shm), and so does the test fixture
+before each test.
 This module imports neither rclpy nor pytest at import time (pytest is a test dependency only:
 ``session_domain_fixture`` imports it when a conftest asks for the fixture).
 """
@@ -19,7 +21,7 @@ import time
 
 import numpy as np
 
-from landair_common import lifeline
+from landair_common import lifeline, shm
 from landair_common.process import wait_until
 
 # Domain ids 0..101 and 215..232 are safe with Fast DDS's default port mapping; keep clear of 0
@@ -49,6 +51,9 @@ class DomainLease:
             # Children started while the lease is held keep it open: the domain is free again
             # only once this process and all of them are gone (landair_common.lifeline).
             lifeline.hold_fd(fd)
+            # No process of the domain runs now: the shared-memory ports that killed ones left
+            # in it go before a new participant reuses their names (landair_common.shm).
+            shm.clean(domain)
             return
         raise RuntimeError('no free ROS domain id in '
                            f'{DOMAIN_RANGE.start}..{DOMAIN_RANGE.stop - 1}')
@@ -213,6 +218,9 @@ def session_domain_fixture():
     @pytest.fixture(autouse=True)
     def ros_domain_applied(ros_domain):
         ros_domain.apply()
+        # The last test's processes are gone; what a killed one left in shared memory is
+        # removed before this test's participants reuse its port names (landair_common.shm).
+        shm.clean(ros_domain.domain_id)
     return ros_domain, ros_domain_applied
 
 
