@@ -23,7 +23,7 @@ import tempfile
 import time
 
 from benchio import write_json
-from landair_bringup.mission import LAYOUTS
+from landair_bringup.mission import LAYOUTS, plant_state_subscribers
 from landair_bringup.orchestra import NodeExited, NodeSpec, Orchestra, write_params_file
 from landair_common.process import executable_path
 from landair_common.testing import DomainLease
@@ -90,9 +90,14 @@ def run_stack(lease, workdir, sim_seconds=20.0, physics_hz=1000.0, control_hz=25
     args = {
         'record': ['-o', os.path.join(workdir, 'bench.mcap'), '--stats', stats,
                    '--stats-interval', '0.25', '--overwrite'],
+        # State 0 waits until the recorder and the participants have matched the plant, as in
+        # every orchestrated run (mission.plant_state_subscribers): without it the recorder
+        # matched 1-4 s late, the window began at step 1068-2273 of 2500, and the first
+        # messages of the late-matched topics counted as drops.
         'plant': ['--ros-args', '-p', f'physics_rate_hz:={float(physics_hz)}',
                   '-p', f'control_rate_hz:={float(control_hz)}', '-p', 'stepping:=lockstep',
-                  '-p', f'duration:={float(sim_seconds)}'],
+                  '-p', f'duration:={float(sim_seconds)}', '-p',
+                  f'start_subscribers:={plant_state_subscribers(layout, False, True)}'],
         'fsm': [],
         'planner': [],
         'controller': ['--ros-args', '-p', f'mode:={controller}'],
