@@ -35,7 +35,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterException, ParameterUninitializedException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -47,6 +47,7 @@ from landair_common import loopback
 from landair_common import topics as stack_topics
 from landair_common.params_files import ParamsFileError, check_params_files
 from landair_common.params_ros import ROS_OWN
+from landair_common.shutdown import default_executor
 from landair_sim.msgdefs import DefinitionError, DefinitionSource, import_type
 from landair_sim.recorder import (CHUNK_INTERVAL_RANGE, CHUNK_SIZE_RANGE, COMPRESSIONS,
                                   DEFAULT_CHUNK_SIZE, DEFAULT_MAX_CHUNK_INTERVAL,
@@ -514,17 +515,19 @@ def main(args=None):
     signals = ToolSignals((signal.SIGINT, signal.SIGTERM, signal.SIGHUP))
     try:
         node = RecordNode(parameter_overrides=parameter_overrides(opts))
-        wake = node.create_guard_condition(lambda: None)
 
+        # No guard condition to wake the executor (the EventsExecutor takes none): the loop
+        # below sees the stop when its spin_once returns, within 0.1 s.
         def stop(signum, _frame):
             node.get_logger().info(f'{signal.Signals(signum).name}: finishing the recording')
             if not node.done.done():
                 node.done.set_result(0)
-            wake.trigger()
         signals.catch(stop)
-        # Not the EventsExecutor the stack's nodes use: on it the recorder took half the CPU
-        # per step but missed the first PlantStates of a run (bench/README.md, issue 17).
-        executor = SingleThreadedExecutor()
+        # The stack nodes' executor (rclpy's EventsExecutor unless LANDAIR_EXECUTOR=single):
+        # half the recorder's CPU per step of the SingleThreadedExecutor. The start misses it
+        # was blamed for (bench/README.md, issue 17) were the recorder matching the plant late,
+        # which the plant's start gate (start_subscribers) now waits for.
+        executor = default_executor(node.context)
         executor.add_node(node)
         while not node.done.done():
             executor.spin_once(timeout_sec=0.1)
