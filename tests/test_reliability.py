@@ -224,6 +224,9 @@ def _bad_config_cases(tmp_path):
         'run.py --kill nan': ([*run, '--kill', 'plant@nan'], 'finite and >= 0'),
         'unknown LANDAIR_EXECUTOR': (['env', 'LANDAIR_EXECUTOR=bogus', fsm],
                                      "LANDAIR_EXECUTOR='bogus': must be one of events, single"),
+        'record unknown LANDAIR_EXECUTOR': (
+            ['env', 'LANDAIR_EXECUTOR=bogus', record, '-o', str(tmp_path / 'e.mcap')],
+            "LANDAIR_EXECUTOR='bogus': must be one of events, single"),
         'run.py --namespaces relative': ([*run, '--namespaces', 'fusion', '/pid'],
                                          "namespace 'fusion' must be absolute"),
         'run.py --namespaces one for two runs': ([*run, '--namespaces', '/a'],
@@ -236,7 +239,8 @@ CASES = ('binary plant_config', 'missing params file', 'non-YAML params file',
          'unknown parameter', 'bad --ros-args', 'record output dir missing',
          'record unknown parameter', 'run.py binary scenario', 'run.py --kill unknown node',
          'run.py --kill negative time', 'run.py --kill nan', 'unknown LANDAIR_EXECUTOR',
-         'run.py --namespaces relative', 'run.py --namespaces one for two runs')
+         'record unknown LANDAIR_EXECUTOR', 'run.py --namespaces relative',
+         'run.py --namespaces one for two runs')
 
 
 @pytest.mark.parametrize('case', CASES)

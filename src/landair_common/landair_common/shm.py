@@ -20,11 +20,11 @@ with an ``_el`` or ``_sl`` lock file that its living owner holds with ``flock``;
 holds marks a dead owner): dead data segments (random names, never reused) wherever they come
 from, and dead ports of one domain only. It leaves alone the ports Fast DDS numbers 7000, 7001,
 ... machine-wide for each process, whatever its domain (the processes of other domains may be
-starting on them), and any lock file
-younger than ``min_age`` seconds (a process may be between creating its lock file and locking
-it). Unlinking a file a living process still maps does not unmap it. The domain leases of this
-project call it when they take a domain (landair_common.testing.DomainLease), and the test
-suite before each test, so no run starts on a port that a killed process of an earlier run left.
+starting on them), and any lock file younger than ``min_age`` seconds (a process may be
+between creating its lock file and locking it). Unlinking a file a living process still maps
+does not unmap it. The domain leases of this project call it when they take a domain
+(landair_common.testing.DomainLease), and the test suite before each test, so no run starts on
+a port that a killed process of an earlier run left.
 """
 import fcntl
 import os
@@ -33,7 +33,6 @@ import time
 
 SHM_DIR = '/dev/shm'
 PORT_BASE, DOMAIN_GAIN = 7400, 250
-USER_UNICAST_OFFSET, USER_MULTICAST_OFFSET = 11, 1
 _SEGMENT_LOCK = re.compile(r'^fastrtps_[0-9a-z]{16}_(el|sl)$')
 _PORT_LOCK = re.compile(r'^fastrtps_port(\d{1,5})_(el|sl)$')
 

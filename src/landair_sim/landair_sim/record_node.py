@@ -47,7 +47,7 @@ from landair_common import loopback
 from landair_common import topics as stack_topics
 from landair_common.params_files import ParamsFileError, check_params_files
 from landair_common.params_ros import ROS_OWN
-from landair_common.shutdown import default_executor
+from landair_common.shutdown import default_executor, executor_choice
 from landair_sim.msgdefs import DefinitionError, DefinitionSource, import_type
 from landair_sim.recorder import (CHUNK_INTERVAL_RANGE, CHUNK_SIZE_RANGE, COMPRESSIONS,
                                   DEFAULT_CHUNK_SIZE, DEFAULT_MAX_CHUNK_INTERVAL,
@@ -504,10 +504,12 @@ def main(args=None):
     loopback.apply_default()
     try:
         check_params_files(argv, NODE_NAME)
+        executor_choice()          # a bad LANDAIR_EXECUTOR: one line and exit 2, like the nodes
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as exc:   # noqa: B902 - ParamsFileError, rcl's RCLError
+    except Exception as exc:   # noqa: B902 - ParamsFileError, ValueError, rcl's RCLError
         text = ' '.join(str(exc).split())
-        what = '' if isinstance(exc, ParamsFileError) else 'rclpy.init refused the arguments: '
+        what = '' if isinstance(exc, (ParamsFileError, ValueError)) else (
+            'rclpy.init refused the arguments: ')
         print(f'record: error: {what}{text}', file=sys.stderr)
         return 2
     node = None
