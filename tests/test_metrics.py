@@ -198,3 +198,25 @@ def test_bags_laid_out_otherwise_read_the_same(landing, tmp_path, options):
             assert a.dtype == b.dtype and np.array_equal(a, b), field.name
         else:
             assert a == b, field.name
+
+
+def test_until_cuts_the_states_after_the_runs_end(landing):
+    """A ROS stack still steps while it is stopped: its bag may hold states after the run's
+    end (RunResult.end_s), which the sweep's metrics leave out, as if the recording had ended
+    at the first state at or after end_s."""
+    from landair_bringup.metrics import until
+    k = len(landing.t) - 40
+    cut = until(landing, float(landing.t[k]) - 1e-4)        # between states k - 1 and k
+    assert len(cut.t) == k + 1 and cut.t[-1] == landing.t[k] and cut.step[-1] == landing.step[k]
+    for name in ('position', 'quaternion', 'wheel_contact', 'rotor_world', 'height_above_ground'):
+        assert getattr(cut, name).shape[0] == k + 1, name
+        assert np.array_equal(getattr(cut, name), getattr(landing, name)[:k + 1]), name
+    assert cut.modes == [m for m in landing.modes if m[0] <= cut.t[-1] + 1e-9]
+    assert all(max(s, default=-1) <= cut.step[-1] for s in cut.steps.values())
+    assert max(len(s) for s in cut.steps.values()) <= k + 1
+    assert np.all(cut.joints[0] <= cut.t[-1] + 1e-9)
+    assert run_metrics(cut, 'landing')['sim_time_s'] == float(landing.t[k])
+    assert run_metrics(cut, 'landing')['steps'] == int(landing.step[k])
+    # At or after the last state there is nothing to cut.
+    assert until(landing, float(landing.t[-1])) is landing
+    assert until(landing, float(landing.t[-1]) + 10.0) is landing

@@ -86,6 +86,8 @@ def execute_run(run, out_dir, backend='processes', say=print, with_viz=True, kil
     if result.bag and os.path.exists(result.bag):
         try:
             data = bagmetrics.read_bag(result.bag)
+            if result.end_s is not None:      # a ROS stack steps on while it is stopped
+                data = bagmetrics.until(data, result.end_s)
             m = bagmetrics.run_metrics(data, run.kind,
                                        bagmetrics.MetricsConfig.from_scenario(run.metrics))
         except bagmetrics.MetricsError as exc:

@@ -172,6 +172,34 @@ class BagData:
         return np.where(idx >= 0, mv[np.clip(idx, 0, None)], -1)
 
 
+def until(data, t_end):
+    """``data`` cut at the run's end: its states up to the first one at or after ``t_end`` (s;
+    RunResult.end_s, the last goal's end + limits.tail_s, where both the pure loop and the
+    orchestra end a run), and the modes, trajectories, joint samples and step lists up to that
+    state. A ROS stack still steps while it is being stopped, so its bag may hold a state or two
+    more than the run, by timing; metrics that look at the last state (the settling window) then
+    differ from the pure run's. ``data`` itself when nothing comes after that state."""
+    after = np.nonzero(data.t >= t_end - 1e-9)[0]
+    if not len(after) or int(after[0]) == len(data.t) - 1:
+        return data
+    n = int(after[0]) + 1
+    t_last, step_last = float(data.t[n - 1]), int(data.step[n - 1])
+    cut = {}
+    for f in dataclasses.fields(data):
+        value = getattr(data, f.name)
+        if isinstance(value, np.ndarray) and value.shape[:1] == data.t.shape:
+            value = value[:n]
+        cut[f.name] = value
+    cut['modes'] = [m for m in data.modes if m[0] <= t_last + 1e-9]
+    cut['trajectories'] = [tr for tr in data.trajectories if tr['t'] <= t_last + 1e-9]
+    jt, names, position = data.joints
+    keep = np.asarray(jt) <= t_last + 1e-9
+    cut['joints'] = (np.asarray(jt)[keep], names, np.asarray(position)[keep])
+    cut['steps'] = {topic: [k for k in steps if k <= step_last]
+                    for topic, steps in data.steps.items()}
+    return BagData(**cut)
+
+
 def robot_prefix(topic_names, path='the bag'):
     """The namespace of the robot a bag holds, as a topic prefix: '' for a robot in the root
     namespace (its /landair/plant_state), '/r2' for one started in /r2 (/r2/landair/...,

@@ -208,7 +208,9 @@ class MissionClient:
 class RunResult:
     """What one run produced. outcome RunOutcome; error: the message of a failure; goals: list
     of GoalResult; exit_status {node: status}; orphans: PIDs that had to be killed; bag: MCAP
-    path or None; late_starts: goal indices that started after their start_time."""
+    path or None; late_starts: goal indices that started after their start_time; end_s: the
+    run's end (the last goal's end + limits.tail_s, s of simulation time) once all its goals
+    ended, else None: the first state at or after it is the run's last (metrics.until)."""
     run_id: str
     outcome: RunOutcome
     error: str = ''
@@ -225,6 +227,7 @@ class RunResult:
     modes_seen: list = dataclasses.field(default_factory=list)
     domain_id: int = None
     attempts: int = 1
+    end_s: float = None
 
     @property
     def succeeded(self):
@@ -691,6 +694,7 @@ def _run(run, orch, mon, specs, result, say, kill):
     # The tail: record limits.tail_s simulated seconds after the last goal ended.
     last = goals[-1]
     end = (last.end_s if last.end_s is not None else mon.sim_time) + limits['tail_s']
+    result.end_s = end
     orch.spin_until(lambda: mon.sim_time >= end - 1e-9, limits['wall_timeout_s'],
                     f'the tail of {limits["tail_s"]:g} s after the last goal')
 

@@ -389,6 +389,7 @@ class PureEpisode:
                             i + 1, goals[i + 1], res.start_s + res.elapsed_s, dt))
                 else:
                     end_at = res.start_s + res.elapsed_s + tail
+                    result.end_s = end_at
             if not running:
                 break
             current = [i for i in started if i not in ended]
