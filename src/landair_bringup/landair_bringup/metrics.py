@@ -7,7 +7,9 @@ modules can recompute these numbers from a bag. (mcap_ros2's DecoderFactory give
 values, tests/test_cdr.py checks it on every message of a run's bag, at about 5x the cost.)
 
 Definitions (times are simulation seconds from the message stamps; "state" = one
-/landair/plant_state message per control step, re-sent duplicates of a step dropped):
+/landair/plant_state message per control step, re-sent duplicates of a step dropped; the sweep
+first cuts a bag at its run's end with ``until``, since a ROS stack steps on while it is being
+stopped and its bag may end a state or two later than the run):
 
 - t_plan: the stamp of the first /landair/mode message of the last entry into
   TRAJECTORY_PLANNING.
